@@ -1,0 +1,365 @@
+#include "io/dzi_writer.h"
+
+#include <fcntl.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <system_error>
+
+#include "io/atomic_file.h"
+#include "io/jpeg_codec.h"
+#include "io/png_codec.h"
+#include "io/tile_job_runner.h"
+#include "io/tile_pixels.h"
+
+namespace soffit {
+namespace {
+
+std::atomic<int> g_folder_counter{0};
+
+Status WriteWholeFile(const std::string& path, const std::vector<uint8_t>& data) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return Status::IoError(path + ": cannot create tile: " + std::strerror(errno));
+  const uint8_t* p = data.data();
+  size_t left = data.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int e = n < 0 ? errno : ENOSPC;
+      ::close(fd);
+      return Status::IoError(path + ": cannot write tile: " + std::strerror(e));
+    }
+    p += n;
+    left -= static_cast<size_t>(n);
+  }
+  if (::close(fd) != 0) {
+    return Status::IoError(path + ": cannot write tile: " + std::strerror(errno));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status DziOptions::Check() const {
+  const std::string where = "Deep Zoom options: ";
+  if (tile_size < 1 || tile_size > 8192) {
+    return Status::Invalid(where + "tile_size: must be in [1, 8192], got " +
+                           std::to_string(tile_size));
+  }
+  if (overlap < 0 || overlap > tile_size / 2) {
+    return Status::Invalid(where + "overlap: must be in [0, tile_size / 2], got " +
+                           std::to_string(overlap));
+  }
+  if (jpeg_quality < 1 || jpeg_quality > 100) {
+    return Status::Invalid(where + "jpeg_quality: must be in [1, 100], got " +
+                           std::to_string(jpeg_quality));
+  }
+  if (png_compression < 0 || png_compression > 9) {
+    return Status::Invalid(where + "png_compression: must be in [0, 9], got " +
+                           std::to_string(png_compression));
+  }
+  if (tokens < 0) return Status::Invalid(where + "tokens: must be >= 0 (0: automatic)");
+  if (max_queued_tiles < 1) return Status::Invalid(where + "max_queued_tiles: must be >= 1");
+  return Status::Ok();
+}
+
+int DziLayout::MaxLevel(int64_t width, int64_t height) {
+  // OpenSeadragon's TileSource: Math.ceil(Math.log(Math.max(w, h)) / Math.log(2)).
+  const double m = static_cast<double>(std::max<int64_t>(1, std::max(width, height)));
+  return static_cast<int>(std::ceil(std::log(m) / std::log(2.0)));
+}
+
+DziLayout::DziLayout(int64_t width, int64_t height, int tile_size, int overlap)
+    : tile_size_(tile_size), overlap_(overlap), max_level_(MaxLevel(width, height)) {
+  levels_.resize(static_cast<size_t>(max_level_ + 1));
+  for (int level = 0; level <= max_level_; ++level) {
+    // getLevelScale is 1 / 2^(maxLevel - level); a power-of-two scale is exact in double.
+    const double scale = std::ldexp(1.0, level - max_level_);
+    levels_[static_cast<size_t>(level)] = {
+        static_cast<int64_t>(std::ceil(static_cast<double>(width) * scale)),
+        static_cast<int64_t>(std::ceil(static_cast<double>(height) * scale))};
+  }
+}
+
+int64_t DziLayout::cols(int level) const {
+  return (level_width(level) + tile_size_ - 1) / tile_size_;
+}
+
+int64_t DziLayout::rows(int level) const {
+  return (level_height(level) + tile_size_ - 1) / tile_size_;
+}
+
+TileRect DziLayout::tile(int level, int64_t col, int64_t row) const {
+  TileRect r;
+  r.x = col * tile_size_ - (col > 0 ? overlap_ : 0);
+  r.y = row * tile_size_ - (row > 0 ? overlap_ : 0);
+  r.w = std::min(level_width(level), (col + 1) * tile_size_ + overlap_) - r.x;
+  r.h = std::min(level_height(level), (row + 1) * tile_size_ + overlap_) - r.y;
+  return r;
+}
+
+int DziLayout::pyramid_level(int level, int pyramid_levels) const {
+  return std::min(max_level_ - level, pyramid_levels - 1);
+}
+
+std::filesystem::path DziWriter::TilesFolder(const std::filesystem::path& dzi_path) {
+  return dzi_path.parent_path() / (dzi_path.stem().string() + "_files");
+}
+
+std::string DziWriter::Descriptor(int64_t width, int64_t height, const DziOptions& options) {
+  return std::string("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n") +
+         "<Image xmlns=\"http://schemas.microsoft.com/deepzoom/2008\"\n" + "  Format=\"" +
+         options.format_name() + "\"\n" + "  Overlap=\"" + std::to_string(options.overlap) +
+         "\"\n" + "  TileSize=\"" + std::to_string(options.tile_size) + "\"\n" + "  >\n" +
+         "  <Size\n" + "    Height=\"" + std::to_string(height) + "\"\n" + "    Width=\"" +
+         std::to_string(width) + "\"\n" + "  />\n" + "</Image>\n";
+}
+
+class DziWriter::Impl final : public TileJobHandler {
+ public:
+  Impl(std::filesystem::path path, DziOptions options)
+      : path_(std::move(path)), final_folder_(TilesFolder(path_)), options_(options) {}
+
+  ~Impl() override {
+    runner_.reset();  // joins the worker before the folder goes
+    if (!temp_folder_.empty() && !committed_) {
+      std::error_code ec;
+      std::filesystem::remove_all(temp_folder_, ec);
+    }
+  }
+
+  Status Begin(const PyramidInfo& info, const LevelReader& reader);
+  Status RowsReady(int level, int64_t rows);
+  Status Finish();
+
+  Status EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) override;
+  Status WriteTile(const TileJob&, const std::vector<uint8_t>&) override {
+    return Status::Ok();  // EncodeTile writes each tile's own file; no order to keep
+  }
+
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  struct LevelState {
+    int pyramid_level = 0;
+    int64_t tile_rows_queued = 0;
+    std::string folder;  // ".../NAME_files.tmp-*/LEVEL/"
+  };
+  struct Scratch {
+    std::unique_ptr<JpegEncoder> jpeg;
+    std::unique_ptr<PngEncoder> png;
+    std::vector<uint8_t> pixels;
+  };
+
+  Status MoveIntoPlace();
+
+  const std::filesystem::path path_;
+  const std::filesystem::path final_folder_;
+  const DziOptions options_;
+  PyramidInfo info_;
+  const LevelReader* reader_ = nullptr;
+  std::unique_ptr<DziLayout> layout_;
+  std::vector<LevelState> levels_;            // by Deep Zoom level
+  std::vector<int64_t> rows_announced_;       // by pyramid level
+  std::vector<std::vector<int>> dzi_levels_;  // pyramid level -> Deep Zoom levels shown
+  bool flatten_alpha_ = false;
+  int tile_channels_ = 0;
+  bool begun_ = false;
+  bool finished_ = false;
+  bool committed_ = false;
+  std::filesystem::path temp_folder_;
+  tbb::enumerable_thread_specific<Scratch> scratch_;
+  std::unique_ptr<TileJobRunner> runner_;
+};
+
+Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader) {
+  const std::string where = path_.string() + ": ";
+  if (begun_) return Status::Internal(where + "Begin() called twice");
+  begun_ = true;
+  SOFFIT_RETURN_IF_ERROR(options_.Check());
+  if (info.width < 1 || info.height < 1) {
+    return Status::Invalid(where + "size: empty image " + std::to_string(info.width) + "x" +
+                           std::to_string(info.height));
+  }
+  if (info.channels < 1 || info.channels > 4) {
+    return Status::Invalid(where + "channels: must be 1 to 4, got " +
+                           std::to_string(info.channels));
+  }
+  const bool jpeg = options_.format == DziOptions::Format::kJpeg;
+  if (info.sample == SampleType::kFloat32 || (jpeg && info.sample != SampleType::kUint8)) {
+    return Status::Invalid(where + "format: " + options_.format_name() + " tiles cannot store " +
+                           (info.sample == SampleType::kFloat32 ? "float" : "16-bit") + " samples" +
+                           (jpeg ? "; use PNG tiles for 16-bit images" : ""));
+  }
+  info_ = info;
+  reader_ = &reader;
+  flatten_alpha_ = jpeg && (info.channels == 2 || info.channels == 4);
+  tile_channels_ = flatten_alpha_ ? info.channels - 1 : info.channels;
+
+  layout_ =
+      std::make_unique<DziLayout>(info.width, info.height, options_.tile_size, options_.overlap);
+  const int pyramid_levels = info.level_count();
+  levels_.resize(static_cast<size_t>(layout_->level_count()));
+  rows_announced_.assign(static_cast<size_t>(pyramid_levels), 0);
+  dzi_levels_.assign(static_cast<size_t>(pyramid_levels), {});
+  for (int level = 0; level < layout_->level_count(); ++level) {
+    const int p = layout_->pyramid_level(level, pyramid_levels);
+    if (layout_->level_width(level) != info.level_width(p) ||
+        layout_->level_height(level) != info.level_height(p)) {
+      return Status::Internal(where + "Deep Zoom level " + std::to_string(level) +
+                              " does not match pyramid level " + std::to_string(p));
+    }
+    levels_[static_cast<size_t>(level)].pyramid_level = p;
+    dzi_levels_[static_cast<size_t>(p)].push_back(level);
+  }
+
+  temp_folder_ = final_folder_;
+  temp_folder_ += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(g_folder_counter++);
+  std::error_code ec;
+  if (!std::filesystem::create_directory(temp_folder_, ec) || ec) {
+    const std::string why = ec ? ec.message() : "it already exists";
+    temp_folder_.clear();
+    return Status::IoError(where + "cannot create the tile folder: " + why);
+  }
+  for (int level = 0; level < layout_->level_count(); ++level) {
+    const std::filesystem::path folder = temp_folder_ / std::to_string(level);
+    if (!std::filesystem::create_directory(folder, ec) || ec) {
+      return Status::IoError(folder.string() + ": cannot create the level folder: " +
+                             (ec ? ec.message() : std::string("it already exists")));
+    }
+    levels_[static_cast<size_t>(level)].folder = folder.string() + "/";
+  }
+
+  const int tokens =
+      options_.tokens > 0 ? options_.tokens : 2 * std::max(1, tbb::info::default_concurrency());
+  runner_ = std::make_unique<TileJobRunner>(this, tokens, options_.max_queued_tiles);
+  return Status::Ok();
+}
+
+Status DziWriter::Impl::RowsReady(int level, int64_t rows) {
+  const std::string where = path_.string() + ": ";
+  if (!begun_ || finished_ || runner_ == nullptr) {
+    return Status::Internal(where + "RowsReady() outside Begin()..Finish()");
+  }
+  if (level < 0 || level >= info_.level_count()) {
+    return Status::Internal(where + "RowsReady(): no level " + std::to_string(level));
+  }
+  const int64_t height = info_.level_height(level);
+  int64_t& announced = rows_announced_[static_cast<size_t>(level)];
+  if (rows <= announced || rows > height) {
+    return Status::Internal(where + "RowsReady(): level " + std::to_string(level) + " rows " +
+                            std::to_string(rows) + " after " + std::to_string(announced) + " of " +
+                            std::to_string(height));
+  }
+  announced = rows;
+  std::vector<TileJob> jobs;
+  for (int dzi_level : dzi_levels_[static_cast<size_t>(level)]) {
+    LevelState& l = levels_[static_cast<size_t>(dzi_level)];
+    const int64_t tile_rows = layout_->rows(dzi_level);
+    const int64_t cols = layout_->cols(dzi_level);
+    // A tile row is final once its last row, overlap included, is.
+    while (l.tile_rows_queued < tile_rows) {
+      const TileRect r = layout_->tile(dzi_level, 0, l.tile_rows_queued);
+      if (r.y + r.h > rows) break;
+      for (int64_t col = 0; col < cols; ++col) jobs.push_back({dzi_level, col, l.tile_rows_queued});
+      ++l.tile_rows_queued;
+    }
+  }
+  return runner_->Submit(jobs);
+}
+
+Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
+  const LevelState& l = levels_[static_cast<size_t>(job.level)];
+  const TileRect r = layout_->tile(job.level, job.col, job.row);
+  Scratch& s = scratch_.local();
+  s.pixels.resize(static_cast<size_t>(r.w * r.h * info_.bytes_per_pixel()));
+  Status status = reader_->Read(l.pyramid_level, r.x, r.y, r.w, r.h, s.pixels.data());
+  if (!status.ok()) {
+    return Status(status.code(), path_.string() + ": reading level " +
+                                     std::to_string(l.pyramid_level) + ": " + status.message());
+  }
+  const int w = static_cast<int>(r.w);
+  const int h = static_cast<int>(r.h);
+  if (options_.format == DziOptions::Format::kJpeg) {
+    if (flatten_alpha_) {
+      FlattenAlpha(s.pixels.data(), r.w * r.h, info_.channels, options_.background,
+                   s.pixels.data());
+    }
+    if (s.jpeg == nullptr) {
+      s.jpeg = std::make_unique<JpegEncoder>(options_.jpeg_quality, tile_channels_,
+                                             JpegEncoder::Stream::kInterchange);
+    }
+    status = s.jpeg->Encode(s.pixels.data(), w, h, int64_t{w} * tile_channels_, encoded);
+  } else {
+    if (s.png == nullptr) s.png = std::make_unique<PngEncoder>(options_.png_compression);
+    status = s.png->Encode(s.pixels.data(), w, h, w * info_.bytes_per_pixel(), info_.channels,
+                           8 * BytesPerSample(info_.sample), encoded);
+  }
+  if (!status.ok()) return Status(status.code(), path_.string() + ": " + status.message());
+  return WriteWholeFile(l.folder + std::to_string(job.col) + "_" + std::to_string(job.row) + "." +
+                            options_.format_name(),
+                        *encoded);
+}
+
+Status DziWriter::Impl::MoveIntoPlace() {
+  std::error_code ec;
+  // No descriptor may point at a folder in transition.
+  std::filesystem::remove(path_, ec);
+  if (ec) return Status::IoError(path_.string() + ": cannot replace: " + ec.message());
+  std::filesystem::path old_folder;
+  if (std::filesystem::exists(final_folder_, ec)) {
+    old_folder = final_folder_;
+    old_folder += ".old-" + std::to_string(::getpid()) + "-" + std::to_string(g_folder_counter++);
+    std::filesystem::rename(final_folder_, old_folder, ec);
+    if (ec) return Status::IoError(final_folder_.string() + ": cannot replace: " + ec.message());
+  }
+  std::filesystem::rename(temp_folder_, final_folder_, ec);
+  if (ec) {
+    return Status::IoError(final_folder_.string() +
+                           ": cannot move the tiles into place: " + ec.message());
+  }
+  committed_ = true;
+  if (!old_folder.empty()) std::filesystem::remove_all(old_folder, ec);
+  return WriteFileAtomically(path_, Descriptor(info_.width, info_.height, options_));
+}
+
+Status DziWriter::Impl::Finish() {
+  const std::string where = path_.string() + ": ";
+  if (!begun_ || finished_ || runner_ == nullptr) {
+    return Status::Internal(where + "Finish() outside Begin()..Finish()");
+  }
+  finished_ = true;
+  for (size_t p = 0; p < rows_announced_.size(); ++p) {
+    if (!dzi_levels_[p].empty() && rows_announced_[p] != info_.level_height(static_cast<int>(p))) {
+      return Status::Internal(where + "Finish() before level " + std::to_string(p) +
+                              " was complete");
+    }
+  }
+  SOFFIT_RETURN_IF_ERROR(runner_->Drain());
+  runner_.reset();
+  return MoveIntoPlace();
+}
+
+DziWriter::DziWriter(std::filesystem::path dzi_path, DziOptions options)
+    : impl_(std::make_unique<Impl>(std::move(dzi_path), options)) {}
+
+DziWriter::~DziWriter() = default;
+
+Status DziWriter::Begin(const PyramidInfo& info, const LevelReader& reader) {
+  return impl_->Begin(info, reader);
+}
+
+Status DziWriter::RowsReady(int level, int64_t rows) { return impl_->RowsReady(level, rows); }
+
+Status DziWriter::Finish() { return impl_->Finish(); }
+
+std::string DziWriter::name() const { return impl_->path().string(); }
+
+}  // namespace soffit

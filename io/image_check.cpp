@@ -1,0 +1,79 @@
+#include "io/image_check.h"
+
+#include <optional>
+
+#include <OpenImageIO/imageio.h>
+#include <tbb/parallel_for.h>
+
+namespace soffit {
+
+Result<BadImagePolicy> ParseBadImagePolicy(const std::string& text) {
+  if (text == "fail") return BadImagePolicy::kFail;
+  if (text == "skip") return BadImagePolicy::kSkip;
+  return Status::Invalid("--on-bad-image: expected fail or skip, got \"" + text + "\"");
+}
+
+Result<std::pair<int, int>> ReadImageSize(const std::filesystem::path& file) {
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) {
+    return Status::NotFound(file.string() + ": image file does not exist");
+  }
+  if (!std::filesystem::is_regular_file(file, ec)) {
+    return Status::Invalid(file.string() + ": not a regular file");
+  }
+  auto in = OIIO::ImageInput::open(file.string());
+  if (!in) {
+    std::string why = OIIO::geterror();
+    if (why.empty()) why = "unknown format";
+    // OIIO prefixes its own messages with the file name; keep only the reason.
+    const auto pos = why.rfind(": ");
+    if (pos != std::string::npos && why.find(file.string()) != std::string::npos) {
+      why = why.substr(pos + 2);
+    }
+    return Status::Invalid(file.string() + ": cannot read image: " + why);
+  }
+  const OIIO::ImageSpec& spec = in->spec();
+  const std::pair<int, int> size{spec.width, spec.height};
+  in->close();
+  return size;
+}
+
+Result<ImageCheckReport> CheckSurveyImages(Survey* survey, BadImagePolicy policy) {
+  const std::string manifest = survey->manifest.string();
+  const size_t n = survey->images.size();
+  std::vector<std::optional<std::string>> faults(n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const SurveyImage& im = survey->images[i];
+    const std::string where = manifest + ": images[" + std::to_string(i) + "].path: ";
+    Result<std::pair<int, int>> size = ReadImageSize(im.file);
+    if (!size.ok()) {
+      faults[i] = where + size.status().message();
+      return;
+    }
+    const Camera& cam = survey->cameras[im.camera];
+    if (size->first != cam.width || size->second != cam.height) {
+      faults[i] = where + im.path + " is " + std::to_string(size->first) + "x" +
+                  std::to_string(size->second) + " but camera \"" + cam.id + "\" is " +
+                  std::to_string(cam.width) + "x" + std::to_string(cam.height);
+    }
+  });
+
+  ImageCheckReport report;
+  report.checked = static_cast<int>(n);
+  std::vector<SurveyImage> kept;
+  for (size_t i = 0; i < n; ++i) {
+    if (!faults[i]) {
+      kept.push_back(std::move(survey->images[i]));
+      continue;
+    }
+    if (policy == BadImagePolicy::kFail) {
+      return Status::Invalid(*faults[i] + " (use --on-bad-image=skip to leave it out)");
+    }
+    report.skipped.push_back({survey->images[i].path, *faults[i]});
+  }
+  if (kept.empty()) return Status::Invalid(manifest + ": images: no readable image left");
+  survey->images = std::move(kept);
+  return report;
+}
+
+}  // namespace soffit

@@ -1,0 +1,43 @@
+// Checks that every image a survey names exists, can be read, and has its camera's size.
+//
+// Only headers are read (OpenImageIO opens the file and parses its header), so checking
+// 10,000 images takes seconds, not minutes; damage inside the compressed data (a truncated
+// JPEG) is found later, when the pixels are read, and handled by the same policy there.
+// Thread safety: reentrant; checks run in parallel on TBB's pool.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "io/status.h"
+#include "io/survey.h"
+
+namespace soffit {
+
+enum class BadImagePolicy {
+  kFail,  // the first bad image fails the run (the default)
+  kSkip,  // bad images are removed from the survey and listed
+};
+
+// Parses "fail" / "skip".
+Result<BadImagePolicy> ParseBadImagePolicy(const std::string& text);
+
+struct SkippedImage {
+  std::string path;    // as written in the manifest
+  std::string reason;  // the one-line error that made it bad
+};
+
+struct ImageCheckReport {
+  int checked = 0;
+  std::vector<SkippedImage> skipped;  // under kSkip, in manifest order
+};
+
+// Checks every image of `survey`. Under kFail returns the first bad image's error (in manifest
+// order). Under kSkip removes bad images from `survey`, and fails only when none are left.
+Result<ImageCheckReport> CheckSurveyImages(Survey* survey, BadImagePolicy policy);
+
+// The width and height of an image file from its header; a NotFound/Invalid status naming the
+// file when it is missing or unreadable.
+Result<std::pair<int, int>> ReadImageSize(const std::filesystem::path& file);
+
+}  // namespace soffit

@@ -1,0 +1,61 @@
+// ImageReader: reads rectangles of source images through one OpenImageIO ImageCache, so an
+// input is never loaded whole and every stage shares one bounded pool of decoded pixels.
+//
+// Memory: the ImageCache holds at most `cache_bytes` of decoded tiles (OpenImageIO's
+// max_memory_MB; it may briefly exceed that by the tiles being read). Untiled inputs (JPEG,
+// PNG, scanline TIFF) are cut into virtual tiles of full-width bands `autotile` rows high
+// (autoscanline), so reading them top to bottom decodes each row once; reading such a file
+// bottom-up makes OpenImageIO restart the decoder, which is slow but correct.
+// Thread safety: every method may be called from any number of threads at once.
+// Errors are values: a missing or unreadable file gives a Status naming it; the first
+// failure of a file is remembered and returned again without retrying it.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+
+#include "io/pyramid_sink.h"
+#include "io/status.h"
+
+namespace soffit {
+
+struct ImageInfo {
+  int64_t width = 0;
+  int64_t height = 0;
+  int channels = 0;
+  int alpha_channel = -1;  // index of the alpha channel, -1 when none
+  SampleType sample = SampleType::kUint8;  // the closest of soffit's sample types
+  bool tiled = false;
+};
+
+struct ImageReaderOptions {
+  int64_t cache_bytes = 256ll << 20;
+  int autotile = 256;  // virtual tile height for untiled files
+};
+
+class ImageReader {
+ public:
+  explicit ImageReader(ImageReaderOptions options = {});
+  ~ImageReader();
+  ImageReader(const ImageReader&) = delete;
+  ImageReader& operator=(const ImageReader&) = delete;
+
+  Result<ImageInfo> Info(const std::filesystem::path& file) const;
+
+  // Copies [x, x+w) x [y, y+h) of channels [channel_begin, channel_end) converted to `sample`
+  // (integer samples scale to the full range of the target type, floats clamp to [0, 1]) into
+  // `out`, rows `row_stride` bytes apart (0 = packed). Pixels outside the image read as 0.
+  Status Read(const std::filesystem::path& file, int64_t x, int64_t y, int64_t w, int64_t h,
+              int channel_begin, int channel_end, SampleType sample, void* out,
+              int64_t row_stride = 0) const;
+
+  // Bytes of decoded pixels the ImageCache holds now, and at most so far.
+  int64_t cache_bytes_used() const;
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace soffit

@@ -1,0 +1,572 @@
+#include "io/tiff_pyramid_writer.h"
+
+#include <fcntl.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <tiffio.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <mutex>
+#include <sstream>
+#include <vector>
+
+#include "io/atomic_file.h"
+#include "io/jpeg_codec.h"
+#include "io/tile_job_runner.h"
+#include "io/tile_pixels.h"
+
+namespace soffit {
+namespace {
+
+// Classic TIFF addresses 4 GiB; keep a margin for directories and the last tile's overrun.
+constexpr int64_t kClassicTiffLimit = (int64_t{1} << 32) - (int64_t{64} << 20);
+
+struct SpoolEntry {
+  uint64_t offset = 0;
+  uint32_t size = 0;
+};
+
+struct LevelState {
+  int64_t width = 0;
+  int64_t height = 0;
+  int64_t tiles_x = 0;
+  int64_t tiles_y = 0;
+  int64_t rows_announced = 0;
+  int64_t tile_rows_queued = 0;
+  std::vector<SpoolEntry> spool;  // reduced levels: where each tile's bytes wait
+};
+
+int StoredChannels(const PyramidInfo& info, TiffCompression c) {
+  const bool has_alpha = info.channels == 2 || info.channels == 4;
+  return c == TiffCompression::kJpeg && has_alpha ? info.channels - 1 : info.channels;
+}
+
+int CompressionTag(TiffCompression c) {
+  switch (c) {
+    case TiffCompression::kJpeg:
+      return COMPRESSION_JPEG;
+    case TiffCompression::kDeflate:
+      return COMPRESSION_ADOBE_DEFLATE;
+    case TiffCompression::kZstd:
+      return COMPRESSION_ZSTD;
+    case TiffCompression::kNone:
+      return COMPRESSION_NONE;
+  }
+  return COMPRESSION_NONE;
+}
+
+const char* OmePixelType(SampleType t) {
+  return t == SampleType::kUint8 ? "uint8" : t == SampleType::kUint16 ? "uint16" : "float";
+}
+
+std::string XmlEscaped(const std::string& text) {
+  std::string out;
+  for (const char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+Status WriteAll(int fd, const uint8_t* data, size_t size, uint64_t offset) {
+  while (size > 0) {
+    const ssize_t n = ::pwrite(fd, data, size, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return Status::IoError(std::strerror(n < 0 ? errno : ENOSPC));
+    data += n;
+    size -= static_cast<size_t>(n);
+    offset += static_cast<uint64_t>(n);
+  }
+  return Status::Ok();
+}
+
+Status ReadAll(int fd, uint8_t* data, size_t size, uint64_t offset) {
+  while (size > 0) {
+    const ssize_t n = ::pread(fd, data, size, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return Status::IoError(n < 0 ? std::strerror(errno) : "unexpected end of file");
+    data += n;
+    size -= static_cast<size_t>(n);
+    offset += static_cast<uint64_t>(n);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status TiffPyramidOptions::Check() const {
+  const std::string where = "TIFF pyramid options: ";
+  if (tile_size < 16 || tile_size > 4096 || tile_size % 16 != 0) {
+    return Status::Invalid(where + "tile_size: must be a multiple of 16 in [16, 4096], got " +
+                           std::to_string(tile_size));
+  }
+  if (jpeg_quality < 1 || jpeg_quality > 100) {
+    return Status::Invalid(where + "jpeg_quality: must be in [1, 100], got " +
+                           std::to_string(jpeg_quality));
+  }
+  if (deflate_level < 1 || deflate_level > 12) {
+    return Status::Invalid(where + "deflate_level: must be in [1, 12], got " +
+                           std::to_string(deflate_level));
+  }
+  if (zstd_level < 1 || zstd_level > 22) {
+    return Status::Invalid(where + "zstd_level: must be in [1, 22], got " +
+                           std::to_string(zstd_level));
+  }
+  if (tokens < 0) return Status::Invalid(where + "tokens: must be >= 0 (0: automatic)");
+  if (max_queued_tiles < 1) return Status::Invalid(where + "max_queued_tiles: must be >= 1");
+  return Status::Ok();
+}
+
+int TiffPyramidWriter::LevelsToWrite(const PyramidInfo& info, int tile_size) {
+  int n = 1;
+  while (n < info.level_count() &&
+         (info.level_width(n - 1) > tile_size || info.level_height(n - 1) > tile_size)) {
+    ++n;
+  }
+  return n;
+}
+
+int64_t TiffPyramidWriter::EstimateBytes(const PyramidInfo& info,
+                                         const TiffPyramidOptions& options) {
+  const int64_t ts = options.tile_size;
+  const int64_t pixel_bytes =
+      StoredChannels(info, options.compression) * int64_t{BytesPerSample(info.sample)};
+  const int n = LevelsToWrite(info, options.tile_size);
+  int64_t raw = 0;
+  int64_t tiles = 0;
+  for (int level = 0; level < n; ++level) {
+    const int64_t t =
+        ((info.level_width(level) + ts - 1) / ts) * ((info.level_height(level) + ts - 1) / ts);
+    tiles += t;
+    raw += t * ts * ts * pixel_bytes;
+  }
+  // JPEG's worst case is noise. Measured with libjpeg-turbo on uniform noise tiles, the
+  // stream is 0.25 (RGB, 4:2:0) / 0.67 (grey) of the raw bytes at quality 85, 0.30 / 0.79 at
+  // 90, 0.66 / 1.58 at 100; the factors below bound those with a margin. Lossless codecs can
+  // exceed the raw size slightly on incompressible data.
+  int64_t data = raw + raw / 100;
+  if (options.compression == TiffCompression::kJpeg) {
+    const bool grey = StoredChannels(info, options.compression) == 1;
+    const double factor = options.jpeg_quality <= 90 ? (grey ? 0.9 : 0.4) : (grey ? 1.7 : 0.75);
+    data = static_cast<int64_t>(static_cast<double>(raw) * factor);
+  }
+  return data + tiles * 16 + n * 4096 + 65536;
+}
+
+class TiffPyramidWriter::Impl final : public TileJobHandler {
+ public:
+  Impl(std::filesystem::path path, TiffPyramidOptions options)
+      : path_(std::move(path)), options_(options) {}
+
+  ~Impl() override {
+    runner_.reset();  // joins the worker before the file and buffers go
+    if (tif_ != nullptr) TIFFClose(tif_);
+    if (spool_fd_ >= 0) ::close(spool_fd_);
+    // file_ (an uncommitted AtomicFile) removes the temporary.
+  }
+
+  Status Begin(const PyramidInfo& info, const LevelReader& reader);
+  Status RowsReady(int level, int64_t rows);
+  Status Finish();
+
+  Status EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) override;
+  Status WriteTile(const TileJob& job, const std::vector<uint8_t>& encoded) override;
+
+  static int OnTiffError(TIFF*, void* user_data, const char* module, const char* fmt, va_list ap) {
+    auto* self = static_cast<Impl*>(user_data);
+    char buffer[1024];
+    std::vsnprintf(buffer, sizeof(buffer), fmt, ap);
+    std::lock_guard<std::mutex> lock(self->tiff_error_mu_);
+    if (self->tiff_error_.empty()) self->tiff_error_ = std::string(module) + ": " + buffer;
+    return 1;  // handled: keep libtiff's global handler (stderr) quiet
+  }
+
+  // Warnings (e.g. about tags a reader may not know) are no failure; a library stays quiet.
+  static int OnTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
+
+  const std::filesystem::path& path() const { return path_; }
+  bool bigtiff() const { return bigtiff_; }
+  int levels() const { return static_cast<int>(levels_.size()); }
+
+ private:
+  struct Scratch {
+    std::unique_ptr<TiffTileEncoder> encoder;
+    std::vector<uint8_t> read;
+    std::vector<uint8_t> tile;
+  };
+
+  Status TiffFailure(const std::string& what) {
+    std::lock_guard<std::mutex> lock(tiff_error_mu_);
+    std::string message = path_.string() + ": " + what;
+    if (!tiff_error_.empty()) message += " (libtiff: " + tiff_error_ + ")";
+    if (!bigtiff_ && tiff_error_.find("Maximum TIFF file size") != std::string::npos) {
+      message += "; write BigTIFF (bigtiff = always)";
+    }
+    return Status::IoError(message);
+  }
+  Status SetDirectoryTags(int level);
+  std::string OmeXml() const;
+  Status CopySpooledLevel(int level);
+
+  const std::filesystem::path path_;
+  const TiffPyramidOptions options_;
+  PyramidInfo info_;
+  const LevelReader* reader_ = nullptr;
+  TiffTileFormat format_;
+  bool flatten_alpha_ = false;
+  bool bigtiff_ = false;
+  bool begun_ = false;
+  bool finished_ = false;
+  std::vector<LevelState> levels_;
+  std::vector<uint8_t> jpeg_tables_;
+
+  std::unique_ptr<AtomicFile> file_;
+  TIFF* tif_ = nullptr;
+  int spool_fd_ = -1;
+  uint64_t spool_end_ = 0;  // touched by WriteTile (serial) and Finish (after Drain)
+  std::mutex tiff_error_mu_;
+  std::string tiff_error_;
+
+  tbb::enumerable_thread_specific<Scratch> scratch_;
+  std::unique_ptr<TileJobRunner> runner_;
+};
+
+Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader) {
+  const std::string where = path_.string() + ": ";
+  if (begun_) return Status::Internal(where + "Begin() called twice");
+  begun_ = true;
+  SOFFIT_RETURN_IF_ERROR(options_.Check());
+  if (info.width < 1 || info.height < 1 ||
+      std::max(info.width, info.height) > std::numeric_limits<uint32_t>::max()) {
+    return Status::Invalid(where + "size: TIFF needs 1 to 2^32-1 pixels a side, got " +
+                           std::to_string(info.width) + "x" + std::to_string(info.height));
+  }
+  if (info.channels < 1 || info.channels > 4) {
+    return Status::Invalid(where + "channels: must be 1 to 4, got " +
+                           std::to_string(info.channels));
+  }
+  if (options_.compression == TiffCompression::kJpeg && info.sample != SampleType::kUint8) {
+    return Status::Invalid(where +
+                           "compression: JPEG stores 8-bit samples only; use deflate, "
+                           "zstd or none for 16-bit or float images");
+  }
+  info_ = info;
+  reader_ = &reader;
+
+  format_.compression = options_.compression;
+  format_.tile_size = options_.tile_size;
+  format_.channels = StoredChannels(info, options_.compression);
+  format_.bytes_per_sample = BytesPerSample(info.sample);
+  format_.predictor = options_.predictor && info.sample != SampleType::kFloat32 &&
+                      (options_.compression == TiffCompression::kDeflate ||
+                       options_.compression == TiffCompression::kZstd);
+  format_.level = options_.compression == TiffCompression::kJpeg      ? options_.jpeg_quality
+                  : options_.compression == TiffCompression::kDeflate ? options_.deflate_level
+                                                                      : options_.zstd_level;
+  flatten_alpha_ = format_.channels != info.channels;
+
+  const int64_t ts = options_.tile_size;
+  levels_.resize(static_cast<size_t>(LevelsToWrite(info, options_.tile_size)));
+  for (size_t k = 0; k < levels_.size(); ++k) {
+    LevelState& l = levels_[k];
+    l.width = info.level_width(static_cast<int>(k));
+    l.height = info.level_height(static_cast<int>(k));
+    l.tiles_x = (l.width + ts - 1) / ts;
+    l.tiles_y = (l.height + ts - 1) / ts;
+    if (k > 0) l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
+  }
+
+  switch (options_.bigtiff) {
+    case TiffPyramidOptions::BigTiff::kAlways:
+      bigtiff_ = true;
+      break;
+    case TiffPyramidOptions::BigTiff::kNever:
+      bigtiff_ = false;
+      break;
+    case TiffPyramidOptions::BigTiff::kAuto:
+      bigtiff_ = EstimateBytes(info, options_) > kClassicTiffLimit;
+      break;
+  }
+
+  if (options_.compression == TiffCompression::kJpeg) {
+    Result<std::vector<uint8_t>> tables =
+        JpegEncoder::TablesStream(options_.jpeg_quality, format_.channels);
+    if (!tables.ok()) return Status::Internal(where + tables.status().message());
+    jpeg_tables_ = std::move(tables).value();
+  }
+
+  file_ = std::make_unique<AtomicFile>(path_);
+  TIFFOpenOptions* open_options = TIFFOpenOptionsAlloc();
+  TIFFOpenOptionsSetErrorHandlerExtR(open_options, &Impl::OnTiffError, this);
+  TIFFOpenOptionsSetWarningHandlerExtR(open_options, &Impl::OnTiffWarning, nullptr);
+  tif_ = TIFFOpenExt(file_->temp_path().c_str(), bigtiff_ ? "w8" : "w", open_options);
+  TIFFOpenOptionsFree(open_options);
+  if (tif_ == nullptr) return TiffFailure("cannot create the output file");
+
+  if (levels_.size() > 1) {
+    // The spool is unlinked at once: it vanishes with the process whatever happens.
+    const std::string spool_path = file_->temp_path().string() + ".levels";
+    spool_fd_ = ::open(spool_path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+    if (spool_fd_ < 0) {
+      return Status::IoError(where + "cannot create the level spool " + spool_path + ": " +
+                             std::strerror(errno));
+    }
+    ::unlink(spool_path.c_str());
+  }
+  SOFFIT_RETURN_IF_ERROR(SetDirectoryTags(0));
+
+  const int tokens =
+      options_.tokens > 0 ? options_.tokens : 2 * std::max(1, tbb::info::default_concurrency());
+  runner_ = std::make_unique<TileJobRunner>(this, tokens, options_.max_queued_tiles);
+  return Status::Ok();
+}
+
+Status TiffPyramidWriter::Impl::SetDirectoryTags(int level) {
+  const LevelState& l = levels_[static_cast<size_t>(level)];
+  TIFF* t = tif_;
+  bool ok = true;
+  auto set = [&ok](int result) { ok = ok && result == 1; };
+  const bool jpeg = options_.compression == TiffCompression::kJpeg;
+  const int channels = format_.channels;
+
+  set(TIFFSetField(t, TIFFTAG_SUBFILETYPE, level > 0 ? uint32_t{FILETYPE_REDUCEDIMAGE} : 0u));
+  set(TIFFSetField(t, TIFFTAG_IMAGEWIDTH, static_cast<uint32_t>(l.width)));
+  set(TIFFSetField(t, TIFFTAG_IMAGELENGTH, static_cast<uint32_t>(l.height)));
+  set(TIFFSetField(t, TIFFTAG_TILEWIDTH, static_cast<uint32_t>(options_.tile_size)));
+  set(TIFFSetField(t, TIFFTAG_TILELENGTH, static_cast<uint32_t>(options_.tile_size)));
+  set(TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 8 * format_.bytes_per_sample));
+  set(TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, channels));
+  set(TIFFSetField(t, TIFFTAG_SAMPLEFORMAT,
+                   info_.sample == SampleType::kFloat32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT));
+  set(TIFFSetField(t, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG));
+  // The codec first: libtiff's JPEG codec intercepts Photometric.
+  set(TIFFSetField(t, TIFFTAG_COMPRESSION, CompressionTag(options_.compression)));
+  if (jpeg && channels == 3) {
+    set(TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_YCBCR));
+    set(TIFFSetField(t, TIFFTAG_YCBCRSUBSAMPLING, 2, 2));
+    float reference_black_white[6] = {0.f, 255.f, 128.f, 255.f, 128.f, 255.f};
+    set(TIFFSetField(t, TIFFTAG_REFERENCEBLACKWHITE, reference_black_white));
+  } else {
+    set(TIFFSetField(t, TIFFTAG_PHOTOMETRIC,
+                     channels >= 3 ? PHOTOMETRIC_RGB : PHOTOMETRIC_MINISBLACK));
+  }
+  if (jpeg) {
+    set(TIFFSetField(t, TIFFTAG_JPEGTABLES, static_cast<uint32_t>(jpeg_tables_.size()),
+                     jpeg_tables_.data()));
+  }
+  if (format_.predictor) set(TIFFSetField(t, TIFFTAG_PREDICTOR, PREDICTOR_HORIZONTAL));
+  if (channels == 2 || channels == 4) {
+    uint16_t extra = EXTRASAMPLE_UNASSALPHA;
+    set(TIFFSetField(t, TIFFTAG_EXTRASAMPLES, 1, &extra));
+  }
+  if (info_.mm_per_pixel > 0) {
+    // Pixels per centimetre: 10 mm / (mm per pixel), and each level's pixels are twice as big.
+    const double per_cm = 10.0 / info_.mm_per_pixel / static_cast<double>(int64_t{1} << level);
+    set(TIFFSetField(t, TIFFTAG_RESOLUTIONUNIT, RESUNIT_CENTIMETER));
+    set(TIFFSetField(t, TIFFTAG_XRESOLUTION, per_cm));
+    set(TIFFSetField(t, TIFFTAG_YRESOLUTION, per_cm));
+  }
+  set(TIFFSetField(t, TIFFTAG_SOFTWARE, "soffit"));
+  if (level == 0 && options_.layout == TiffPyramidOptions::Layout::kSubIfd) {
+    if (levels_.size() > 1) {
+      // Placeholders: libtiff fills in the offsets as the next directories are written.
+      std::vector<uint64_t> offsets(levels_.size() - 1, 0);
+      set(TIFFSetField(t, TIFFTAG_SUBIFD, static_cast<int>(offsets.size()), offsets.data()));
+    }
+    if (options_.ome_xml) set(TIFFSetField(t, TIFFTAG_IMAGEDESCRIPTION, OmeXml().c_str()));
+  }
+  if (!ok) return TiffFailure("cannot set the tags of level " + std::to_string(level));
+  return Status::Ok();
+}
+
+std::string TiffPyramidWriter::Impl::OmeXml() const {
+  std::ostringstream xml;
+  xml.precision(17);
+  xml << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>"
+      << "<OME xmlns=\"http://www.openmicroscopy.org/Schemas/OME/2016-06\""
+      << " xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\""
+      << " xsi:schemaLocation=\"http://www.openmicroscopy.org/Schemas/OME/2016-06"
+      << " http://www.openmicroscopy.org/Schemas/OME/2016-06/ome.xsd\" Creator=\"soffit\">"
+      << "<Image ID=\"Image:0\" Name=\"" << XmlEscaped(path_.stem().string()) << "\">"
+      << "<Pixels ID=\"Pixels:0\" DimensionOrder=\"XYCZT\" Type=\"" << OmePixelType(info_.sample)
+      << "\" SizeX=\"" << info_.width << "\" SizeY=\"" << info_.height << "\" SizeC=\""
+      << format_.channels << "\" SizeZ=\"1\" SizeT=\"1\" Interleaved=\"true\"";
+  if (info_.mm_per_pixel > 0) {
+    xml << " PhysicalSizeX=\"" << info_.mm_per_pixel << "\" PhysicalSizeXUnit=\"mm\""
+        << " PhysicalSizeY=\"" << info_.mm_per_pixel << "\" PhysicalSizeYUnit=\"mm\"";
+  }
+  xml << "><Channel ID=\"Channel:0:0\" SamplesPerPixel=\"" << format_.channels << "\"/>"
+      << "<TiffData IFD=\"0\" PlaneCount=\"1\"/></Pixels></Image></OME>";
+  return xml.str();
+}
+
+Status TiffPyramidWriter::Impl::RowsReady(int level, int64_t rows) {
+  const std::string where = path_.string() + ": ";
+  if (!begun_ || finished_ || runner_ == nullptr) {
+    return Status::Internal(where + "RowsReady() outside Begin()..Finish()");
+  }
+  if (level < 0 || level >= info_.level_count()) {
+    return Status::Internal(where + "RowsReady(): no level " + std::to_string(level));
+  }
+  if (level >= levels()) return Status::Ok();  // below the one-tile level: not stored
+  LevelState& l = levels_[static_cast<size_t>(level)];
+  if (rows <= l.rows_announced || rows > l.height) {
+    return Status::Internal(where + "RowsReady(): level " + std::to_string(level) + " rows " +
+                            std::to_string(rows) + " after " + std::to_string(l.rows_announced) +
+                            " of " + std::to_string(l.height));
+  }
+  l.rows_announced = rows;
+  const int64_t ready = rows == l.height ? l.tiles_y : rows / options_.tile_size;
+  std::vector<TileJob> jobs;
+  jobs.reserve(static_cast<size_t>((ready - l.tile_rows_queued) * l.tiles_x));
+  for (; l.tile_rows_queued < ready; ++l.tile_rows_queued) {
+    for (int64_t col = 0; col < l.tiles_x; ++col) jobs.push_back({level, col, l.tile_rows_queued});
+  }
+  return runner_->Submit(jobs);
+}
+
+Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
+  const LevelState& l = levels_[static_cast<size_t>(job.level)];
+  const int ts = options_.tile_size;
+  const int64_t x = job.col * ts;
+  const int64_t y = job.row * ts;
+  const int w = static_cast<int>(std::min<int64_t>(ts, l.width - x));
+  const int h = static_cast<int>(std::min<int64_t>(ts, l.height - y));
+  Scratch& s = scratch_.local();
+  if (s.encoder == nullptr) s.encoder = std::make_unique<TiffTileEncoder>(format_);
+  s.tile.resize(static_cast<size_t>(format_.tile_bytes()));
+  const bool whole = w == ts && h == ts && !flatten_alpha_;
+  uint8_t* target = s.tile.data();
+  if (!whole) {
+    s.read.resize(static_cast<size_t>(int64_t{w} * h * info_.bytes_per_pixel()));
+    target = s.read.data();
+  }
+  Status read = reader_->Read(job.level, x, y, w, h, target);
+  if (!read.ok()) {
+    return Status(read.code(), path_.string() + ": reading level " + std::to_string(job.level) +
+                                   ": " + read.message());
+  }
+  if (!whole) {
+    if (flatten_alpha_) {
+      FlattenAlpha(s.read.data(), int64_t{w} * h, info_.channels, options_.background,
+                   s.read.data());
+    }
+    PadTile(s.read.data(), w, h, format_.channels * format_.bytes_per_sample, ts, ts,
+            s.tile.data());
+  }
+  Status status = s.encoder->Encode(s.tile.data(), encoded);
+  if (!status.ok()) return Status(status.code(), path_.string() + ": " + status.message());
+  return Status::Ok();
+}
+
+Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<uint8_t>& encoded) {
+  LevelState& l = levels_[static_cast<size_t>(job.level)];
+  const int64_t index = job.row * l.tiles_x + job.col;
+  if (job.level == 0) {
+    const tmsize_t size = static_cast<tmsize_t>(encoded.size());
+    if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(index), const_cast<uint8_t*>(encoded.data()),
+                         size) != size) {
+      return TiffFailure("cannot write a level-0 tile");
+    }
+    return Status::Ok();
+  }
+  Status status = WriteAll(spool_fd_, encoded.data(), encoded.size(), spool_end_);
+  if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
+  l.spool[static_cast<size_t>(index)] = {spool_end_, static_cast<uint32_t>(encoded.size())};
+  spool_end_ += encoded.size();
+  return Status::Ok();
+}
+
+Status TiffPyramidWriter::Impl::CopySpooledLevel(int level) {
+  SOFFIT_RETURN_IF_ERROR(SetDirectoryTags(level));
+  const LevelState& l = levels_[static_cast<size_t>(level)];
+  std::vector<uint8_t> buffer;
+  for (size_t i = 0; i < l.spool.size(); ++i) {
+    const SpoolEntry& e = l.spool[i];
+    buffer.resize(e.size);
+    Status status = ReadAll(spool_fd_, buffer.data(), e.size, e.offset);
+    if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
+    if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(i), buffer.data(),
+                         static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
+      return TiffFailure("cannot write a tile of level " + std::to_string(level));
+    }
+  }
+  if (!TIFFWriteDirectory(tif_)) {
+    return TiffFailure("cannot write the directory of level " + std::to_string(level));
+  }
+  return Status::Ok();
+}
+
+Status TiffPyramidWriter::Impl::Finish() {
+  const std::string where = path_.string() + ": ";
+  if (!begun_ || finished_ || runner_ == nullptr) {
+    return Status::Internal(where + "Finish() outside Begin()..Finish()");
+  }
+  finished_ = true;
+  for (size_t k = 0; k < levels_.size(); ++k) {
+    if (levels_[k].rows_announced != levels_[k].height) {
+      return Status::Internal(where + "Finish() before level " + std::to_string(k) +
+                              " was complete");
+    }
+  }
+  SOFFIT_RETURN_IF_ERROR(runner_->Drain());
+  runner_.reset();
+  if (!TIFFWriteDirectory(tif_)) return TiffFailure("cannot write the directory of level 0");
+  for (int level = 1; level < levels(); ++level) SOFFIT_RETURN_IF_ERROR(CopySpooledLevel(level));
+  TIFFClose(tif_);
+  tif_ = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(tiff_error_mu_);
+    if (!tiff_error_.empty()) {
+      return Status::IoError(where + "closing the file: libtiff: " + tiff_error_);
+    }
+  }
+  if (spool_fd_ >= 0) {
+    ::close(spool_fd_);
+    spool_fd_ = -1;
+  }
+  return file_->Commit();
+}
+
+TiffPyramidWriter::TiffPyramidWriter(std::filesystem::path path, TiffPyramidOptions options)
+    : impl_(std::make_unique<Impl>(std::move(path), options)) {}
+
+TiffPyramidWriter::~TiffPyramidWriter() = default;
+
+Status TiffPyramidWriter::Begin(const PyramidInfo& info, const LevelReader& reader) {
+  return impl_->Begin(info, reader);
+}
+
+Status TiffPyramidWriter::RowsReady(int level, int64_t rows) {
+  return impl_->RowsReady(level, rows);
+}
+
+Status TiffPyramidWriter::Finish() { return impl_->Finish(); }
+
+std::string TiffPyramidWriter::name() const { return impl_->path().string(); }
+
+bool TiffPyramidWriter::is_bigtiff() const { return impl_->bigtiff(); }
+
+int TiffPyramidWriter::levels() const { return impl_->levels(); }
+
+}  // namespace soffit

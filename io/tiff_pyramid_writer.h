@@ -1,0 +1,107 @@
+// TiffPyramidWriter: a PyramidSink that writes a tiled, pyramidal (Big)TIFF with libtiff.
+//
+// Output: level 0 and its reductions, down to and including the first level that fits in one
+// tile, as tiled directories of the same tile size. Two layouts:
+//   - kChain (default): every level is a top-level IFD; reduced levels carry
+//     NewSubfileType = FILETYPE_REDUCEDIMAGE. GDAL lists them as overviews, OpenSlide's
+//     generic-tiff reader and vips (page=N) as levels.
+//   - kSubIfd: level 0 is the only top-level IFD and the reduced levels are its SubIFDs (also
+//     FILETYPE_REDUCEDIMAGE), as OME-TIFF, Bio-Formats / QuPath and tifffile read pyramids;
+//     level 0 then carries a minimal OME-XML ImageDescription (option `ome_xml`).
+// Compression: JPEG (default, quality 85; RGB as YCbCr 4:2:0, grey as grey; 8-bit only),
+// deflate or zstd (horizontal predictor for integer samples), or none. Alpha (2 or 4
+// channels) is kept as an unassociated ExtraSample for lossless compressions; JPEG has no
+// alpha, so it is flattened onto `background` (no-data becomes the background colour).
+// Resolution: with mm_per_pixel > 0, ResolutionUnit = centimetre and X/YResolution =
+// 10 / mm_per_pixel pixels per cm at level 0, halved at each level.
+// BigTIFF: kAuto switches to BigTIFF when a conservative size estimate (EstimateBytes) could
+// pass 4 GiB; kAlways / kNever force it.
+//
+// How it streams: tiles are encoded on TBB threads in the background as soon as their rows
+// are announced (RowsReady returns at once, see tile_job_runner.h), so encoding overlaps the
+// pyramid computation. Level 0's tiles go straight into the output file, in order; the
+// reduced levels, produced interleaved with level 0, go to an unlinked spool file of
+// compressed tiles next to the output. Finish() writes level 0's directory and then copies
+// each reduced level's compressed tiles into its own directory (TIFFWriteRawTile), so no
+// tile is ever encoded or decoded twice. Everything is written under a temporary name
+// (AtomicFile) and renamed at the end of Finish(); a failed or abandoned writer removes it.
+//
+// Contract: the PyramidSink call order (io/pyramid_sink.h). Calls come from one thread at a
+// time; the writer runs threads of its own, and reads the LevelReader from them (until
+// Finish() returns). Errors from the reader, the encoder or the disk are reported by the
+// RowsReady() or Finish() call that follows them.
+// Memory: about tokens x 2 tiles of buffers, plus 12-16 bytes of index per tile; no level is
+// ever held. Disk: the spool holds the reduced levels' compressed tiles (about a third of the
+// output) until Finish().
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "io/pyramid_sink.h"
+#include "io/status.h"
+#include "io/tiff_tile_encoder.h"
+
+namespace soffit {
+
+struct TiffPyramidOptions {
+  enum class Layout { kChain, kSubIfd };
+  enum class BigTiff { kAuto, kAlways, kNever };
+
+  Layout layout = Layout::kChain;
+  TiffCompression compression = TiffCompression::kJpeg;
+  int tile_size = 256;    // 256 or 512 usual; any multiple of 16 in [16, 4096]
+  int jpeg_quality = 85;  // 1..100
+  int deflate_level = 6;  // 1..12 (libdeflate's scale; 6 is zlib's default)
+  int zstd_level = 9;     // 1..22 (9 as libtiff and GDAL default to)
+  bool predictor = true;  // horizontal differencing for deflate/zstd on 8/16-bit samples
+  BigTiff bigtiff = BigTiff::kAuto;
+  // Colour that no-data (alpha 0) becomes when alpha cannot be stored (JPEG); partially
+  // transparent pixels are blended onto it. Grey images use background[0].
+  std::array<uint8_t, 3> background = {0, 0, 0};
+  bool ome_xml = true;  // kSubIfd only: an OME-XML ImageDescription on level 0
+  // Tiles in flight in the encoding pipeline (each costs about two tile buffers); 0 means
+  // twice TBB's default concurrency.
+  int tokens = 0;
+  // How many announced tiles may wait for encoding before RowsReady() blocks.
+  int64_t max_queued_tiles = 4096;
+
+  // Checks the fields that do not depend on the image; Begin() checks the rest.
+  Status Check() const;
+};
+
+class TiffPyramidWriter final : public PyramidSink {
+ public:
+  // Writes `path` (its folder must exist). Nothing touches the disk before Begin().
+  explicit TiffPyramidWriter(std::filesystem::path path, TiffPyramidOptions options = {});
+  ~TiffPyramidWriter() override;  // an unfinished writer removes its temporary files
+  TiffPyramidWriter(const TiffPyramidWriter&) = delete;
+  TiffPyramidWriter& operator=(const TiffPyramidWriter&) = delete;
+
+  Status Begin(const PyramidInfo& info, const LevelReader& reader) override;
+  Status RowsReady(int level, int64_t rows) override;
+  Status Finish() override;
+  std::string name() const override;
+
+  // Levels written for this image and tile size: 0..n-1, where n-1 is the first level whose
+  // width and height are both <= tile_size.
+  static int LevelsToWrite(const PyramidInfo& info, int tile_size);
+  // A bound on the output size, for the BigTIFF decision: uncompressed tile bytes for
+  // none/deflate/zstd (plus 1% for incompressible data); for JPEG a fraction of them that
+  // bounds JPEG of pure noise (RGB 0.4, grey 0.9 up to quality 90; 0.75 and 1.7 above);
+  // plus the directories and tile index.
+  static int64_t EstimateBytes(const PyramidInfo& info, const TiffPyramidOptions& options);
+
+  // Valid after Begin().
+  bool is_bigtiff() const;
+  int levels() const;
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace soffit

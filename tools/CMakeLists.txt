@@ -1,0 +1,9 @@
+# tools: the `soffit` command line and the synthetic survey generator.
+soffit_library(soffit_tools
+  PUBLIC_DEPS soffit_engine
+  PRIVATE_DEPS CLI11::CLI11 TBB::tbb OpenImageIO::OpenImageIO)
+
+add_executable(soffit main.cpp)
+target_compile_options(soffit PRIVATE ${SOFFIT_WARNINGS})
+target_compile_definitions(soffit PRIVATE SOFFIT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(soffit PRIVATE soffit_tools CLI11::CLI11)

@@ -1,0 +1,15 @@
+// Registration of the subcommands. Each Add*Command adds one subcommand to `app`; when the
+// subcommand runs, it stores its process exit code in `*exit_code` (0 on success) or throws
+// soffit::StatusError.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace soffit {
+
+void AddSynthCommand(CLI::App& app, int* exit_code);
+void AddInfoCommand(CLI::App& app, int* exit_code);
+void AddMatchCommand(CLI::App& app, int* exit_code);
+void AddPyramidCommand(CLI::App& app, int* exit_code);
+
+}  // namespace soffit

@@ -1,0 +1,19 @@
+#include "tools/memory_plan.h"
+
+#include <algorithm>
+
+namespace soffit {
+
+MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
+  MemoryPlan p;
+  p.total = budget;
+  // Each thread holds a read buffer, a reduction's five pinned tiles and an encode buffer per
+  // writer: about 16 tiles a thread, counted here so the caches leave room for them.
+  p.scratch = int64_t{16} * std::max(threads, 1) * tile_bytes;
+  const int64_t rest = std::max<int64_t>(budget - kFixedOverheadBytes - p.scratch, 16 << 20);
+  p.image_cache = std::max<int64_t>(rest / 5, 8 << 20);
+  p.tile_cache = std::max<int64_t>(rest - p.image_cache, 8 << 20);
+  return p;
+}
+
+}  // namespace soffit

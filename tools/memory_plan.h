@@ -1,0 +1,29 @@
+// How a run's one `--memory` budget is divided between the stages' caches.
+//
+// Peak RSS = fixed overhead + the parts below, each bounded by its own cache. The fixed overhead
+// is dominated by Debian's OpenImageIO, which loads about 260 shared libraries (ffmpeg, GDAL,
+// OpenVDB, ...): `soffit --version` already has a peak RSS of about 134 MiB, 42 MiB of it
+// private (static initialisers, relocations) and the rest clean file-backed pages. With thread
+// stacks and allocator slack, kFixedOverheadBytes is what the plan sets aside for it.
+//   - source images: OpenImageIO's ImageCache (io/image_reader.h), a fifth of the rest;
+//   - pixels between stages: the TileCache (tiles/tile_cache.h), what remains after
+//   - per-thread scratch and the writers' encode buffers (a few tiles per thread).
+#pragma once
+
+#include <cstdint>
+
+namespace soffit {
+
+constexpr int64_t kFixedOverheadBytes = int64_t{144} << 20;
+
+struct MemoryPlan {
+  int64_t total = 0;
+  int64_t image_cache = 0;
+  int64_t tile_cache = 0;
+  int64_t scratch = 0;  // per-thread buffers and writer buffers, all threads together
+};
+
+// `tile_bytes` is one working tile; `threads` the worker count.
+MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads);
+
+}  // namespace soffit

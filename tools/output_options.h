@@ -1,0 +1,44 @@
+// The pyramid outputs every image-producing subcommand offers (pyramid, render, mosaic):
+// which formats, their compression and tiling, and the sinks that write them.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "io/pyramid_sink.h"
+
+namespace soffit {
+
+struct OutputOptions {
+  std::string formats = "tiff,dzi";   // comma-separated: tiff, dzi
+  int tile_size = 256;                // TIFF tiles
+  std::string compression = "jpeg";   // TIFF: jpeg, deflate, zstd, none
+  int quality = 85;                   // JPEG quality, TIFF and DZI
+  std::string tiff_layout = "chain";  // chain, subifd
+  std::string bigtiff = "auto";       // auto, yes, no
+  int dzi_tile_size = 254;
+  int dzi_overlap = 1;
+  std::string dzi_format = "jpeg";    // jpeg, png
+
+  bool tiff() const;
+  bool dzi() const;
+};
+
+void AddOutputOptions(CLI::App* cmd, OutputOptions* options);
+
+// Throws StatusError for an unknown format name.
+void CheckOutputOptions(const OutputOptions& options);
+
+// The output base path without a .tif/.tiff/.dzi extension, so "-o out", "-o out.tif" and
+// "-o out.dzi" all name out.tif and out.dzi.
+std::filesystem::path OutputBase(const std::filesystem::path& o);
+
+// One writer per requested format: BASE.tif and BASE.dzi (+ BASE_files/).
+std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path& base,
+                                                    const OutputOptions& options);
+
+}  // namespace soffit

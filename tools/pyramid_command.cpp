@@ -1,0 +1,180 @@
+// soffit pyramid IN -o OUT: any image OpenImageIO reads to a pyramidal TIFF and/or Deep Zoom,
+// streaming through the ImageCache and the tile cache in bounded memory.
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+#include <tbb/parallel_pipeline.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <vector>
+
+#include "io/byte_size.h"
+#include "io/image_reader.h"
+#include "io/progress.h"
+#include "tiles/pyramid_builder.h"
+#include "tiles/tile_cache.h"
+#include "tools/command_util.h"
+#include "tools/commands.h"
+#include "tools/memory_plan.h"
+#include "tools/output_options.h"
+
+namespace soffit {
+namespace {
+
+struct PyramidArgs {
+  std::string input;
+  std::string output;
+  std::string memory = "512MiB";
+  int threads = 0;
+  std::string scratch;
+  double mm_per_pixel = 0;
+  OutputOptions out;
+};
+
+// The pyramid's pixel layout for an input: up to RGBA, 16-bit kept where every output can
+// store it (not JPEG), anything else as 8-bit.
+PyramidInfo ChooseLayout(const ImageInfo& in, const OutputOptions& out, int* channel_end) {
+  PyramidInfo info;
+  info.width = in.width;
+  info.height = in.height;
+  if (in.channels >= 4 && in.alpha_channel == 3) info.channels = 4;
+  else if (in.channels >= 3) info.channels = 3;
+  else if (in.channels == 2 && in.alpha_channel == 1) info.channels = 2;
+  else info.channels = 1;
+  *channel_end = info.channels;
+  const bool lossless_tiff = !out.tiff() || out.compression != "jpeg";
+  const bool png_dzi = !out.dzi() || out.dzi_format == "png";
+  info.sample = in.sample == SampleType::kUint16 && lossless_tiff && png_dzi ? SampleType::kUint16
+                                                                            : SampleType::kUint8;
+  return info;
+}
+
+void RunPyramid(const PyramidArgs& a) {
+  CheckOutputOptions(a.out);
+  const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
+  const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+
+  const std::filesystem::path base = OutputBase(a.output);
+  std::error_code ec;
+  if (!base.parent_path().empty()) std::filesystem::create_directories(base.parent_path(), ec);
+  if (ec) {
+    throw StatusError(Status::IoError(base.parent_path().string() +
+                                      ": cannot create output folder: " + ec.message()));
+  }
+
+  // The image cache is sized before the tile size is known to the plan; a first plan with a
+  // typical tile gives it, and the tile cache gets the rest.
+  const int cache_tile = 256;
+  MemoryPlan plan = PlanMemory(budget, int64_t{cache_tile} * cache_tile * 4, threads);
+  ImageReader reader(ImageReaderOptions{plan.image_cache, cache_tile});
+  const ImageInfo in = ValueOrThrow(reader.Info(a.input));
+  int channel_end = 0;
+  PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
+  info.mm_per_pixel = a.mm_per_pixel;
+  const int64_t tile_bytes = int64_t{cache_tile} * cache_tile * info.bytes_per_pixel();
+  plan = PlanMemory(budget, tile_bytes, threads);
+  const int64_t minimum = PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads);
+  if (plan.tile_cache < minimum) {
+    throw StatusError(Status::Invalid("--memory: " + a.memory + " is too small for " +
+                                      std::to_string(threads) + " threads; give at least " +
+                                      FormatBytes(minimum + plan.image_cache + plan.scratch +
+                                                  kFixedOverheadBytes)));
+  }
+
+  TileCacheOptions cache_options;
+  cache_options.budget_bytes = plan.tile_cache;
+  cache_options.store.scratch_dir =
+      a.scratch.empty() ? base.parent_path() : std::filesystem::path(a.scratch);
+  if (cache_options.store.scratch_dir.empty()) cache_options.store.scratch_dir = ".";
+  cache_options.store.compression = TileCompression::kZstd;
+  std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
+
+  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out);
+  std::vector<PyramidSink*> sink_ptrs;
+  for (auto& s : sinks) sink_ptrs.push_back(s.get());
+
+  const auto start = std::chrono::steady_clock::now();
+  // Progress counts level-0 tiles: what the user waits on; reductions follow close behind.
+  const int64_t tiles_x = (info.width + cache_tile - 1) / cache_tile;
+  const int64_t tiles_y = (info.height + cache_tile - 1) / cache_tile;
+  Progress progress("pyramid", tiles_x * tiles_y, "tiles");
+  PyramidBuilderOptions builder_options;
+  builder_options.tile_size = cache_tile;
+  std::unique_ptr<PyramidBuilder> builder =
+      ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
+
+  // Raster order, so untiled inputs decode each band once; a fixed token count bounds the
+  // tiles in flight (and so the read buffers).
+  tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
+  int64_t next = 0;
+  const int64_t total = tiles_x * tiles_y;
+  tbb::parallel_pipeline(
+      static_cast<size_t>(2 * threads),
+      tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& fc) -> int64_t {
+                                        if (next >= total) {
+                                          fc.stop();
+                                          return 0;
+                                        }
+                                        return next++;
+                                      }) &
+          tbb::make_filter<int64_t, void>(tbb::filter_mode::parallel, [&](int64_t index) {
+            const int64_t tx = index % tiles_x, ty = index / tiles_x;
+            const int64_t x = tx * cache_tile, y = ty * cache_tile;
+            const int64_t w = std::min<int64_t>(cache_tile, info.width - x);
+            const int64_t h = std::min<int64_t>(cache_tile, info.height - y);
+            std::vector<uint8_t>& buf = buffers.local();
+            buf.resize(static_cast<size_t>(w * h * info.bytes_per_pixel()));
+            ThrowIfError(
+                reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample, buf.data()));
+            ThrowIfError(builder->AddTile(tx, ty, buf.data()));
+            progress.Advance();
+          }));
+  ThrowIfError(builder->Finish());
+  progress.Finish();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  const TileCacheStats stats = cache->stats();
+  std::printf("pyramid  %lld x %lld px, %d channel(s), %d levels, %.1f megapixels/s\n",
+              static_cast<long long>(info.width), static_cast<long long>(info.height),
+              info.channels, info.level_count(), info.width * info.height / 1e6 / seconds);
+  for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
+  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s\n",
+              FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
+              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+              FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
+              FormatBytes(static_cast<double>(plan.image_cache)).c_str());
+}
+
+}  // namespace
+
+void AddPyramidCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand(
+      "pyramid", "Turn any large image into a pyramidal TIFF and/or Deep Zoom, in bounded memory");
+  auto args = std::make_shared<PyramidArgs>();
+  cmd->add_option("IN", args->input, "Input image (TIFF, BigTIFF, JPEG, PNG, EXR, ...)")
+      ->required();
+  cmd->add_option("-o,--output", args->output, "Output base path: writes OUT.tif and/or OUT.dzi")
+      ->required();
+  cmd->add_option("--memory", args->memory, "Memory budget for the whole run, e.g. 256MiB, 2GiB")
+      ->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--scratch", args->scratch,
+                  "Folder for spilled tiles (default: the output's folder)");
+  cmd->add_option("--mm-per-pixel", args->mm_per_pixel,
+                  "Ground sample distance, written as TIFF resolution tags")
+      ->check(CLI::NonNegativeNumber);
+  AddOutputOptions(cmd, &args->out);
+  cmd->callback([args, exit_code] {
+    RunPyramid(*args);
+    *exit_code = 0;
+  });
+}
+
+}  // namespace soffit
