@@ -145,6 +145,9 @@ class DziWriter::Impl final : public TileJobHandler {
   }
 
   const std::filesystem::path& path() const { return path_; }
+  int64_t RowsConsumed(int level) const {
+    return begun_ && runner_ != nullptr ? runner_->rows_released(level) : 0;
+  }
 
  private:
   struct LevelState {
@@ -270,6 +273,15 @@ Status DziWriter::Impl::RowsReady(int level, int64_t rows) {
       if (r.y + r.h > rows) break;
       for (int64_t col = 0; col < cols; ++col) jobs.push_back({dzi_level, col, l.tile_rows_queued});
       ++l.tile_rows_queued;
+      // The row's last tile frees the rows above where the next tile row starts reading
+      // (overlap included). Only where one Deep Zoom level shows this pyramid level: the rare
+      // second 1x1 level keeps its pixel until Finish.
+      if (dzi_levels_[static_cast<size_t>(level)].size() == 1) {
+        jobs.back().release_level = level;
+        jobs.back().release_rows = l.tile_rows_queued < tile_rows
+                                       ? layout_->tile(dzi_level, 0, l.tile_rows_queued).y
+                                       : info_.level_height(level);
+      }
     }
   }
   return runner_->Submit(jobs);
@@ -361,5 +373,6 @@ Status DziWriter::RowsReady(int level, int64_t rows) { return impl_->RowsReady(l
 Status DziWriter::Finish() { return impl_->Finish(); }
 
 std::string DziWriter::name() const { return impl_->path().string(); }
+int64_t DziWriter::RowsConsumed(int level) const { return impl_->RowsConsumed(level); }
 
 }  // namespace soffit

@@ -114,6 +114,8 @@ class DziWriter final : public PyramidSink {
   Status RowsReady(int level, int64_t rows) override;
   Status Finish() override;
   std::string name() const override;
+  // Rows whose tiles are written.
+  int64_t RowsConsumed(int level) const override;
 
   // "DIR/NAME_files" for "DIR/NAME.dzi".
   static std::filesystem::path TilesFolder(const std::filesystem::path& dzi_path);

@@ -13,8 +13,11 @@
 //   each level having rows == that level's height; then Finish() once. After a failed call
 //   the builder calls nothing but the destructor, which must discard partial output.
 // Memory: a sink holds no level in memory; it reads the rectangles it needs through the
-// LevelReader, which stays valid from Begin() until Finish() returns, and every rectangle
-// whose rows have been announced stays readable for that whole time.
+// LevelReader, which stays valid from Begin() until Finish() returns. A rectangle whose rows
+// have been announced stays readable until the sink reports, through RowsConsumed(), that it
+// will read those rows no more; the builder then frees them (in memory and on scratch disk)
+// once every sink and the reduction to the next level are done with them. A sink that never
+// reports keeps every level readable until Finish(), at the cost of spilling them.
 #pragma once
 
 #include <cstdint>
@@ -60,6 +63,9 @@ class PyramidSink {
   virtual Status RowsReady(int level, int64_t rows) = 0;
   // Every level is complete: write what remains and move the output under its final name.
   virtual Status Finish() = 0;
+  // Rows [0, r) of `level` that this sink will never read again. Monotonic per level, cheap,
+  // callable from any thread at any time between Begin() and Finish().
+  virtual int64_t RowsConsumed(int level) const { return 0; }
   // For progress and logs, e.g. "out.tif".
   virtual std::string name() const = 0;
 };

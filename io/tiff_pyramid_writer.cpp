@@ -205,6 +205,11 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   static int OnTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
   const std::filesystem::path& path() const { return path_; }
+  int64_t RowsConsumed(int level) const {
+    if (!begun_ || runner_ == nullptr) return 0;
+    if (level >= levels()) return info_.level_height(level);
+    return runner_->rows_released(level);
+  }
   bool bigtiff() const { return bigtiff_; }
   int levels() const { return static_cast<int>(levels_.size()); }
 
@@ -441,6 +446,10 @@ Status TiffPyramidWriter::Impl::RowsReady(int level, int64_t rows) {
   jobs.reserve(static_cast<size_t>((ready - l.tile_rows_queued) * l.tiles_x));
   for (; l.tile_rows_queued < ready; ++l.tile_rows_queued) {
     for (int64_t col = 0; col < l.tiles_x; ++col) jobs.push_back({level, col, l.tile_rows_queued});
+    // The last tile of a row frees the row: no later tile reads above its bottom edge.
+    jobs.back().release_level = level;
+    jobs.back().release_rows =
+        std::min(l.height, (l.tile_rows_queued + 1) * int64_t{options_.tile_size});
   }
   return runner_->Submit(jobs);
 }
@@ -564,6 +573,7 @@ Status TiffPyramidWriter::RowsReady(int level, int64_t rows) {
 Status TiffPyramidWriter::Finish() { return impl_->Finish(); }
 
 std::string TiffPyramidWriter::name() const { return impl_->path().string(); }
+int64_t TiffPyramidWriter::RowsConsumed(int level) const { return impl_->RowsConsumed(level); }
 
 bool TiffPyramidWriter::is_bigtiff() const { return impl_->bigtiff(); }
 

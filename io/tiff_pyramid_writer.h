@@ -85,6 +85,9 @@ class TiffPyramidWriter final : public PyramidSink {
   Status RowsReady(int level, int64_t rows) override;
   Status Finish() override;
   std::string name() const override;
+  // Rows whose tiles are encoded (level 0 written, reduced levels spooled); levels past the
+  // last one written are never read.
+  int64_t RowsConsumed(int level) const override;
 
   // Levels written for this image and tile size: 0..n-1, where n-1 is the first level whose
   // width and height are both <= tile_size.

@@ -78,6 +78,11 @@ void TileJobRunner::Run() {
   }
 }
 
+int64_t TileJobRunner::rows_released(int pyramid_level) const {
+  if (pyramid_level < 0 || pyramid_level >= kMaxLevels) return 0;
+  return released_[static_cast<size_t>(pyramid_level)].load(std::memory_order_acquire);
+}
+
 Status TileJobRunner::RunBatch(const std::vector<TileJob>& batch) {
   size_t next = 0;
   Status first_error;               // written by the last stage only
@@ -110,6 +115,13 @@ Status TileJobRunner::RunBatch(const std::vector<TileJob>& batch) {
             if (!status.ok()) {
               first_error = status;
               failed = true;
+              return;
+            }
+            // In order: every earlier job has been read and written too.
+            const TileJob& job = slot->job;
+            if (job.release_level >= 0 && job.release_level < kMaxLevels) {
+              released_[static_cast<size_t>(job.release_level)].store(
+                  job.release_rows, std::memory_order_release);
             }
           }));
   return first_error;

@@ -21,6 +21,9 @@
 // small job records.
 #pragma once
 
+#include <array>
+#include <atomic>
+
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -37,6 +40,11 @@ struct TileJob {
   int level = 0;  // the writer's own level numbering
   int64_t col = 0;
   int64_t row = 0;
+  // Consumption, for the builder's memory (PyramidSink::RowsConsumed): once this job and every
+  // job submitted before it are done, rows [0, release_rows) of pyramid level
+  // `release_level` will not be read again. release_level < 0: the job releases nothing.
+  int release_level = -1;
+  int64_t release_rows = 0;
 };
 
 class TileJobHandler {
@@ -60,6 +68,10 @@ class TileJobRunner {
   Status Submit(std::span<const TileJob> jobs);
   // Waits until every submitted job is written (or one failed).
   Status Drain();
+  // The highest release_rows of `pyramid_level` among the jobs done so far (jobs finish in
+  // submission order). Thread safe.
+  int64_t rows_released(int pyramid_level) const;
+  static constexpr int kMaxLevels = 64;
 
  private:
   struct Slot {
@@ -80,6 +92,7 @@ class TileJobRunner {
   std::condition_variable work_cv_;   // jobs queued, or stopping
   std::condition_variable space_cv_;  // queue drained below max_queued_, batch done, or error
   std::deque<TileJob> queue_;
+  std::array<std::atomic<int64_t>, kMaxLevels> released_{};
   bool busy_ = false;  // a batch is running
   bool stop_ = false;
   Status error_;

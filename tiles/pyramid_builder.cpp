@@ -168,6 +168,34 @@ void PyramidBuilder::TileFinished(int level, int64_t tx, int64_t ty) {
     }
   }
   Deliver(/*blocking=*/false);
+  ReleaseConsumed();
+}
+
+void PyramidBuilder::ReleaseConsumed() {
+  std::unique_lock lock(release_mutex_, std::try_to_lock);
+  if (!lock.owns_lock() || failed_.load(std::memory_order_acquire)) return;
+  const int64_t ts = tile_size();
+  for (int k = 0; k < level_count(); ++k) {
+    Level& l = levels_[k];
+    int64_t limit = l.announced_rows.load(std::memory_order_acquire);
+    for (const PyramidSink* sink : sinks_) limit = std::min(limit, sink->RowsConsumed(k));
+    if (k + 1 < level_count()) {
+      // Tile row j of level k feeds tile row j / 2 of level k + 1: done once that is complete.
+      std::lock_guard frontier_lock(frontier_mutex_);
+      limit = std::min(limit, levels_[k + 1].frontier * 2 * ts);
+    }
+    const TiledCanvas& canvas = *l.canvas;
+    while (l.release_cursor_ty < canvas.tiles_y()) {
+      const int64_t row_end = std::min(canvas.height(), (l.release_cursor_ty + 1) * ts);
+      if (row_end > limit) break;
+      for (; l.release_cursor_tx < canvas.tiles_x(); ++l.release_cursor_tx) {
+        if (!cache_->Discard(canvas.KeyOf(l.release_cursor_tx, l.release_cursor_ty))) return;
+      }
+      l.release_cursor_tx = 0;
+      ++l.release_cursor_ty;
+      l.released_rows.store(row_end, std::memory_order_release);
+    }
+  }
 }
 
 void PyramidBuilder::RunReduction(int level, int64_t tx, int64_t ty) {
@@ -299,6 +327,13 @@ Status PyramidBuilder::Read(int level, int64_t x, int64_t y, int64_t w, int64_t 
                             std::to_string(level_count()));
   }
   const int64_t ready = levels_[level].announced_rows.load(std::memory_order_acquire);
+  const int64_t released = levels_[level].released_rows.load(std::memory_order_acquire);
+  if (y < released) {
+    return Status::Internal("pyramid: read of rows [" + std::to_string(y) + ", " +
+                            std::to_string(y + h) + ") of level " + std::to_string(level) +
+                            " after every sink reported them consumed (" +
+                            std::to_string(released) + " rows released)");
+  }
   if (y + h > ready) {
     return Status::Internal("pyramid: read of rows [" + std::to_string(y) + ", " +
                             std::to_string(y + h) + ") of level " + std::to_string(level) +

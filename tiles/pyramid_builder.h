@@ -122,6 +122,11 @@ class PyramidBuilder final : public LevelReader {
     int64_t frontier = 0;                 // tile rows complete from the top; frontier_mutex_
     std::atomic<int64_t> tiles_done{0};
     std::atomic<int64_t> announced_rows{0};
+    // Rows [0, released_rows) are freed (every sink consumed them and the next level's
+    // reductions are done with them). The tile-row cursor is guarded by release_mutex_.
+    std::atomic<int64_t> released_rows{0};
+    int64_t release_cursor_ty = 0;
+    int64_t release_cursor_tx = 0;
   };
   struct Announcement {
     int level;
@@ -140,6 +145,10 @@ class PyramidBuilder final : public LevelReader {
   void RunReduction(int level, int64_t tx, int64_t ty);
   Status Reduce(int level, int64_t tx, int64_t ty);
   void Deliver(bool blocking);
+  // Frees the tiles that every sink has consumed (PyramidSink::RowsConsumed) and the next
+  // level no longer needs, so levels neither fill the cache nor spill. Whoever wins a
+  // try-lock does it; a tile still pinned by a late reader is retried on the next call.
+  void ReleaseConsumed();
   void Fail(Status status);
   Status FirstError() const;
 
@@ -154,6 +163,7 @@ class PyramidBuilder final : public LevelReader {
   std::mutex frontier_mutex_;  // frontiers, row counts and the announcement queue
   std::vector<Announcement> queue_;
   std::mutex sink_mutex_;  // held while calling into sinks
+  std::mutex release_mutex_;
 
   std::atomic<bool> failed_{false};
   mutable std::mutex error_mutex_;

@@ -352,6 +352,33 @@ Result<TileHandle> TileCache::Acquire(TileKey key, TileAccess access) {
   return TileHandle(this, &e, e.pixels.get(), size, key, writes);
 }
 
+bool TileCache::Discard(TileKey key) {
+  const uint64_t packed = key.Pack();
+  Shard& shard = ShardFor(packed);
+  std::unique_ptr<Entry> gone;
+  {
+    std::lock_guard lock(shard.mutex);
+    auto it = shard.map.find(packed);
+    if (it != shard.map.end()) {
+      Entry& e = *it->second;
+      if (e.state == EntryState::kLoading || e.state == EntryState::kSpilling ||
+          e.pins.load(std::memory_order_acquire) > 0) {
+        return false;
+      }
+      gone = std::move(it->second);
+      shard.map.erase(it);
+    }
+    // Under the shard lock, so no load of this key can read the copy while it is forgotten.
+    store_->Remove(key);
+  }
+  // The clock ring keeps the key until the hand meets it and finds no tile (a stale slot).
+  if (gone && gone->pixels) {
+    AddHeld(-gone->size);
+    tiles_held_.fetch_sub(1, std::memory_order_relaxed);
+  }
+  return true;
+}
+
 Status TileCache::Fill(const Layer& layer, TileKey key, std::span<std::byte> pixels) {
   CounterStripe& counters = Counters();
   Result<bool> stored = store_->Read(key, pixels);
@@ -429,7 +456,7 @@ bool TileCache::PickVictim(Victim* victim) {
     std::lock_guard lock(shard.mutex);
     auto it = shard.map.find(packed);
     if (it == shard.map.end() || it->second->state == EntryState::kFailed) {
-      remove_slot();  // stale: its layer was dropped
+      remove_slot();  // stale: its layer was dropped or the tile discarded
       continue;
     }
     Entry& e = *it->second;

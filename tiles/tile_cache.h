@@ -169,6 +169,14 @@ class TileCache {
   // or the store's Status, or kInternal for a key of an unregistered layer.
   Result<TileHandle> Acquire(TileKey key, TileAccess access);
 
+  // Ends the life of a tile nobody will read again: its pixels are freed without being written
+  // to the store, and a stored copy is forgotten, so a later Acquire starts it afresh (fill
+  // function or zeros). This is how a stage hands back memory and scratch disk as soon as it
+  // is done with a tile instead of letting eviction spill it. Returns false, changing nothing,
+  // when the tile is busy (pinned, loading or being spilled); true when it is gone (or was
+  // never there). Thread safe.
+  bool Discard(TileKey key);
+
   int64_t budget_bytes() const { return budget_; }
   int64_t bytes_held() const { return held_.load(std::memory_order_relaxed); }
   int64_t pinned_bytes() const { return pinned_.load(std::memory_order_relaxed); }

@@ -259,6 +259,16 @@ Status TileStore::Write(TileKey key, std::span<const std::byte> pixels) {
   return Status::Ok();
 }
 
+void TileStore::Remove(TileKey key) {
+  Layer& layer = LayerFor(key.layer);
+  std::lock_guard lock(layer.mutex);
+  auto it = layer.index.find(key.Pack());
+  if (it == layer.index.end()) return;
+  if (it->second.capacity > 0) layer.free_extents.emplace(it->second.capacity, it->second.offset);
+  layer.index.erase(it);
+  tiles_stored_.fetch_sub(1, std::memory_order_relaxed);
+}
+
 Result<bool> TileStore::Read(TileKey key, std::span<std::byte> out) const {
   Layer& layer = LayerFor(key.layer);
   Extent e;

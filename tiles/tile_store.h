@@ -82,6 +82,9 @@ class TileStore {
   // no copy of `key`. `out` must have the size the tile was written with.
   Result<bool> Read(TileKey key, std::span<std::byte> out) const;
   bool Contains(TileKey key) const;
+  // Forgets the stored copy of `key`, if any; its file space is reused by later writes.
+  // Must not overlap with a Write or Read of the same key.
+  void Remove(TileKey key);
   // Forgets every tile of `layer` and deletes its file. No call for that layer may overlap.
   Status RemoveLayer(uint32_t layer);
 

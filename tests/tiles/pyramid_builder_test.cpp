@@ -127,7 +127,10 @@ Raster MakeBase(const PyramidInfo& info, uint32_t seed) {
 // newly announced band of rows through the LevelReader.
 class RecordingSink : public PyramidSink {
  public:
-  explicit RecordingSink(int fail_at_rows_call = -1) : fail_at_(fail_at_rows_call) {}
+  // `consume`: report rows as consumed once read (they are read inside RowsReady), so the
+  // builder may free them; Finish then cannot re-read them.
+  explicit RecordingSink(int fail_at_rows_call = -1, bool consume = false)
+      : fail_at_(fail_at_rows_call), consume_(consume) {}
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader) override {
     Enter();
@@ -138,6 +141,7 @@ class RecordingSink : public PyramidSink {
       levels_.emplace_back(info.level_width(k), info.level_height(k), info.bytes_per_pixel());
     }
     announced_.assign(static_cast<size_t>(info.level_count()), 0);
+    consumed_ = std::vector<std::atomic<int64_t>>(static_cast<size_t>(info.level_count()));
     std::vector<std::byte> pixel(static_cast<size_t>(info.bytes_per_pixel()));
     EXPECT_FALSE(reader.Read(0, 0, 0, 1, 1, pixel.data()).ok()) << "read before announced";
     Leave();
@@ -165,6 +169,7 @@ class RecordingSink : public PyramidSink {
     Status read = reader_->Read(level, 0, before, r.w, rows - before, r.at(0, before));
     EXPECT_TRUE(read.ok()) << read.message();
     before = rows;
+    if (consume_) consumed_[static_cast<size_t>(level)].store(rows);
     Leave();
     if (rows_calls_ == fail_at_) {
       failed_ = true;
@@ -180,6 +185,7 @@ class RecordingSink : public PyramidSink {
     finished_ = true;
     for (size_t k = 0; k < levels_.size(); ++k) {
       EXPECT_EQ(announced_[k], levels_[k].h) << "level " << k << " incomplete";
+      if (consume_) continue;
       // Announced rows stay readable until Finish returns, however much was spilled since.
       Raster again(levels_[k].w, levels_[k].h, levels_[k].bpp);
       EXPECT_TRUE(reader_->Read(static_cast<int>(k), 0, 0, again.w, again.h, again.px.data()).ok());
@@ -190,6 +196,9 @@ class RecordingSink : public PyramidSink {
   }
 
   std::string name() const override { return "recording sink"; }
+  int64_t RowsConsumed(int level) const override {
+    return consume_ ? consumed_[static_cast<size_t>(level)].load() : 0;
+  }
 
   const std::vector<Raster>& levels() const { return levels_; }
   bool finished() const { return finished_; }
@@ -200,6 +209,8 @@ class RecordingSink : public PyramidSink {
   void Leave() { in_call_.store(false); }
 
   int fail_at_;
+  bool consume_;
+  std::vector<std::atomic<int64_t>> consumed_;
   PyramidInfo info_;
   const LevelReader* reader_ = nullptr;
   std::vector<Raster> levels_;
@@ -219,6 +230,7 @@ struct RunSpec {
   bool parallel_producer = false;
   bool write_then_done = false;  // level0().Write + TileDone instead of AddTile
   int64_t budget = int64_t{64} << 20;
+  bool consume = false;  // sinks report consumed rows
 };
 
 struct Built {
@@ -233,7 +245,7 @@ Built Build(const PyramidInfo& info, const Raster& base, const RunSpec& run) {
   options.store.disk_limit_bytes = -1;
   std::filesystem::create_directories(options.store.scratch_dir);
   auto cache = std::move(TileCache::Create(options)).value();
-  RecordingSink sink, second;
+  RecordingSink sink(-1, run.consume), second(-1, run.consume);
   PyramidBuilderOptions bo;
   bo.tile_size = run.tile_size;
   Result<std::unique_ptr<PyramidBuilder>> created =
@@ -395,6 +407,28 @@ TEST(PyramidBuilderTest, TightBudgetSpillsButStaysBoundedAndExact) {
   EXPECT_GT(built.stats.bytes_reread, 0);
   // Each thread pins at most 5 tiles (a reduction) or 1 (a producer write, a sink read).
   EXPECT_LE(built.stats.peak_bytes, run.budget + int64_t{5} * threads * tile_bytes);
+}
+
+TEST(PyramidBuilderTest, ConsumedRowsAreFreedNotSpilled) {
+  // The whole pyramid (about 9.6 MB) is far above the budget (about 0.9 MB): without sinks that
+  // report consumption the levels must spill; with them, nothing does.
+  const PyramidInfo info = Info(2000, 1200, 3, SampleType::kUint8);
+  const Raster base = MakeBase(info, 23);
+  RunSpec run;
+  run.tile_size = 32;
+  run.budget = PyramidBuilder::SuggestedBudgetBytes(info, run.tile_size, 2);
+  run.consume = true;
+  Built freed = Build(info, base, run);
+  SCOPED_TRACE(freed.stats.ToString());
+  ExpectSameLevels(freed.levels, ReferencePyramid(info, base, true));
+  EXPECT_EQ(freed.stats.dirty_evictions, 0);
+  EXPECT_EQ(freed.stats.bytes_spilled, 0);
+  EXPECT_LE(freed.stats.peak_bytes, run.budget);
+
+  run.consume = false;
+  Built kept = Build(info, base, run);
+  ExpectSameLevels(kept.levels, freed.levels);
+  EXPECT_GT(kept.stats.bytes_spilled, 0) << "the budget was meant to be too small to keep all";
 }
 
 // Feeds every level-0 tile from `threads` plain std::threads (dealt round robin, in shuffled
