@@ -116,6 +116,7 @@ class DziWriter final : public PyramidSink {
   std::string name() const override;
   // Rows whose tiles are written.
   int64_t RowsConsumed(int level) const override;
+  bool reports_consumption() const override { return true; }
 
   // "DIR/NAME_files" for "DIR/NAME.dzi".
   static std::filesystem::path TilesFolder(const std::filesystem::path& dzi_path);

@@ -66,6 +66,8 @@ class PyramidSink {
   // Rows [0, r) of `level` that this sink will never read again. Monotonic per level, cheap,
   // callable from any thread at any time between Begin() and Finish().
   virtual int64_t RowsConsumed(int level) const { return 0; }
+  // True when RowsConsumed() reports real progress, so a producer may wait on it.
+  virtual bool reports_consumption() const { return false; }
   // For progress and logs, e.g. "out.tif".
   virtual std::string name() const = 0;
 };

@@ -88,6 +88,7 @@ class TiffPyramidWriter final : public PyramidSink {
   // Rows whose tiles are encoded (level 0 written, reduced levels spooled); levels past the
   // last one written are never read.
   int64_t RowsConsumed(int level) const override;
+  bool reports_consumption() const override { return true; }
 
   // Levels written for this image and tile size: 0..n-1, where n-1 is the first level whose
   // width and height are both <= tile_size.

@@ -5,7 +5,9 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 #include <map>
+#include <thread>
 
 namespace soffit {
 namespace {
@@ -282,6 +284,25 @@ void PyramidBuilder::Deliver(bool blocking) {
     std::lock_guard lock(frontier_mutex_);
     if (queue_.empty()) return;
   }
+}
+
+Status PyramidBuilder::WaitForSinks(int64_t max_pending_rows) {
+  for (const PyramidSink* sink : sinks_) {
+    if (!sink->reports_consumption()) return Status::Ok();
+  }
+  // Rows queued for delivery but not yet handed over (another worker held the sink lock)
+  // would never be consumed: deliver them before waiting on the sinks.
+  Deliver(/*blocking=*/true);
+  const int64_t announced = levels_[0].announced_rows.load(std::memory_order_acquire);
+  while (!failed_.load(std::memory_order_acquire)) {
+    int64_t consumed = announced;
+    for (const PyramidSink* sink : sinks_) consumed = std::min(consumed, sink->RowsConsumed(0));
+    if (announced - consumed <= max_pending_rows) break;
+    ReleaseConsumed();
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ReleaseConsumed();
+  return failed_.load(std::memory_order_acquire) ? FirstError() : Status::Ok();
 }
 
 Status PyramidBuilder::Finish() {

@@ -99,6 +99,12 @@ class PyramidBuilder final : public LevelReader {
   // for writing. Each tile must be reported exactly once. Thread safe; performs the reductions
   // this tile completes, and delivers any rows that became final (see "Parallelism").
   Status TileDone(int64_t tx, int64_t ty);
+  // Back-pressure for producers: returns once every sink has consumed all but at most
+  // `max_pending_rows` of the level-0 rows announced so far, freeing consumed tiles on the way.
+  // A producer that calls it before each new tile row keeps the sinks' backlog, and so the
+  // cache, to a few tile rows; without it a producer faster than the writers fills the cache
+  // and the rest spills. Returns at once when a sink does not report consumption. Thread safe.
+  Status WaitForSinks(int64_t max_pending_rows);
   // Announces the last rows and finishes every sink (the reductions are all done by the time
   // the last TileDone returns). Fails if a level-0 tile was never reported.
   Status Finish();

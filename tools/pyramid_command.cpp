@@ -66,15 +66,27 @@ void RunPyramid(const PyramidArgs& a) {
                                       ": cannot create output folder: " + ec.message()));
   }
 
-  // The image cache is sized before the tile size is known to the plan; a first plan with a
-  // typical tile gives it, and the tile cache gets the rest.
-  const int cache_tile = 256;
-  MemoryPlan plan = PlanMemory(budget, int64_t{cache_tile} * cache_tile * 4, threads);
-  ImageReader reader(ImageReaderOptions{plan.image_cache, cache_tile});
+  // The image cache is sized before the pixel layout is known; a first plan with a typical
+  // tile gives it, and the final plan (below) sizes the tile cache.
+  MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads);
+  ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
   const ImageInfo in = ValueOrThrow(reader.Info(a.input));
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
   info.mm_per_pixel = a.mm_per_pixel;
+  // A raster-order producer keeps about six tile rows of level 0 (and less of the levels
+  // above) in the cache: the rows being read, the row waiting for its pair to be reduced, and
+  // the writers' backlog. Take the largest cache tile for which that fits the budget, so a wide
+  // image gets shorter tile rows instead of spilling; 256 where it fits, for speed.
+  int cache_tile = 256;
+  while (cache_tile > 64) {
+    const int64_t row = (info.width + cache_tile - 1) / cache_tile * cache_tile * cache_tile *
+                        info.bytes_per_pixel();
+    if (6 * row <= PlanMemory(budget, int64_t{cache_tile} * cache_tile * 4, threads).tile_cache) {
+      break;
+    }
+    cache_tile /= 2;
+  }
   const int64_t tile_bytes = int64_t{cache_tile} * cache_tile * info.bytes_per_pixel();
   plan = PlanMemory(budget, tile_bytes, threads);
   const int64_t minimum = PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads);
@@ -108,10 +120,13 @@ void RunPyramid(const PyramidArgs& a) {
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   // Raster order, so untiled inputs decode each band once; a fixed token count bounds the
-  // tiles in flight (and so the read buffers).
+  // tiles in flight (and so the read buffers). Before each tile row the producer waits until
+  // the writers are at most a third of the tile cache behind, so their backlog never spills.
   tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
+  const int64_t row_bytes = tiles_x * tile_bytes;
+  const int64_t pending_rows = std::max<int64_t>(2, plan.tile_cache / row_bytes / 3) * cache_tile;
   tbb::parallel_pipeline(
       static_cast<size_t>(2 * threads),
       tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
@@ -119,6 +134,9 @@ void RunPyramid(const PyramidArgs& a) {
                                         if (next >= total) {
                                           fc.stop();
                                           return 0;
+                                        }
+                                        if (next % tiles_x == 0) {
+                                          ThrowIfError(builder->WaitForSinks(pending_rows));
                                         }
                                         return next++;
                                       }) &

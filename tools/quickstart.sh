@@ -96,8 +96,11 @@ Demo survey:    $DEMO_DIR/survey.json
 Ground truth:   $DEMO_DIR/truth/truth.json
 Images:         $DEMO_DIR/images/
 
-Not built yet: alignment, rendering, crack detection and the pyramid/DZI outputs of the
-mosaic pipeline (soffit align / render / mosaic). This demo stops at the survey and its summary.
+Not built yet: survey-wide alignment, rendering and blending, crack detection, and the
+whole-job mosaic (soffit align / render / cracks / mosaic), so there is no panorama, report
+or viewer yet: this demo stops at the survey and its summary. What exists besides:
+  soffit match A.jpg B.jpg      the pair matcher on any two overlapping images
+  soffit pyramid IN -o OUT      any large image to a pyramidal TIFF and Deep Zoom
 MSG
 }
 

@@ -56,7 +56,7 @@ run() {
     /Elapsed \(wall clock\)/ { n = split($2, t, ":"); wall = (n == 3) ? t[1]*3600 + t[2]*60 + t[3] : t[1]*60 + t[2] }
     /User time/ { user = $2 } /System time/ { sys = $2 }
     /Maximum resident set size/ { rss = $2 / 1024 }
-    END { printf "%s\t%d\t%.2f\t%.2f\t%.1f\n", name, px, wall, user + sys, rss }' "$log" >> "$RESULTS"
+    END { printf "%s\t%.0f\t%.2f\t%.2f\t%.1f\n", name, px, wall, user + sys, rss }' "$log" >> "$RESULTS"
   tail -1 "$RESULTS" >&2
   rm -rf "$WORK/out"
 }
