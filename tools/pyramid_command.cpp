@@ -89,12 +89,17 @@ void RunPyramid(const PyramidArgs& a) {
   }
   const int64_t tile_bytes = int64_t{cache_tile} * cache_tile * info.bytes_per_pixel();
   plan = PlanMemory(budget, tile_bytes, threads);
-  const int64_t minimum = PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads);
-  if (plan.tile_cache < minimum) {
+  // The smallest budget the plan can honour: the fixed overhead, the scratch, and caches of
+  // at least the builder's minimum plus a small image cache (a fifth, as the plan splits).
+  const int64_t minimum_caches =
+      std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20);
+  const int64_t smallest = kFixedOverheadBytes + plan.scratch + minimum_caches * 6 / 4 * 6 / 5;
+  if (budget < smallest) {
     throw StatusError(Status::Invalid("--memory: " + a.memory + " is too small for " +
                                       std::to_string(threads) + " threads; give at least " +
-                                      FormatBytes(minimum + plan.image_cache + plan.scratch +
-                                                  kFixedOverheadBytes)));
+                                      FormatBytes(static_cast<double>(smallest)) +
+                                      " (of which about " + FormatBytes(kFixedOverheadBytes) +
+                                      " is the fixed cost of the libraries)"));
   }
 
   TileCacheOptions cache_options;
