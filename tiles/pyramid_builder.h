@@ -103,7 +103,9 @@ class PyramidBuilder final : public LevelReader {
   // `max_pending_rows` of the level-0 rows announced so far, freeing consumed tiles on the way.
   // A producer that calls it before each new tile row keeps the sinks' backlog, and so the
   // cache, to a few tile rows; without it a producer faster than the writers fills the cache
-  // and the rest spills. Returns at once when a sink does not report consumption. Thread safe.
+  // and the rest spills. Returns at once when a sink does not report consumption.
+  // `max_pending_rows` must exceed the tallest band of rows any sink needs before it consumes
+  // anything (its tile height plus overlap), or the wait never ends. Thread safe.
   Status WaitForSinks(int64_t max_pending_rows);
   // Announces the last rows and finishes every sink (the reductions are all done by the time
   // the last TileDone returns). Fails if a level-0 tile was never reported.

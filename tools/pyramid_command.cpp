@@ -131,7 +131,14 @@ void RunPyramid(const PyramidArgs& a) {
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
   const int64_t row_bytes = tiles_x * tile_bytes;
-  const int64_t pending_rows = std::max<int64_t>(2, plan.tile_cache / row_bytes / 3) * cache_tile;
+  // At least two of the tallest bands a writer consumes at once (its tile plus overlap), or
+  // the wait could never end: a writer consumes nothing until a whole band of its is ready.
+  const int64_t writer_band =
+      std::max<int64_t>(a.out.tiff() ? a.out.tile_size : 0,
+                        a.out.dzi() ? a.out.dzi_tile_size + 2 * a.out.dzi_overlap : 0);
+  const int64_t pending_rows =
+      std::max({int64_t{2} * cache_tile, 2 * writer_band + cache_tile,
+                plan.tile_cache / row_bytes / 3 * cache_tile});
   tbb::parallel_pipeline(
       static_cast<size_t>(2 * threads),
       tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
