@@ -179,8 +179,7 @@ void PyramidBuilder::ReleaseConsumed() {
   const int64_t ts = tile_size();
   for (int k = 0; k < level_count(); ++k) {
     Level& l = levels_[k];
-    int64_t limit = l.announced_rows.load(std::memory_order_acquire);
-    for (const PyramidSink* sink : sinks_) limit = std::min(limit, sink->RowsConsumed(k));
+    int64_t limit = RowsConsumedByAll(k);
     if (k + 1 < level_count()) {
       // Tile row j of level k feeds tile row j / 2 of level k + 1: done once that is complete.
       std::lock_guard frontier_lock(frontier_mutex_);
@@ -286,6 +285,12 @@ void PyramidBuilder::Deliver(bool blocking) {
   }
 }
 
+int64_t PyramidBuilder::RowsConsumedByAll(int level) const {
+  int64_t rows = levels_[level].announced_rows.load(std::memory_order_acquire);
+  for (const PyramidSink* sink : sinks_) rows = std::min(rows, sink->RowsConsumed(level));
+  return rows;
+}
+
 Status PyramidBuilder::WaitForSinks(int64_t max_pending_rows) {
   for (const PyramidSink* sink : sinks_) {
     if (!sink->reports_consumption()) return Status::Ok();
@@ -295,9 +300,7 @@ Status PyramidBuilder::WaitForSinks(int64_t max_pending_rows) {
   Deliver(/*blocking=*/true);
   const int64_t announced = levels_[0].announced_rows.load(std::memory_order_acquire);
   while (!failed_.load(std::memory_order_acquire)) {
-    int64_t consumed = announced;
-    for (const PyramidSink* sink : sinks_) consumed = std::min(consumed, sink->RowsConsumed(0));
-    if (announced - consumed <= max_pending_rows) break;
+    if (announced - std::min(announced, RowsConsumedByAll(0)) <= max_pending_rows) break;
     ReleaseConsumed();
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }

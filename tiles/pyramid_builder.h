@@ -157,6 +157,8 @@ class PyramidBuilder final : public LevelReader {
   // level no longer needs, so levels neither fill the cache nor spill. Whoever wins a
   // try-lock does it; a tile still pinned by a late reader is retried on the next call.
   void ReleaseConsumed();
+  // The rows of `level` every sink has consumed (capped at the announced rows).
+  int64_t RowsConsumedByAll(int level) const;
   void Fail(Status status);
   Status FirstError() const;
 

@@ -21,4 +21,13 @@ MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
   return p;
 }
 
+int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads) {
+  // PlanMemory gives the tile cache 4/5 of 5/6 of what is free, i.e. 2/3 of it.
+  const int64_t scratch = PlanMemory(0, tile_bytes, threads).scratch;
+  int64_t budget = kFixedOverheadBytes + scratch + (tile_cache_bytes * 3 + 1) / 2;
+  // Integer rounding in the plan can leave a few bytes short: step up until it holds.
+  while (PlanMemory(budget, tile_bytes, threads).tile_cache < tile_cache_bytes) budget += 1024;
+  return budget;
+}
+
 }  // namespace soffit

@@ -25,5 +25,8 @@ struct MemoryPlan {
 
 // `tile_bytes` is one working tile; `threads` the worker count.
 MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads);
+// The smallest budget whose plan gives the tile cache at least `tile_cache_bytes` from the
+// budget itself (PlanMemory's floors, which go over a budget too small, are not counted on).
+int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads);
 
 }  // namespace soffit

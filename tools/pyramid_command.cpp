@@ -78,22 +78,18 @@ void RunPyramid(const PyramidArgs& a) {
   // above) in the cache: the rows being read, the row waiting for its pair to be reduced, and
   // the writers' backlog. Take the largest cache tile for which that fits the budget, so a wide
   // image gets shorter tile rows instead of spilling; 256 where it fits, for speed.
+  const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
   int cache_tile = 256;
   while (cache_tile > 64) {
-    const int64_t row = (info.width + cache_tile - 1) / cache_tile * cache_tile * cache_tile *
-                        info.bytes_per_pixel();
-    if (6 * row <= PlanMemory(budget, int64_t{cache_tile} * cache_tile * 4, threads).tile_cache) {
-      break;
-    }
+    const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
+    if (6 * row <= PlanMemory(budget, tile_bytes_of(cache_tile), threads).tile_cache) break;
     cache_tile /= 2;
   }
-  const int64_t tile_bytes = int64_t{cache_tile} * cache_tile * info.bytes_per_pixel();
+  const int64_t tile_bytes = tile_bytes_of(cache_tile);
   plan = PlanMemory(budget, tile_bytes, threads);
-  // The smallest budget the plan can honour: the fixed overhead, the scratch, and caches of
-  // at least the builder's minimum plus a small image cache (a fifth, as the plan splits).
-  const int64_t minimum_caches =
-      std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20);
-  const int64_t smallest = kFixedOverheadBytes + plan.scratch + minimum_caches * 6 / 4 * 6 / 5;
+  const int64_t smallest = MinimumBudget(
+      std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20),
+      tile_bytes, threads);
   if (budget < smallest) {
     throw StatusError(Status::Invalid("--memory: " + a.memory + " is too small for " +
                                       std::to_string(threads) + " threads; give at least " +
