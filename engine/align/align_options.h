@@ -1,0 +1,83 @@
+// Every knob of alignment (engine/align), and what alignment consumes besides the matches.
+//
+// Levels (docs/alignment.md), run in this order when selected:
+//   group   bundle adjustment of each group of `group_size` consecutive instants of a strip,
+//           neighbouring groups sharing one instant
+//   strip   groups chained through their shared instant
+//   plane   strips aligned, one rigid motion on the plane each, to their already aligned
+//           neighbour through the cross-strip matches of each group's first, middle and last
+//           instants (the bridge-bottom stitching paper, section 3.2)
+//   global  one sparse bundle adjustment over every instant with every match: loop closures
+//           (cross-strip pairs whose inlier ratio passes `loop_closure_min_inlier_ratio`)
+//           included, robust loss, pairs whose residual stays high dropped and the solve
+//           repeated
+// "chain" stands for the classic pairwise chain: group with two instants per group (so each
+// instant is placed from the one before it alone), strip and plane.
+// Thread safety: plain values.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "io/status.h"
+
+namespace soffit {
+
+enum class RobustLoss { kHuber, kCauchy, kNone };
+
+struct AlignOptions {
+  bool group = true;
+  bool strip = true;
+  bool plane = true;
+  bool global = true;
+  int group_size = 15;  // instants per group, the shared one included (>= 2)
+
+  bool use_lines = true;          // structure-line samples, when given
+  bool use_markers = true;        // marker observations, when given
+  bool use_loop_closures = true;  // off: the global problem sees only the plane step's pairs
+  double loop_closure_min_inlier_ratio = 0.9;
+
+  int max_points_per_pair = 60;  // point pairs per matched pair in the problems
+  RobustLoss loss = RobustLoss::kHuber;
+  double loss_scale_px = 1.0;  // canvas pixels
+  double line_sigma_px = 1.0;  // structure-line samples
+  double marker_sigma_px = 2.0;
+  // A pair whose RMS residual after a solve exceeds max(drop_pair_rms_px, drop_pair_factor x
+  // the median pair RMS) is dropped and the solve repeated, at most `max_drop_rounds` times.
+  double drop_pair_rms_px = 3.0;
+  double drop_pair_factor = 5.0;
+  int max_drop_rounds = 3;
+  int min_pair_points = 12;  // fewer point pairs and the pair is not used
+
+  int reference_strip = -1;  // strip id the plane step starts from; -1: the first
+  int max_iterations = 100;  // per solve
+  int threads = 0;           // 0: every core
+
+  // Pose-less input (homographies): weight of the distortion term (Eq. 6's alpha), in
+  // canvas pixels squared per unit of the term.
+  double distortion_alpha = 1e5;
+
+  // From a comma-separated list such as "group,strip,plane,global" or "chain,global".
+  // Errors name the option.
+  Status SetLevels(const std::string& list);
+  std::vector<std::string> LevelNames() const;  // as the run will report them
+  Status Check() const;
+};
+
+// A structure line as one image shows it: samples along it, in undistorted pixels.
+struct LineSamples {
+  int image = 0;  // into Survey::images
+  int line = 0;   // into Survey::lines
+  std::vector<Eigen::Vector2d> samples;
+};
+
+// A marker's centre as one image shows it, in undistorted pixels.
+struct MarkerObservation {
+  int image = 0;
+  int marker = 0;  // into Survey::markers
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+};
+
+}  // namespace soffit

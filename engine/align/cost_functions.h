@@ -1,0 +1,336 @@
+// The Ceres cost functors of alignment, one struct per residual type.
+//
+// Rig pose parameter block (6 doubles), the same layout in every functor:
+//   [0..2] w: a rotation vector (angle-axis, radians) applied on the left of a fixed reference
+//          rotation R0 the caller keeps per instant:  world_from_rig.rotation = exp(w) * R0
+//   [3..5] t: world_from_rig.position, metres
+// Keeping R0 outside the block makes w small (the solver works near identity, away from the
+// angle-axis singularity at pi), and lets the caller fold w into R0 between solves.
+//
+// An observation is a ray of a camera on the rig. Callers precompute, per observation and
+// from R0, the two constant vectors that place it in the world:
+//   d0 = R0 * rig_from_camera.rotation * K^-1 (x, y, 1)   direction of the ray
+//   c0 = R0 * rig_from_camera.position                     camera centre offset
+// so that the ray is  centre = t + exp(w) c0,  direction = exp(w) d0.  The rig's cameras
+// thereby share one pose per instant: the rig constraint holds exactly.
+//
+// Residuals are in canvas pixels (metres / GSD) so that one loss scale fits every term;
+// priors are in sigmas. Each functor's test checks its analytic (autodiff) Jacobian against
+// numeric differentiation (tests/engine/align/cost_functions_test.cpp).
+// Thread safety: plain values; Ceres evaluates them concurrently.
+#pragma once
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Core>
+
+#include "io/survey.h"
+
+namespace soffit {
+
+// The canvas plane as the functors need it: canvas pixel = ((X - o) . u, (X - o) . v) / gsd
+// with the plane's origin shifted to the canvas's (u_min, v_min) corner.
+struct PlaneFrame {
+  Eigen::Vector3d origin;  // world point of canvas pixel (0, 0)
+  Eigen::Vector3d u_axis;
+  Eigen::Vector3d v_axis;
+  Eigen::Vector3d normal;
+  double gsd_m = 0.0005;
+
+  static PlaneFrame Of(const Plane& plane, double u_min, double v_min, double gsd_m);
+};
+
+namespace align_internal {
+
+// Where the ray (centre, direction) meets the plane, in canvas pixels.
+template <typename T>
+void RayToCanvas(const PlaneFrame& plane, const T centre[3], const T direction[3], T canvas[2]) {
+  T num = T(0), den = T(0);
+  for (int i = 0; i < 3; ++i) {
+    num += (T(plane.origin[i]) - centre[i]) * T(plane.normal[i]);
+    den += direction[i] * T(plane.normal[i]);
+  }
+  const T s = num / den;
+  T du = T(0), dv = T(0);
+  for (int i = 0; i < 3; ++i) {
+    const T rel = centre[i] + s * direction[i] - T(plane.origin[i]);
+    du += rel * T(plane.u_axis[i]);
+    dv += rel * T(plane.v_axis[i]);
+  }
+  canvas[0] = du / T(plane.gsd_m);
+  canvas[1] = dv / T(plane.gsd_m);
+}
+
+// The ray of an observation under a rig pose block, then its canvas point.
+template <typename T>
+void ObservationToCanvas(const PlaneFrame& plane, const T* pose, const Eigen::Vector3d& d0,
+                         const Eigen::Vector3d& c0, T canvas[2]) {
+  const T d0t[3] = {T(d0[0]), T(d0[1]), T(d0[2])};
+  const T c0t[3] = {T(c0[0]), T(c0[1]), T(c0[2])};
+  T direction[3], offset[3];
+  ceres::AngleAxisRotatePoint(pose, d0t, direction);
+  ceres::AngleAxisRotatePoint(pose, c0t, offset);
+  const T centre[3] = {pose[3] + offset[0], pose[4] + offset[1], pose[5] + offset[2]};
+  RayToCanvas(plane, centre, direction, canvas);
+}
+
+}  // namespace align_internal
+
+// A point match between images of two different instants: both rays meet the plane at the
+// same surface point. Residual (2): canvas point of A minus canvas point of B, pixels.
+// Parameter blocks: [0] rig pose of A's instant (6), [1] rig pose of B's instant (6).
+struct PointPairCost {
+  PointPairCost(const PlaneFrame& plane, const Eigen::Vector3d& d0_a, const Eigen::Vector3d& c0_a,
+                const Eigen::Vector3d& d0_b, const Eigen::Vector3d& c0_b)
+      : plane_(plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
+
+  template <typename T>
+  bool operator()(const T* pose_a, const T* pose_b, T* residual) const {
+    T pa[2], pb[2];
+    align_internal::ObservationToCanvas(plane_, pose_a, d0_a_, c0_a_, pa);
+    align_internal::ObservationToCanvas(plane_, pose_b, d0_b_, c0_b_, pb);
+    residual[0] = pa[0] - pb[0];
+    residual[1] = pa[1] - pb[1];
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const PlaneFrame& plane, const Eigen::Vector3d& d0_a,
+                                     const Eigen::Vector3d& c0_a, const Eigen::Vector3d& d0_b,
+                                     const Eigen::Vector3d& c0_b) {
+    return new ceres::AutoDiffCostFunction<PointPairCost, 2, 6, 6>(
+        new PointPairCost(plane, d0_a, c0_a, d0_b, c0_b));
+  }
+
+ private:
+  PlaneFrame plane_;
+  Eigen::Vector3d d0_a_, c0_a_, d0_b_, c0_b_;
+};
+
+// The same for two cameras of one instant (a rig pair): Ceres cannot take one parameter block
+// twice in a residual, so this variant has a single block.
+// Parameter blocks: [0] the instant's rig pose (6).
+struct RigPointPairCost {
+  RigPointPairCost(const PlaneFrame& plane, const Eigen::Vector3d& d0_a,
+                   const Eigen::Vector3d& c0_a, const Eigen::Vector3d& d0_b,
+                   const Eigen::Vector3d& c0_b)
+      : plane_(plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
+
+  template <typename T>
+  bool operator()(const T* pose, T* residual) const {
+    T pa[2], pb[2];
+    align_internal::ObservationToCanvas(plane_, pose, d0_a_, c0_a_, pa);
+    align_internal::ObservationToCanvas(plane_, pose, d0_b_, c0_b_, pb);
+    residual[0] = pa[0] - pb[0];
+    residual[1] = pa[1] - pb[1];
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const PlaneFrame& plane, const Eigen::Vector3d& d0_a,
+                                     const Eigen::Vector3d& c0_a, const Eigen::Vector3d& d0_b,
+                                     const Eigen::Vector3d& c0_b) {
+    return new ceres::AutoDiffCostFunction<RigPointPairCost, 2, 6>(
+        new RigPointPairCost(plane, d0_a, c0_a, d0_b, c0_b));
+  }
+
+ private:
+  PlaneFrame plane_;
+  Eigen::Vector3d d0_a_, c0_a_, d0_b_, c0_b_;
+};
+
+// The rough pose from GNSS/odometry with its standard deviations. Residual (6), in sigmas:
+//   [0..2] the rotation vector of world_from_rig * rough^-1, per world axis / sigma (radians)
+//   [3..5] (position - rough position) / sigma (metres)
+// `r0_times_rough_inverse` = R0 * rough.rotation^T (constant), so the rotation error is
+// log(exp(w) * R0 * rough^T). Parameter blocks: [0] rig pose (6).
+struct PosePriorCost {
+  PosePriorCost(const Eigen::Matrix3d& r0_times_rough_inverse,
+                const Eigen::Vector3d& rough_position, const Eigen::Vector3d& sigma_rotation_rad,
+                const Eigen::Vector3d& sigma_position_m)
+      : m_(r0_times_rough_inverse),
+        rough_position_(rough_position),
+        sigma_rotation_(sigma_rotation_rad),
+        sigma_position_(sigma_position_m) {}
+
+  template <typename T>
+  bool operator()(const T* pose, T* residual) const {
+    T exp_w[9];  // column-major
+    ceres::AngleAxisToRotationMatrix(pose, exp_w);
+    // error = exp_w * M, column-major as Ceres wants it.
+    T error[9];
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) {
+        T sum = T(0);
+        for (int k = 0; k < 3; ++k) sum += exp_w[k * 3 + r] * T(m_(k, c));
+        error[c * 3 + r] = sum;
+      }
+    }
+    T rotation_vector[3];
+    ceres::RotationMatrixToAngleAxis(error, rotation_vector);
+    for (int i = 0; i < 3; ++i) {
+      residual[i] = rotation_vector[i] / T(sigma_rotation_[i]);
+      residual[3 + i] = (pose[3 + i] - T(rough_position_[i])) / T(sigma_position_[i]);
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Matrix3d& r0_times_rough_inverse,
+                                     const Eigen::Vector3d& rough_position,
+                                     const Eigen::Vector3d& sigma_rotation_rad,
+                                     const Eigen::Vector3d& sigma_position_m) {
+    return new ceres::AutoDiffCostFunction<PosePriorCost, 6, 6>(new PosePriorCost(
+        r0_times_rough_inverse, rough_position, sigma_rotation_rad, sigma_position_m));
+  }
+
+ private:
+  Eigen::Matrix3d m_;
+  Eigen::Vector3d rough_position_, sigma_rotation_, sigma_position_;
+};
+
+// One sample of a structure line as the image shows it, back-projected onto the plane. The
+// residual (1) is its signed distance, in canvas pixels, from the 3D line measured in the
+// plane across the line (along unit(normal x line direction)). A structure line on the
+// surface (a bevel edge, a joint) then pulls each image across the line, which is the
+// direction point matches along a strip constrain worst.
+// Parameter blocks: [0] rig pose (6).
+struct LineSampleCost {
+  LineSampleCost(const PlaneFrame& plane, const Eigen::Vector3d& d0, const Eigen::Vector3d& c0,
+                 const Eigen::Vector3d& line_point, const Eigen::Vector3d& line_direction)
+      : plane_(plane), d0_(d0), c0_(c0) {
+    // The line as canvas pixels: a point on it and the unit normal across it, both in the
+    // canvas frame, so the residual is a dot product.
+    const Eigen::Vector3d rel = line_point - plane.origin;
+    line_point_canvas_ = Eigen::Vector2d(rel.dot(plane.u_axis), rel.dot(plane.v_axis)) /
+                         plane.gsd_m;
+    const Eigen::Vector2d dir(line_direction.dot(plane.u_axis), line_direction.dot(plane.v_axis));
+    across_ = Eigen::Vector2d(-dir.y(), dir.x()).normalized();
+  }
+
+  template <typename T>
+  bool operator()(const T* pose, T* residual) const {
+    T p[2];
+    align_internal::ObservationToCanvas(plane_, pose, d0_, c0_, p);
+    residual[0] = (p[0] - T(line_point_canvas_[0])) * T(across_[0]) +
+                  (p[1] - T(line_point_canvas_[1])) * T(across_[1]);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const PlaneFrame& plane, const Eigen::Vector3d& d0,
+                                     const Eigen::Vector3d& c0, const Eigen::Vector3d& line_point,
+                                     const Eigen::Vector3d& line_direction) {
+    return new ceres::AutoDiffCostFunction<LineSampleCost, 1, 6>(
+        new LineSampleCost(plane, d0, c0, line_point, line_direction));
+  }
+
+ private:
+  PlaneFrame plane_;
+  Eigen::Vector3d d0_, c0_;
+  Eigen::Vector2d line_point_canvas_, across_;
+};
+
+// A surveyed marker's observed centre against its known position on the plane. Residual (2):
+// (observed canvas point - known canvas point) / sigma, sigma in canvas pixels.
+// Parameter blocks: [0] rig pose (6).
+struct MarkerCost {
+  MarkerCost(const PlaneFrame& plane, const Eigen::Vector3d& d0, const Eigen::Vector3d& c0,
+             const Eigen::Vector3d& marker_position, double sigma_px)
+      : plane_(plane), d0_(d0), c0_(c0), sigma_px_(sigma_px) {
+    const Eigen::Vector3d rel = marker_position - plane.origin;
+    marker_canvas_ = Eigen::Vector2d(rel.dot(plane.u_axis), rel.dot(plane.v_axis)) / plane.gsd_m;
+  }
+
+  template <typename T>
+  bool operator()(const T* pose, T* residual) const {
+    T p[2];
+    align_internal::ObservationToCanvas(plane_, pose, d0_, c0_, p);
+    residual[0] = (p[0] - T(marker_canvas_[0])) / T(sigma_px_);
+    residual[1] = (p[1] - T(marker_canvas_[1])) / T(sigma_px_);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const PlaneFrame& plane, const Eigen::Vector3d& d0,
+                                     const Eigen::Vector3d& c0,
+                                     const Eigen::Vector3d& marker_position, double sigma_px) {
+    return new ceres::AutoDiffCostFunction<MarkerCost, 2, 6>(
+        new MarkerCost(plane, d0, c0, marker_position, sigma_px));
+  }
+
+ private:
+  PlaneFrame plane_;
+  Eigen::Vector3d d0_, c0_;
+  Eigen::Vector2d marker_canvas_;
+  double sigma_px_;
+};
+
+// Pose-less input: each image has a homography canvas_from_image, 8 parameters with h22 = 1:
+//   [0..7] h00 h01 h02 h10 h11 h12 h20 h21 (row-major).
+namespace align_internal {
+template <typename T>
+void ApplyHomography8(const T* h, const Eigen::Vector2d& p, T out[2]) {
+  const T x = T(p.x()), y = T(p.y());
+  const T w = h[6] * x + h[7] * y + T(1);
+  out[0] = (h[0] * x + h[1] * y + h[2]) / w;
+  out[1] = (h[3] * x + h[4] * y + h[5]) / w;
+}
+}  // namespace align_internal
+
+// A point match under two homographies. Residual (2): canvas point of A minus that of B.
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8).
+struct HomographyPointPairCost {
+  HomographyPointPairCost(const Eigen::Vector2d& point_in_a, const Eigen::Vector2d& point_in_b)
+      : point_in_a_(point_in_a), point_in_b_(point_in_b) {}
+
+  template <typename T>
+  bool operator()(const T* h_a, const T* h_b, T* residual) const {
+    T pa[2], pb[2];
+    align_internal::ApplyHomography8(h_a, point_in_a_, pa);
+    align_internal::ApplyHomography8(h_b, point_in_b_, pb);
+    residual[0] = pa[0] - pb[0];
+    residual[1] = pa[1] - pb[1];
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& point_in_a,
+                                     const Eigen::Vector2d& point_in_b) {
+    return new ceres::AutoDiffCostFunction<HomographyPointPairCost, 2, 8, 8>(
+        new HomographyPointPairCost(point_in_a, point_in_b));
+  }
+
+ private:
+  Eigen::Vector2d point_in_a_, point_in_b_;
+};
+
+// The crack-detection paper's distortion term (its Eq. 5): H applied to the directions
+// (1, 0, 0) and (0, 1, 0) should give them back, scaled by the canvas-per-image scale `scale`,
+// so a chain of homographies cannot shear, stretch or fan out. Residual (6), weighted by
+// sqrt(alpha) (Eq. 6) and, for the two perspective entries, by `perspective_weight` pixels
+// (h20 and h21 are per-pixel quantities; the weight brings them to the scale of the others):
+//   [0..2] H e1 - scale e1 = (h00 - scale, h10, h20 * perspective_weight)
+//   [3..5] H e2 - scale e2 = (h01, h11 - scale, h21 * perspective_weight)
+// Parameter blocks: [0] the image's homography (8).
+struct HomographyDistortionCost {
+  HomographyDistortionCost(double alpha, double scale, double perspective_weight)
+      : weight_(std::sqrt(alpha)), scale_(scale), perspective_weight_(perspective_weight) {}
+
+  template <typename T>
+  bool operator()(const T* h, T* residual) const {
+    const T w(weight_), s(scale_), pw(perspective_weight_);
+    residual[0] = w * (h[0] - s);
+    residual[1] = w * h[3];
+    residual[2] = w * h[6] * pw;
+    residual[3] = w * h[1];
+    residual[4] = w * (h[4] - s);
+    residual[5] = w * h[7] * pw;
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double alpha, double scale, double perspective_weight) {
+    return new ceres::AutoDiffCostFunction<HomographyDistortionCost, 6, 8>(
+        new HomographyDistortionCost(alpha, scale, perspective_weight));
+  }
+
+ private:
+  double weight_, scale_, perspective_weight_;
+};
+
+}  // namespace soffit

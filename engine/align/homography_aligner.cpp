@@ -1,0 +1,317 @@
+#include "engine/align/homography_aligner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <queue>
+#include <thread>
+
+#include <ceres/ceres.h>
+
+#include "engine/align/cost_functions.h"
+#include "engine/check.h"
+#include "io/canvas.h"
+#include "io/progress.h"
+
+namespace soffit {
+namespace {
+
+struct Edge {
+  int match = 0;
+  int a = 0, b = 0;
+  std::vector<Eigen::Vector2d> pa, pb;
+};
+
+Eigen::Matrix3d FromBlock(const double* h) {
+  Eigen::Matrix3d m;
+  m << h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0;
+  return m;
+}
+
+void ToBlock(Eigen::Matrix3d m, double* h) {
+  m /= m(2, 2);
+  const double v[8] = {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1)};
+  std::copy(v, v + 8, h);
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const Survey& survey = *input.survey;
+  const SurveyMatches& matches = *input.matches;
+  const int n = static_cast<int>(survey.images.size());
+
+  std::vector<Edge> edges;
+  std::vector<std::string> unusable(matches.matches.size());
+  std::vector<char> admitted(matches.matches.size(), 0);
+  for (size_t m = 0; m < matches.matches.size(); ++m) {
+    const SurveyMatch& sm = matches.matches[m];
+    if (!sm.match.ok) {
+      unusable[m] = "not matched: " + sm.match.failure;
+      continue;
+    }
+    if (static_cast<int>(sm.match.pairs.size()) < options.min_pair_points) {
+      unusable[m] = "too few point pairs";
+      continue;
+    }
+    Edge e{static_cast<int>(m), sm.pair.a, sm.pair.b, {}, {}};
+    const size_t total = sm.match.pairs.size();
+    const size_t keep = std::min<size_t>(total, options.max_points_per_pair);
+    for (size_t k = 0; k < keep; ++k) {
+      e.pa.push_back(sm.match.pairs[k * total / keep].point_in_a);
+      e.pb.push_back(sm.match.pairs[k * total / keep].point_in_b);
+    }
+    edges.push_back(std::move(e));
+  }
+
+  // Reference: the first image of the reference strip (lowest order) that has a match.
+  std::vector<std::vector<int>> adjacency(n);
+  for (size_t e = 0; e < edges.size(); ++e) {
+    adjacency[edges[e].a].push_back(static_cast<int>(e));
+    adjacency[edges[e].b].push_back(static_cast<int>(e));
+  }
+  int reference = -1;
+  const int ref_strip =
+      options.reference_strip >= 0 ? options.reference_strip : survey.strip_ids().front();
+  for (int i = 0; i < n; ++i) {
+    const SurveyImage& im = survey.images[i];
+    if (adjacency[i].empty() || im.strip != ref_strip) continue;
+    if (reference < 0 || im.order < survey.images[reference].order) reference = i;
+  }
+  if (reference < 0) {
+    for (int i = 0; i < n && reference < 0; ++i) {
+      if (!adjacency[i].empty()) reference = i;
+    }
+  }
+  if (reference < 0) {
+    return Status::Invalid(survey.manifest.string() +
+                           ": no image pair matched well enough to align anything");
+  }
+
+  // Chain along a maximum spanning tree (by inliers), from the reference.
+  std::vector<double> h(static_cast<size_t>(n) * 8, 0.0);
+  std::vector<char> placed(n, 0);
+  std::vector<char> tree_edge(edges.size(), 0);
+  ToBlock(Eigen::Matrix3d::Identity(), &h[reference * 8]);
+  placed[reference] = 1;
+  using Item = std::pair<int, int>;  // (inliers, edge)
+  std::priority_queue<Item> queue;
+  auto push_edges = [&](int image) {
+    for (int e : adjacency[image]) {
+      queue.push({matches.matches[edges[e].match].match.inliers, e});
+    }
+  };
+  push_edges(reference);
+  int placed_count = 1;
+  while (!queue.empty()) {
+    const int e = queue.top().second;
+    queue.pop();
+    const Edge& edge = edges[e];
+    if (placed[edge.a] == placed[edge.b]) continue;
+    const Eigen::Matrix3d a_from_b = matches.matches[edge.match].match.a_from_b;
+    const int fresh = placed[edge.a] ? edge.b : edge.a;
+    const Eigen::Matrix3d canvas_from_fresh =
+        placed[edge.a] ? Eigen::Matrix3d(FromBlock(&h[edge.a * 8]) * a_from_b)
+                       : Eigen::Matrix3d(FromBlock(&h[edge.b * 8]) * a_from_b.inverse());
+    ToBlock(canvas_from_fresh, &h[fresh * 8]);
+    placed[fresh] = 1;
+    tree_edge[e] = 1;
+    ++placed_count;
+    push_edges(fresh);
+  }
+
+  Alignment a;
+  a.survey_name = survey.name;
+  a.survey_manifest = survey.manifest.string();
+  a.posed = false;
+  a.levels = {"chain"};
+  SolverSummary chain;
+  chain.level = "chain";
+  chain.problems = 1;
+  chain.termination = "placed " + std::to_string(placed_count) + " images along a spanning tree";
+  a.solver.push_back(chain);
+
+  std::vector<char> dropped(edges.size(), 0);
+  std::vector<std::string> drop_reason(edges.size());
+  for (size_t e = 0; e < edges.size(); ++e) {
+    const SurveyPair& sp = matches.matches[edges[e].match].pair;
+    if (sp.kind != PairKind::kCross || tree_edge[e]) continue;
+    if (!options.use_loop_closures ||
+        matches.matches[edges[e].match].match.inlier_ratio < options.loop_closure_min_inlier_ratio) {
+      dropped[e] = 1;
+      drop_reason[e] = "cross-strip pair below the loop-closure inlier ratio";
+    }
+  }
+
+  auto edge_fit = [&](size_t e, double* max_out, double* median_out) {
+    const Edge& edge = edges[e];
+    const Eigen::Matrix3d ha = FromBlock(&h[edge.a * 8]), hb = FromBlock(&h[edge.b * 8]);
+    double sum = 0, mx = 0;
+    std::vector<double> d;
+    for (size_t k = 0; k < edge.pa.size(); ++k) {
+      const double r = (ApplyHomography(ha, edge.pa[k]) - ApplyHomography(hb, edge.pb[k])).norm();
+      sum += r * r;
+      mx = std::max(mx, r);
+      d.push_back(r);
+    }
+    if (max_out) *max_out = mx;
+    if (median_out) *median_out = Median(d);
+    return std::sqrt(sum / std::max<size_t>(1, edge.pa.size()));
+  };
+
+  if (options.global) {
+    a.levels.push_back("global");
+    Progress progress("align: global", 1, "solve");
+    SolverSummary total;
+    total.level = "global";
+    for (int round = 0;; ++round) {
+      ceres::Problem problem;
+      for (int i = 0; i < n; ++i) {
+        if (placed[i]) problem.AddParameterBlock(&h[i * 8], 8);
+      }
+      int residuals = 0;
+      for (size_t e = 0; e < edges.size(); ++e) {
+        const Edge& edge = edges[e];
+        if (dropped[e] || !placed[edge.a] || !placed[edge.b]) continue;
+        for (size_t k = 0; k < edge.pa.size(); ++k) {
+          ceres::LossFunction* loss =
+              options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
+              : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
+                                                    : nullptr;
+          problem.AddResidualBlock(HomographyPointPairCost::Create(edge.pa[k], edge.pb[k]), loss,
+                                   &h[edge.a * 8], &h[edge.b * 8]);
+          ++residuals;
+        }
+      }
+      for (int i = 0; i < n; ++i) {
+        if (!placed[i]) continue;
+        const Camera& c = survey.cameras[survey.images[i].camera];
+        problem.AddResidualBlock(
+            HomographyDistortionCost::Create(options.distortion_alpha, 1.0,
+                                             std::max(c.width, c.height)),
+            nullptr, &h[i * 8]);
+        ++residuals;
+      }
+      // The gauge: the reference image's translation is held; rotation, scale and the
+      // projective terms of the whole canvas follow from every image's distortion term, so
+      // no single frame's tilt is imposed on the canvas.
+      problem.SetManifold(&h[reference * 8], new ceres::SubsetManifold(8, {2, 5}));
+      ceres::Solver::Options so;
+      so.max_num_iterations = options.max_iterations;
+      so.num_threads = options.threads > 0 ? options.threads
+                                            : std::max(1u, std::thread::hardware_concurrency());
+      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      so.logging_type = ceres::SILENT;
+      so.function_tolerance = 1e-10;
+      so.parameter_tolerance = 1e-10;
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+      total.problems += 1;
+      total.parameter_blocks = placed_count;
+      total.residuals = residuals;
+      total.iterations += static_cast<int>(summary.iterations.size());
+      if (round == 0) total.initial_cost = summary.initial_cost;
+      total.final_cost = summary.final_cost;
+      total.termination = summary.message;
+      if (round >= options.max_drop_rounds) break;
+      std::vector<double> rms(edges.size(), 0), live;
+      for (size_t e = 0; e < edges.size(); ++e) {
+        if (dropped[e] || !placed[edges[e].a] || !placed[edges[e].b]) continue;
+        rms[e] = edge_fit(e, nullptr, nullptr);
+        live.push_back(rms[e]);
+      }
+      const double limit = std::max(options.drop_pair_rms_px, options.drop_pair_factor * Median(live));
+      int count = 0;
+      for (size_t e = 0; e < edges.size(); ++e) {
+        if (dropped[e] || rms[e] <= limit) continue;
+        dropped[e] = 1;
+        drop_reason[e] = "residual " + std::to_string(rms[e]) + " px after the global solve";
+        ++count;
+      }
+      if (count == 0) break;
+    }
+    total.seconds = progress.elapsed_seconds();
+    progress.Advance();
+    a.solver.push_back(total);
+  }
+
+  // Canvas: the placed footprints, shifted so the canvas starts at (0, 0).
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (int i = 0; i < n; ++i) {
+    if (!placed[i]) continue;
+    const Camera& c = survey.cameras[survey.images[i].camera];
+    const Eigen::Matrix3d hi = FromBlock(&h[i * 8]);
+    for (const Eigen::Vector2d& corner :
+         {Eigen::Vector2d(0, 0), Eigen::Vector2d(c.width - 1, 0), Eigen::Vector2d(0, c.height - 1),
+          Eigen::Vector2d(c.width - 1, c.height - 1)}) {
+      const Eigen::Vector2d q = ApplyHomography(hi, corner);
+      x0 = std::min(x0, q.x()), x1 = std::max(x1, q.x());
+      y0 = std::min(y0, q.y()), y1 = std::max(y1, q.y());
+    }
+  }
+  Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
+  shift(0, 2) = -std::floor(x0);
+  shift(1, 2) = -std::floor(y0);
+  a.canvas.gsd_m = survey.output.gsd_mm / 1000.0;
+  a.canvas.width = static_cast<int64_t>(std::ceil(x1) - std::floor(x0)) + 1;
+  a.canvas.height = static_cast<int64_t>(std::ceil(y1) - std::floor(y0)) + 1;
+  a.canvas.plane.id = "nominal";
+  a.canvas.plane.u_min = 0;
+  a.canvas.plane.v_min = 0;
+  a.canvas.plane.u_max = a.canvas.width * a.canvas.gsd_m;
+  a.canvas.plane.v_max = a.canvas.height * a.canvas.gsd_m;
+
+  for (int i = 0; i < n; ++i) {
+    const SurveyImage& im = survey.images[i];
+    AlignedImage ai;
+    ai.index = i;
+    ai.path = im.path;
+    ai.camera = im.camera;
+    ai.strip = im.strip;
+    ai.order = im.order;
+    ai.placed = placed[i];
+    if (placed[i]) {
+      Eigen::Matrix3d hi = shift * FromBlock(&h[i * 8]);
+      ai.canvas_from_image = hi / hi(2, 2);
+    } else {
+      ai.reason = "no usable match connects it to the reference image";
+      a.dropped.push_back({"image " + std::to_string(i) + " (" + im.path + ")", ai.reason});
+    }
+    a.images.push_back(std::move(ai));
+  }
+  std::vector<int> edge_of_match(matches.matches.size(), -1);
+  for (size_t e = 0; e < edges.size(); ++e) edge_of_match[edges[e].match] = static_cast<int>(e);
+  for (size_t m = 0; m < matches.matches.size(); ++m) {
+    const SurveyMatch& sm = matches.matches[m];
+    PairResidual r;
+    r.a = sm.pair.a;
+    r.b = sm.pair.b;
+    r.kind = sm.pair.kind;
+    r.matches = sm.match.inliers;
+    r.inlier_ratio = sm.match.inlier_ratio;
+    const int e = edge_of_match[m];
+    if (e < 0) {
+      r.dropped = unusable[m];
+      a.dropped.push_back({"pair " + std::to_string(r.a) + "-" + std::to_string(r.b), r.dropped});
+    } else if (!placed[edges[e].a] || !placed[edges[e].b]) {
+      r.dropped = "an image of the pair is not placed";
+    } else {
+      r.rms_px = edge_fit(e, &r.max_px, &r.median_px);
+      r.used = !dropped[e];
+      r.dropped = drop_reason[e];
+      if (r.used && r.kind == PairKind::kCross) ++a.loop_closures;
+    }
+    a.pairs.push_back(std::move(r));
+  }
+  a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return a;
+}
+
+}  // namespace soffit

@@ -1,0 +1,207 @@
+// Every cost functor of engine/align: its Jacobian against numeric differentiation (Ceres's
+// GradientChecker), and its value where the answer is known.
+#include "engine/align/cost_functions.h"
+
+#include <memory>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace soffit {
+namespace {
+
+// A soffit 1.2 m above the rig, canvas at 0.5 mm per pixel.
+PlaneFrame TestPlane() {
+  Plane p;
+  p.origin = Eigen::Vector3d(0, 0, 1.2);
+  return PlaneFrame::Of(p, -1.0, -0.5, 0.0005);
+}
+
+// The functor's Jacobians (autodiff, through CostFunction::Evaluate) against central
+// differences of its residuals, entry by entry. (Ceres's GradientChecker disagreed with both
+// on the 8-parameter homography blocks, so the check is spelled out here.)
+void ExpectGradientsMatch(const ceres::CostFunction& cost,
+                          const std::vector<const double*>& blocks) {
+  const int nr = cost.num_residuals();
+  const std::vector<int32_t>& sizes = cost.parameter_block_sizes();
+  ASSERT_EQ(sizes.size(), blocks.size());
+  std::vector<std::vector<double>> values;
+  for (size_t b = 0; b < blocks.size(); ++b) values.emplace_back(blocks[b], blocks[b] + sizes[b]);
+  auto evaluate = [&](std::vector<double>* residuals, std::vector<std::vector<double>>* jac) {
+    std::vector<const double*> ptrs;
+    for (const auto& v : values) ptrs.push_back(v.data());
+    residuals->assign(nr, 0);
+    std::vector<double*> jptrs;
+    if (jac != nullptr) {
+      jac->clear();
+      for (int32_t size : sizes) jac->emplace_back(static_cast<size_t>(nr) * size, 0.0);
+      for (auto& j : *jac) jptrs.push_back(j.data());
+    }
+    ASSERT_TRUE(cost.Evaluate(ptrs.data(), residuals->data(), jac ? jptrs.data() : nullptr));
+  };
+  std::vector<double> r0;
+  std::vector<std::vector<double>> analytic;
+  evaluate(&r0, &analytic);
+  int checked = 0;
+  for (size_t b = 0; b < blocks.size(); ++b) {
+    for (int k = 0; k < sizes[b]; ++k) {
+      const double x = values[b][k];
+      const double h = 1e-6 * std::max(1.0, std::abs(x));
+      std::vector<double> plus, minus;
+      values[b][k] = x + h;
+      evaluate(&plus, nullptr);
+      values[b][k] = x - h;
+      evaluate(&minus, nullptr);
+      values[b][k] = x;
+      for (int r = 0; r < nr; ++r) {
+        const double numeric = (plus[r] - minus[r]) / (2 * h);
+        const double a = analytic[b][static_cast<size_t>(r) * sizes[b] + k];
+        EXPECT_NEAR(a, numeric, 1e-5 * std::max(1.0, std::abs(numeric)))
+            << "block " << b << " parameter " << k << " residual " << r;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 0);
+}
+
+// A rig pose block away from identity, so no Jacobian entry is trivially zero.
+std::array<double, 6> SomePose(double seed) {
+  return {0.01 * seed, -0.02, 0.015 * seed, 0.1 * seed, -0.05, 0.02};
+}
+
+Eigen::Vector3d SomeRay(double x, double y) { return Eigen::Vector3d(x, y, 1.0); }
+
+TEST(CostFunctionsTest, PointPairGradients) {
+  const PlaneFrame plane = TestPlane();
+  std::unique_ptr<ceres::CostFunction> cost(PointPairCost::Create(
+      plane, SomeRay(0.2, -0.1), Eigen::Vector3d(0.1, 0, 0), SomeRay(-0.3, 0.05),
+      Eigen::Vector3d(-0.1, 0.02, 0)));
+  const auto a = SomePose(1), b = SomePose(-2);
+  ExpectGradientsMatch(*cost, {a.data(), b.data()});
+}
+
+TEST(CostFunctionsTest, PointPairIsZeroForRaysMeetingOnThePlane) {
+  const PlaneFrame plane = TestPlane();
+  // Two cameras 0.3 m apart at identity attitude; a surface point both see.
+  const Eigen::Vector3d target(0.05, 0.02, 1.2);
+  const Eigen::Vector3d ca(0, 0, 0), cb(0.3, 0, 0);
+  const double a[6] = {0, 0, 0, ca.x(), ca.y(), ca.z()};
+  const double b[6] = {0, 0, 0, cb.x(), cb.y(), cb.z()};
+  const PointPairCost cost(plane, (target - ca) / (target - ca).z(), Eigen::Vector3d::Zero(),
+                           (target - cb) / (target - cb).z(), Eigen::Vector3d::Zero());
+  double r[2];
+  ASSERT_TRUE(cost(a, b, r));
+  EXPECT_NEAR(r[0], 0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+  // Moving B by 1 mm along u shifts its point by 2 canvas pixels.
+  const double b_moved[6] = {0, 0, 0, cb.x() + 0.001, cb.y(), cb.z()};
+  ASSERT_TRUE(cost(a, b_moved, r));
+  EXPECT_NEAR(r[0], -2.0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+}
+
+TEST(CostFunctionsTest, RigPointPairGradients) {
+  const PlaneFrame plane = TestPlane();
+  std::unique_ptr<ceres::CostFunction> cost(RigPointPairCost::Create(
+      plane, SomeRay(0.2, -0.1), Eigen::Vector3d(0.1, 0, 0), SomeRay(-0.3, 0.05),
+      Eigen::Vector3d(-0.1, 0.02, 0)));
+  const auto a = SomePose(0.5);
+  ExpectGradientsMatch(*cost, {a.data()});
+}
+
+TEST(CostFunctionsTest, PosePriorGradientsAndValue) {
+  const Eigen::Matrix3d rough =
+      Eigen::AngleAxisd(0.1, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d r0 = Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitZ()).toRotationMatrix() * rough;
+  const Eigen::Vector3d sigma_rot(0.01, 0.02, 0.03), sigma_pos(0.2, 0.03, 0.03);
+  std::unique_ptr<ceres::CostFunction> cost(PosePriorCost::Create(
+      r0 * rough.transpose(), Eigen::Vector3d(1, 2, 3), sigma_rot, sigma_pos));
+  const auto pose = SomePose(1);
+  ExpectGradientsMatch(*cost, {pose.data()});
+
+  // exp(w) = Rz(-0.05) undoes r0's offset from the rough rotation: zero rotation error; a
+  // 0.2 m offset along x is one sigma.
+  const PosePriorCost value(r0 * rough.transpose(), Eigen::Vector3d(1, 2, 3), sigma_rot,
+                            sigma_pos);
+  const double at[6] = {0, 0, -0.05, 1.2, 2, 3};
+  double r[6];
+  ASSERT_TRUE(value(at, r));
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(r[i], 0, 1e-9) << i;
+  EXPECT_NEAR(r[3], 1.0, 1e-9);
+  EXPECT_NEAR(r[4], 0, 1e-9);
+  EXPECT_NEAR(r[5], 0, 1e-9);
+}
+
+TEST(CostFunctionsTest, LineSampleGradientsAndValue) {
+  const PlaneFrame plane = TestPlane();
+  // A line on the soffit along u at v = 0.1 m.
+  const Eigen::Vector3d from(-1, 0.1, 1.2), dir(1, 0, 0);
+  std::unique_ptr<ceres::CostFunction> cost(LineSampleCost::Create(
+      plane, SomeRay(0.1, 0.2), Eigen::Vector3d(0.05, 0, 0), from, dir));
+  const auto pose = SomePose(1);
+  ExpectGradientsMatch(*cost, {pose.data()});
+
+  // A camera at the origin looking up sees the line through (x, 0.1 / 1.2); 1 mm off it is
+  // 2 pixels across.
+  const double at[6] = {0, 0, 0, 0, 0, 0};
+  const LineSampleCost on(plane, SomeRay(0.3, 0.1 / 1.2), Eigen::Vector3d::Zero(), from, dir);
+  double r;
+  ASSERT_TRUE(on(at, &r));
+  EXPECT_NEAR(r, 0, 1e-9);
+  const LineSampleCost off(plane, SomeRay(0.3, 0.101 / 1.2), Eigen::Vector3d::Zero(), from, dir);
+  ASSERT_TRUE(off(at, &r));
+  EXPECT_NEAR(std::abs(r), 2.0, 1e-9);
+}
+
+TEST(CostFunctionsTest, MarkerGradientsAndValue) {
+  const PlaneFrame plane = TestPlane();
+  const Eigen::Vector3d marker(0.2, -0.1, 1.2);
+  std::unique_ptr<ceres::CostFunction> cost(
+      MarkerCost::Create(plane, SomeRay(0.1, -0.05), Eigen::Vector3d(0.05, 0, 0), marker, 2.0));
+  const auto pose = SomePose(-1);
+  ExpectGradientsMatch(*cost, {pose.data()});
+
+  const double at[6] = {0, 0, 0, 0, 0, 0};
+  const MarkerCost seen(plane, marker / 1.2, Eigen::Vector3d::Zero(), marker, 2.0);
+  double r[2];
+  ASSERT_TRUE(seen(at, r));
+  EXPECT_NEAR(r[0], 0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+}
+
+TEST(CostFunctionsTest, HomographyPointPairGradientsAndValue) {
+  std::unique_ptr<ceres::CostFunction> cost(HomographyPointPairCost::Create(
+      Eigen::Vector2d(100, 200), Eigen::Vector2d(-50, 30)));
+  const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-4, -2e-4};
+  const double hb[8] = {0.98, -0.03, 150, 0.02, 1.02, 170, -1e-4, 3e-4};
+  ExpectGradientsMatch(*cost, {ha, hb});
+
+  // Identity for A and a translation by (150, 170) for B map the points together.
+  const double ia[8] = {1, 0, 0, 0, 1, 0, 0, 0};
+  const double tb[8] = {1, 0, 150, 0, 1, 170, 0, 0};
+  const HomographyPointPairCost value(Eigen::Vector2d(100, 200), Eigen::Vector2d(-50, 30));
+  double r[2];
+  ASSERT_TRUE(value(ia, tb, r));
+  EXPECT_NEAR(r[0], 0, 1e-12);
+  EXPECT_NEAR(r[1], 0, 1e-12);
+}
+
+TEST(CostFunctionsTest, HomographyDistortionGradientsAndValue) {
+  std::unique_ptr<ceres::CostFunction> cost(HomographyDistortionCost::Create(100.0, 1.0, 3000));
+  const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  ExpectGradientsMatch(*cost, {h});
+
+  // A pure translation is undistorted; a 1% stretch along x costs sqrt(alpha) * 0.01.
+  const HomographyDistortionCost value(100.0, 1.0, 3000);
+  const double translation[8] = {1, 0, 40, 0, 1, -7, 0, 0};
+  double r[6];
+  ASSERT_TRUE(value(translation, r));
+  for (double x : r) EXPECT_NEAR(x, 0, 1e-12);
+  const double stretched[8] = {1.01, 0, 40, 0, 1, -7, 0, 0};
+  ASSERT_TRUE(value(stretched, r));
+  EXPECT_NEAR(r[0], 0.1, 1e-12);
+}
+
+}  // namespace
+}  // namespace soffit

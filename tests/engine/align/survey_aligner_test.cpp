@@ -1,0 +1,319 @@
+// The hierarchical aligner on synthetic surveys, with matches made from the truth (so these
+// tests measure the solver, not the matcher): exact recovery without noise, accuracy with
+// noise, robustness to corrupted pairs, the rig constraint, disconnected strips, pose-less
+// input.
+#include "engine/align/survey_aligner.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "engine/align/rigid_2d.h"
+#include "io/canvas.h"
+#include "tools/synth/synth_scene.h"
+
+namespace soffit {
+namespace {
+
+struct Fixture {
+  SynthScene scene;
+  Survey survey;
+  std::vector<Eigen::Matrix3d> truth;  // canvas_from_image of the truth canvas
+};
+
+Fixture MakeFixture(int strips, int frames) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = strips;
+  p.frames = frames;
+  p.duplicates = 0;
+  p.blurred = 0;
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
+  }
+  return f;
+}
+
+bool Inside(const Camera& c, const Eigen::Vector2d& p, double margin = 2) {
+  return p.x() >= margin && p.y() >= margin && p.x() <= c.width - 1 - margin &&
+         p.y() <= c.height - 1 - margin;
+}
+
+// Matches from the truth: a grid of points of B mapped into A, with optional noise.
+SurveyMatches TruthMatches(const Fixture& f, double noise_px, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_px > 0 ? noise_px : 1.0);
+  SurveyMatches out;
+  const int n = static_cast<int>(f.survey.images.size());
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      const SurveyImage& ia = f.survey.images[a];
+      const SurveyImage& ib = f.survey.images[b];
+      if (std::abs(ia.strip - ib.strip) > 1) continue;
+      const Camera& ca = f.survey.cameras[ia.camera];
+      const Camera& cb = f.survey.cameras[ib.camera];
+      const Eigen::Matrix3d a_from_b = f.truth[a].inverse() * f.truth[b];
+      SurveyMatch sm;
+      sm.pair.a = a;
+      sm.pair.b = b;
+      sm.pair.kind = ia.strip != ib.strip ? PairKind::kCross
+                     : ia.order == ib.order ? PairKind::kRig
+                                            : PairKind::kAlong;
+      for (int gy = 0; gy < 12; ++gy) {
+        for (int gx = 0; gx < 16; ++gx) {
+          const Eigen::Vector2d pb((gx + 0.5) * cb.width / 16.0, (gy + 0.5) * cb.height / 12.0);
+          const Eigen::Vector2d pa = ApplyHomography(a_from_b, pb);
+          if (!Inside(ca, pa)) continue;
+          PointPair pp;
+          pp.point_in_a = pa;
+          pp.point_in_b = pb;
+          if (noise_px > 0) {
+            pp.point_in_a += Eigen::Vector2d(noise(rng), noise(rng)) / std::sqrt(2.0);
+            pp.point_in_b += Eigen::Vector2d(noise(rng), noise(rng)) / std::sqrt(2.0);
+          }
+          sm.match.pairs.push_back(pp);
+        }
+      }
+      if (sm.match.pairs.size() < 20) continue;
+      sm.match.ok = true;
+      sm.match.inliers = static_cast<int>(sm.match.pairs.size());
+      sm.match.tentative = sm.match.inliers;
+      sm.match.inlier_ratio = 0.95;
+      sm.match.a_from_b = a_from_b / a_from_b(2, 2);
+      out.matches.push_back(std::move(sm));
+    }
+  }
+  return out;
+}
+
+struct Errors {
+  double median = 0, max = 0, scale = 1;
+  int placed = 0;
+};
+
+// Registration error against the truth on a grid of every placed image, after removing the
+// best rigid motion (and, with `similarity`, the best scale) of the canvas.
+Errors RegistrationError(const Fixture& f, const Alignment& a, bool similarity) {
+  std::vector<Eigen::Vector2d> sol, tru;
+  for (const AlignedImage& im : a.images) {
+    if (!im.placed) continue;
+    const Camera& c = f.survey.cameras[im.camera];
+    for (int gy = 0; gy < 5; ++gy) {
+      for (int gx = 0; gx < 5; ++gx) {
+        const Eigen::Vector2d p(gx * (c.width - 1) / 4.0, gy * (c.height - 1) / 4.0);
+        // Both canvases in metres on the plane, then in truth pixels.
+        sol.push_back(a.canvas.UvFromCanvas(ApplyHomography(im.canvas_from_image, p)) /
+                      f.scene.layout.canvas().gsd_m);
+        tru.push_back(f.scene.layout.canvas().UvFromCanvas(ApplyHomography(f.truth[im.index], p)) /
+                      f.scene.layout.canvas().gsd_m);
+      }
+    }
+  }
+  Errors e;
+  if (similarity) {
+    Eigen::Vector2d ms = Eigen::Vector2d::Zero(), mt = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < sol.size(); ++i) ms += sol[i], mt += tru[i];
+    ms /= sol.size();
+    mt /= sol.size();
+    double ss = 0, st = 0;
+    for (size_t i = 0; i < sol.size(); ++i) {
+      ss += (sol[i] - ms).squaredNorm();
+      st += (tru[i] - mt).squaredNorm();
+    }
+    e.scale = std::sqrt(st / ss);
+    for (auto& p : sol) p = mt + (p - ms) * e.scale;
+  }
+  const Rigid2d fit = FitRigid2d(sol, tru, false);
+  std::vector<double> d;
+  for (size_t i = 0; i < sol.size(); ++i) d.push_back((fit.Apply(sol[i]) - tru[i]).norm());
+  std::sort(d.begin(), d.end());
+  e.median = d[d.size() / 2];
+  e.max = d.back();
+  for (const AlignedImage& im : a.images) e.placed += im.placed;
+  return e;
+}
+
+AlignOptions Quiet() {
+  AlignOptions o;
+  o.group_size = 4;
+  o.threads = 2;
+  return o;
+}
+
+TEST(SurveyAlignerTest, RecoversANoiseFreeSurveyExactly) {
+  const Fixture f = MakeFixture(3, 8);
+  const SurveyMatches matches = TruthMatches(f, 0, 1);
+  const AlignInput input{&f.survey, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, /*similarity=*/true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.max, 0.02) << "median " << e.median;
+  // Without markers the scale rests on the rough poses alone; it stays within their noise.
+  EXPECT_NEAR(e.scale, 1.0, 0.02);
+  EXPECT_EQ(a.levels, (std::vector<std::string>{"group", "strip", "plane", "global"}));
+  EXPECT_GT(a.loop_closures, 0);
+  for (const PairResidual& r : a.pairs) {
+    EXPECT_TRUE(r.used) << r.a << "-" << r.b << ": " << r.dropped;
+    EXPECT_LT(r.rms_px, 0.02);
+  }
+}
+
+TEST(SurveyAlignerTest, MarkersFixScaleAndPosition) {
+  const Fixture f = MakeFixture(3, 8);
+  const SurveyMatches matches = TruthMatches(f, 0, 1);
+  AlignInput input{&f.survey, &matches, {}, {}};
+  const CanvasGeometry& canvas = f.scene.layout.canvas();
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    const Camera& c = f.survey.cameras[f.survey.images[i].camera];
+    for (size_t m = 0; m < f.survey.markers.size(); ++m) {
+      const Eigen::Vector2d on_canvas =
+          canvas.CanvasFromUv(canvas.plane.UvOf(f.survey.markers[m].position));
+      const Eigen::Vector2d in_image = ApplyHomography(f.truth[i].inverse(), on_canvas);
+      if (Inside(c, in_image, 40)) {
+        input.markers.push_back({static_cast<int>(i), static_cast<int>(m), in_image});
+      }
+    }
+  }
+  ASSERT_GE(input.markers.size(), 4u);
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, /*similarity=*/false);
+  EXPECT_LT(e.max, 0.05) << "median " << e.median;
+}
+
+TEST(SurveyAlignerTest, NoisyMatchesStayWithinBounds) {
+  const Fixture f = MakeFixture(3, 8);
+  const SurveyMatches matches = TruthMatches(f, 0.3, 7);
+  const AlignInput input{&f.survey, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_LT(e.median, 0.1);
+  EXPECT_LT(e.max, 0.4);
+}
+
+TEST(SurveyAlignerTest, CorruptedPairsAreDroppedAndTheBoundStillHolds) {
+  const Fixture f = MakeFixture(3, 8);
+  SurveyMatches matches = TruthMatches(f, 0.3, 7);
+  // A tenth of the pairs get wrong point pairs: B's points of another, unrelated place.
+  std::mt19937_64 rng(3);
+  std::vector<int> corrupted;
+  for (size_t m = 0; m < matches.matches.size(); m += 10) {
+    auto& pairs = matches.matches[m].match.pairs;
+    const Eigen::Vector2d offset(std::uniform_real_distribution<double>(40, 120)(rng),
+                                 std::uniform_real_distribution<double>(-80, 80)(rng));
+    for (PointPair& pp : pairs) pp.point_in_b += offset;
+    corrupted.push_back(static_cast<int>(m));
+  }
+  const AlignInput input{&f.survey, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_LT(e.median, 0.1);
+  EXPECT_LT(e.max, 0.4);
+  for (int m : corrupted) {
+    EXPECT_FALSE(a.pairs[m].used) << "corrupted pair " << a.pairs[m].a << "-" << a.pairs[m].b;
+    EXPECT_NE(a.pairs[m].dropped.find("residual"), std::string::npos) << a.pairs[m].dropped;
+  }
+}
+
+TEST(SurveyAlignerTest, RigCamerasKeepTheirFixedRelativePose) {
+  const Fixture f = MakeFixture(2, 6);
+  const SurveyMatches matches = TruthMatches(f, 0.3, 11);
+  const AlignInput input{&f.survey, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  int checked = 0;
+  for (const AlignedImage& x : a.images) {
+    for (const AlignedImage& y : a.images) {
+      if (x.index >= y.index || x.strip != y.strip || x.order != y.order) continue;
+      ASSERT_TRUE(x.world_from_camera && y.world_from_camera);
+      const Pose x_from_y = x.world_from_camera->Inverse() * *y.world_from_camera;
+      const Pose expected = f.survey.cameras[x.camera].rig_from_camera.Inverse() *
+                            f.survey.cameras[y.camera].rig_from_camera;
+      EXPECT_LT((x_from_y.position - expected.position).norm(), 1e-9);
+      EXPECT_LT((x_from_y.rotation - expected.rotation).norm(), 1e-9);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0);
+}
+
+TEST(SurveyAlignerTest, ADisconnectedStripIsReportedNotPlaced) {
+  const Fixture f = MakeFixture(3, 6);
+  SurveyMatches matches = TruthMatches(f, 0, 1);
+  std::erase_if(matches.matches, [&](const SurveyMatch& m) {
+    return m.pair.kind == PairKind::kCross &&
+           (f.survey.images[m.pair.a].strip == 2 || f.survey.images[m.pair.b].strip == 2);
+  });
+  const AlignInput input{&f.survey, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  int unplaced = 0;
+  for (const AlignedImage& im : a.images) {
+    EXPECT_EQ(im.placed, im.strip != 2) << im.path;
+    if (!im.placed) {
+      ++unplaced;
+      EXPECT_FALSE(im.reason.empty());
+    }
+  }
+  EXPECT_GT(unplaced, 0);
+  int listed = 0;
+  for (const Dropped& d : a.dropped) listed += d.what.rfind("image ", 0) == 0;
+  EXPECT_EQ(listed, unplaced);
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_LT(e.max, 0.02);
+}
+
+TEST(SurveyAlignerTest, EveryLevelSelectionAligns) {
+  const Fixture f = MakeFixture(3, 8);
+  const SurveyMatches matches = TruthMatches(f, 0.3, 5);
+  for (const char* levels : {"chain", "group,strip", "group,strip,plane", "global",
+                             "chain,global", "group,strip,plane,global"}) {
+    AlignOptions o = Quiet();
+    ASSERT_TRUE(o.SetLevels(levels).ok());
+    const AlignInput input{&f.survey, &matches, {}, {}};
+    const Alignment a = AlignSurvey(input, o).value();
+    const Errors e = RegistrationError(f, a, true);
+    EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size())) << levels;
+    // Without the plane step strips rest on their priors; with it, pixels.
+    const bool aligned_strips = std::string(levels).find("plane") != std::string::npos ||
+                                std::string(levels).find("global") != std::string::npos ||
+                                std::string(levels).find("chain") != std::string::npos;
+    if (aligned_strips) {
+      EXPECT_LT(e.median, 1.5) << levels;
+    }
+  }
+  AlignOptions bad;
+  EXPECT_FALSE(bad.SetLevels("group,bogus").ok());
+}
+
+TEST(SurveyAlignerTest, AlignsWithoutPoses) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 6;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = p.k2 = 0;  // the folder form knows no lens
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
+  }
+  const SurveyMatches matches = TruthMatches(f, 0.3, 2);
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  const AlignInput input{&poseless, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  EXPECT_FALSE(a.posed);
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  // The homography model has no notion of height: the 0.8% scale wobble of the frames is
+  // fought by the distortion term, which costs accuracy the posed solve does not lose.
+  EXPECT_LT(e.median, 1.0);
+  EXPECT_LT(e.max, 8.0);
+}
+
+}  // namespace
+}  // namespace soffit
