@@ -45,7 +45,7 @@ void Progress::Advance(int64_t n) {
   } else {
     // Plain lines land in logs: none for work that ends within a few seconds, then one per
     // tenth of the work or every 15 seconds.
-    const int64_t step = std::max<int64_t>(1, total_ / 10);
+    const int64_t step = std::max<int64_t>(1, total() / 10);
     const double elapsed = std::chrono::duration<double>(now - start_).count();
     due = elapsed >= 3.0 && (now_done / step != last_drawn_done_ / step || since >= 15.0);
   }
@@ -54,6 +54,8 @@ void Progress::Advance(int64_t n) {
   last_drawn_done_ = now_done;
   Draw(false);
 }
+
+void Progress::SetTotal(int64_t total) { total_.store(total, std::memory_order_relaxed); }
 
 void Progress::Finish() {
   if (finished_) return;
@@ -75,20 +77,21 @@ void Progress::Draw(bool final_line) {
                  static_cast<long long>(d), unit.c_str(), FormatDuration(t).c_str(), rate_text);
     return;
   }
-  const double frac = total_ > 0 ? std::min(1.0, static_cast<double>(d) / total_) : 0.0;
-  const double eta = rate > 0 && total_ > d ? (total_ - d) / rate : 0.0;
+  const int64_t total = this->total();
+  const double frac = total > 0 ? std::min(1.0, static_cast<double>(d) / total) : 0.0;
+  const double eta = rate > 0 && total > d ? (total - d) / rate : 0.0;
   if (tty_) {
     constexpr int kBar = 28;
     const int filled = static_cast<int>(frac * kBar);
     std::string bar(filled, '#');
     bar.append(kBar - filled, '.');
     std::fprintf(stderr, "\r\033[K%s [%s] %lld/%lld%s %s ETA %s", stage_.c_str(), bar.c_str(),
-                 static_cast<long long>(d), static_cast<long long>(total_), unit.c_str(),
-                 rate_text, FormatDuration(eta).c_str());
+                 static_cast<long long>(d), static_cast<long long>(total), unit.c_str(), rate_text,
+                 FormatDuration(eta).c_str());
   } else {
     std::fprintf(stderr, "%s: %lld/%lld%s (%.0f%%), %s, ETA %s\n", stage_.c_str(),
-                 static_cast<long long>(d), static_cast<long long>(total_), unit.c_str(),
-                 frac * 100, rate_text, FormatDuration(eta).c_str());
+                 static_cast<long long>(d), static_cast<long long>(total), unit.c_str(), frac * 100,
+                 rate_text, FormatDuration(eta).c_str());
   }
   std::fflush(stderr);
 }

@@ -2,8 +2,9 @@
 //
 // On a terminal the line is redrawn in place (at most ten times a second); otherwise (CI logs,
 // pipes) a plain line is printed at every tenth of the work or every 15 seconds, whichever
-// comes first, from the third second on (short work prints only its closing line). `Progress::SetQuiet(true)` silences every reporter in the process (--quiet).
-// Output goes to stderr so stdout stays clean for machine-readable results (--json).
+// comes first, from the third second on (short work prints only its closing line).
+// `Progress::SetQuiet(true)` silences every reporter in the process (--quiet). Output goes to
+// stderr so stdout stays clean for machine-readable results (--json).
 //
 // Thread safety: Advance() may be called from any number of threads at once (an atomic add;
 // drawing happens on whichever thread wins a try-lock, so workers never wait on the terminal).
@@ -26,6 +27,10 @@ class Progress {
   Progress& operator=(const Progress&) = delete;
 
   void Advance(int64_t n = 1);
+  // For work whose size is learnt on the way (a stage that plans before it works): replaces
+  // the total the ETA and percentage are computed from. Safe alongside Advance().
+  void SetTotal(int64_t total);
+  int64_t total() const { return total_.load(std::memory_order_relaxed); }
   // Prints the closing line: stage, total done, elapsed time and mean rate.
   void Finish();
 
@@ -40,7 +45,7 @@ class Progress {
 
   std::string stage_;
   std::string unit_;
-  int64_t total_;
+  std::atomic<int64_t> total_;
   std::atomic<int64_t> done_{0};
   std::chrono::steady_clock::time_point start_;
   std::chrono::steady_clock::time_point last_draw_;

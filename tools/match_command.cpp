@@ -6,7 +6,6 @@
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -33,23 +32,11 @@ struct MatchArgs {
   MatchOptions options;
 };
 
-// The store key of an image file: its absolute path, size and modification time, so an
-// edited or replaced image is never matched with its predecessor's features.
-std::string StoreKey(const std::string& path) {
-  std::error_code ec;
-  const auto absolute = std::filesystem::absolute(path, ec);
-  const auto size = std::filesystem::file_size(path, ec);
-  const auto mtime = std::filesystem::last_write_time(path, ec).time_since_epoch().count();
-  std::ostringstream key;
-  key << (ec ? path : absolute.string()) << "@" << size << "@" << mtime;
-  return key.str();
-}
-
 ImageFeatures FeaturesFor(const std::string& path, const ImagePyramid& pyramid,
                           const MatchOptions& options, const FeatureStore* store) {
   const FeatureExtractor extractor(options);
   if (store == nullptr) return extractor.Extract(pyramid);
-  const std::string key = StoreKey(path);
+  const std::string key = FileStoreKey(path);
   Result<ImageFeatures> stored = store->GetFeatures(key, options.FeatureFingerprint());
   if (stored.ok() && stored->width == pyramid.width() && stored->height == pyramid.height()) {
     return std::move(stored).value();
@@ -95,7 +82,8 @@ void RunMatch(const MatchArgs& args) {
   const MatchOptions& o = args.options;
   PairMatch m;
   bool reused = false;
-  const std::string key_a = store ? StoreKey(args.a) : "", key_b = store ? StoreKey(args.b) : "";
+  const std::string key_a = store ? FileStoreKey(args.a) : "";
+  const std::string key_b = store ? FileStoreKey(args.b) : "";
   if (store && !predicted) {
     Result<PairMatch> stored = store->GetMatch(key_a, key_b, o.MatchFingerprint());
     if (stored.ok()) {

@@ -1,6 +1,7 @@
 #include "engine/match/feature_store.h"
 
 #include <cstdio>
+#include <string>
 #include <system_error>
 
 #include "engine/match/feature_file.h"
@@ -52,6 +53,17 @@ Status MakeFolder(const std::filesystem::path& dir) {
 }
 
 }  // namespace
+
+std::string FileStoreKey(const std::filesystem::path& file) {
+  std::error_code ec;
+  const std::filesystem::path absolute = std::filesystem::absolute(file, ec);
+  if (ec) return file.string() + "@0@0";
+  const auto size = std::filesystem::file_size(file, ec);
+  if (ec) return absolute.string() + "@0@0";
+  const auto mtime = std::filesystem::last_write_time(file, ec).time_since_epoch().count();
+  if (ec) return absolute.string() + "@" + std::to_string(size) + "@0";
+  return absolute.string() + "@" + std::to_string(size) + "@" + std::to_string(mtime);
+}
 
 FeatureStore::FeatureStore(std::filesystem::path root) : root_(std::move(root)) {}
 

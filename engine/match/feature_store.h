@@ -26,6 +26,12 @@
 
 namespace soffit {
 
+// The store key of an image file: its absolute path, size and modification time, so an
+// edited or replaced image is never matched with its predecessor's features. A file that
+// cannot be examined keys as the path as given with size and time 0 (reading it will then
+// report the error). Thread safety: reentrant (it only stats the file).
+std::string FileStoreKey(const std::filesystem::path& file);
+
 class FeatureStore {
  public:
   explicit FeatureStore(std::filesystem::path root);

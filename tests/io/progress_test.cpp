@@ -38,6 +38,16 @@ TEST(Progress, QuietPrintsNothing) {
   Progress::SetQuiet(false);
 }
 
+TEST(Progress, TheTotalCanBeSetOnceKnown) {
+  Progress::SetQuiet(true);
+  Progress p("planned later", 0);
+  p.SetTotal(40);
+  tbb::parallel_for(0, 40, [&](int) { p.Advance(); });
+  EXPECT_EQ(p.total(), 40);
+  EXPECT_EQ(p.done(), 40);
+  Progress::SetQuiet(false);
+}
+
 TEST(Progress, FormatsBytesAndDurations) {
   EXPECT_EQ(FormatBytes(512), "512 B");
   EXPECT_EQ(FormatBytes(1.5 * 1024 * 1024 * 1024), "1.5 GiB");
