@@ -34,6 +34,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddInfoCommand(app, &exit_code);
   AddMatchCommand(app, &exit_code);
   AddPyramidCommand(app, &exit_code);
+  AddAlignCommand(app, &exit_code);
   AddEvaluateCommand(app, &exit_code);
 
   try {

@@ -11,6 +11,7 @@ void AddSynthCommand(CLI::App& app, int* exit_code);
 void AddInfoCommand(CLI::App& app, int* exit_code);
 void AddMatchCommand(CLI::App& app, int* exit_code);
 void AddPyramidCommand(CLI::App& app, int* exit_code);
+void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit

@@ -203,7 +203,9 @@ class SurveyMatcher {
         keys_(survey.images.size()),
         undistorters_(survey.cameras.size()) {}
 
-  Result<SurveyMatches> Run();
+  // `explicit_pairs`: match these instead of the planned ones (and no coarse pass), and do
+  // not take a stored failure as the answer (the caller has a better prediction).
+  Result<SurveyMatches> Run(const std::vector<SurveyPair>* explicit_pairs = nullptr);
 
  private:
   std::unique_ptr<const LoadedImage> Load(int image) const;
@@ -414,10 +416,18 @@ std::vector<SurveyPair> SurveyMatcher::CoarseCrossPairs() {
   return pairs;
 }
 
-Result<SurveyMatches> SurveyMatcher::Run() {
-  std::vector<SurveyPair> pairs = PlanSurveyPairs(survey_, o_.plan);
+Result<SurveyMatches> SurveyMatcher::Run(const std::vector<SurveyPair>* explicit_pairs) {
+  std::vector<SurveyPair> pairs =
+      explicit_pairs != nullptr ? *explicit_pairs : PlanSurveyPairs(survey_, o_.plan);
   const int n = static_cast<int>(survey_.images.size());
-  const bool coarse_pass = !survey_.has_poses() && o_.plan.cross && o_.coarse_cross_candidates > 0;
+  for (const SurveyPair& p : pairs) {
+    if (p.a < 0 || p.b < 0 || p.a >= n || p.b >= n || p.a == p.b) {
+      return Status::Invalid("pair " + std::to_string(p.a) + "-" + std::to_string(p.b) +
+                             ": not two images of the survey");
+    }
+  }
+  const bool coarse_pass = explicit_pairs == nullptr && !survey_.has_poses() && o_.plan.cross &&
+                           o_.coarse_cross_candidates > 0;
   std::vector<char> needed(n, coarse_pass ? 1 : 0);
   for (const SurveyPair& p : pairs) needed[p.a] = needed[p.b] = 1;
   // A missing file fails the run now, not after hours of matching the files before it.
@@ -460,6 +470,7 @@ Result<SurveyMatches> SurveyMatcher::Run() {
   tbb::parallel_for(0, count, [&](int k) {
     Result<PairMatch> stored = store_.GetMatch(keys_[pairs[k].a], keys_[pairs[k].b], fingerprint);
     if (!stored.ok()) return;  // missing, stale or corrupt: matched below and overwritten
+    if (explicit_pairs != nullptr && !stored->ok) return;  // retried with the new prediction
     out.matches[k].match = std::move(stored).value();
     Subsample(&out.matches[k].match.pairs, o_.max_points_per_pair);
     done[k] = 1;
@@ -525,6 +536,21 @@ Result<SurveyMatches> MatchSurvey(const Survey& survey, const SurveyMatchOptions
   try {
     SurveyMatcher matcher(survey, options, store, progress);
     return matcher.Run();
+  } catch (const StatusError& e) {
+    return e.status();
+  } catch (const cv::Exception& e) {
+    return Status::Internal(std::string("OpenCV failed while matching the survey: ") + e.what());
+  }
+}
+
+Result<SurveyMatches> MatchSurveyPairs(const Survey& survey, const SurveyMatchOptions& options,
+                                       const FeatureStore& store,
+                                       const std::vector<SurveyPair>& pairs,
+                                       Progress* progress) {
+  SOFFIT_RETURN_IF_ERROR(options.Check());
+  try {
+    SurveyMatcher matcher(survey, options, store, progress);
+    return matcher.Run(&pairs);
   } catch (const StatusError& e) {
     return e.status();
   } catch (const cv::Exception& e) {

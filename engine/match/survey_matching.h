@@ -160,4 +160,12 @@ std::string SurveyImageKey(const SurveyImage& image, const Camera& camera);
 Result<SurveyMatches> MatchSurvey(const Survey& survey, const SurveyMatchOptions& options,
                                   const FeatureStore& store, Progress* progress);
 
+// Matches exactly `pairs` (no planning, no coarse pass), in the same bounded-memory sweep.
+// For a second chance: a stored match that failed is not reused but matched again with the
+// pair's prediction (from a first solve, say, far closer than the rough poses); stored
+// successes are reused. The result's matches are in the order of `pairs`.
+Result<SurveyMatches> MatchSurveyPairs(const Survey& survey, const SurveyMatchOptions& options,
+                                       const FeatureStore& store,
+                                       const std::vector<SurveyPair>& pairs, Progress* progress);
+
 }  // namespace soffit
