@@ -13,10 +13,12 @@
 #include <vector>
 
 #include "engine/align/alignment_json.h"
+#include "engine/align/line_observer.h"
 #include "engine/align/survey_aligner.h"
 #include "engine/match/feature_store.h"
 #include "engine/match/gray_image.h"
 #include "engine/match/survey_matching.h"
+#include "engine/select/frame_selector.h"
 #include "io/progress.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
@@ -90,6 +92,24 @@ int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
   return recovered;
 }
 
+// Structure lines are looked for where a first solve puts them, which is far closer than the
+// rough poses, so the gradient search can stay narrow and not lock onto a board joint.
+std::vector<LineSamples> ObserveLines(const Survey& survey, const Alignment& first) {
+  const LineObserverOptions options;
+  return ForEachImage<LineSamples>(
+      survey, "align: lines", [&](int i, const GrayImageView& view) {
+        std::vector<LineSamples> out;
+        const AlignedImage& ai = first.images[i];
+        if (!ai.placed || !ai.world_from_camera) return out;
+        const Camera& camera = survey.cameras[survey.images[i].camera];
+        for (const LineObservation& o :
+             ObserveLines(view, camera, *ai.world_from_camera, survey.lines, options)) {
+          out.push_back({i, o.line, o.samples});
+        }
+        return out;
+      });
+}
+
 void PrintSummary(const Alignment& a, const SurveyMatches& matches, int markers, int lines,
                   const std::string& output) {
   int placed = 0, used = 0;
@@ -133,7 +153,25 @@ void RunAlign(AlignArgs& args) {
   Survey full = LoadSurveyInput(args.input, args.survey);
   CheckImagesOrThrow(&full, args.survey);
 
-  const Survey& survey = full;
+  // Frame selection works on whole instants; the alignment is solved on the kept ones and
+  // reported for every image, the dropped ones with the selector's reason.
+  std::vector<int> kept(full.images.size());
+  for (size_t i = 0; i < kept.size(); ++i) kept[i] = static_cast<int>(i);
+  std::vector<DroppedFrame> deselected;
+  Survey survey = full;
+  if (args.select) {
+    FrameSelectorOptions so;
+    so.overlap_low = args.select_low;
+    so.overlap_high = args.select_high;
+    ThrowIfError(so.Check());
+    const FrameSelection selection = FrameSelector(so).Select(full);
+    kept = selection.kept_images;
+    deselected = selection.dropped;
+    survey = SelectedSurvey(full, selection);
+    std::fprintf(stderr, "align: selection kept %zu of %zu images\n", kept.size(),
+                 full.images.size());
+  }
+
   const std::filesystem::path out(args.output);
   const std::filesystem::path store_root =
       args.store.empty() ? out.parent_path() / (out.stem().string() + ".store")
@@ -151,8 +189,37 @@ void RunAlign(AlignArgs& args) {
   if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
     a = ValueOrThrow(AlignSurvey(input, args.align));
   }
+  if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
+    input.lines = ObserveLines(survey, a);
+    if (!input.lines.empty()) a = ValueOrThrow(AlignSurvey(input, args.align));
+  }
   a.survey_manifest = args.input;
 
+  if (args.select) {
+    // Back to the full survey's indices.
+    Alignment expanded = a;
+    expanded.images.clear();
+    std::vector<int> slot(full.images.size(), -1);
+    for (size_t k = 0; k < kept.size(); ++k) slot[kept[k]] = static_cast<int>(k);
+    for (size_t i = 0; i < full.images.size(); ++i) {
+      AlignedImage im;
+      if (slot[i] >= 0) {
+        im = a.images[slot[i]];
+      } else {
+        const SurveyImage& s = full.images[i];
+        im.path = s.path, im.camera = s.camera, im.strip = s.strip, im.order = s.order;
+        im.reason = "left out by frame selection";
+        for (const DroppedFrame& d : deselected) {
+          if (d.image == static_cast<int>(i)) im.reason = "frame selection: " + d.reason;
+        }
+        expanded.dropped.push_back({"image " + std::to_string(i) + " (" + s.path + ")", im.reason});
+      }
+      im.index = static_cast<int>(i);
+      expanded.images.push_back(std::move(im));
+    }
+    for (PairResidual& p : expanded.pairs) p.a = kept[p.a], p.b = kept[p.b];
+    a = std::move(expanded);
+  }
   a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ThrowIfError(SaveAlignment(a, out));
   PrintSummary(a, matches, static_cast<int>(input.markers.size()),
@@ -174,6 +241,11 @@ void AddAlignCommand(CLI::App& app, int* exit_code) {
                   "Comma-separated hierarchy levels: group,strip,plane,global (or chain)");
   cmd->add_option("--group-size", args->align.group_size, "Instants per group")
       ->check(CLI::Range(2, 1000));
+  cmd->add_flag("--select", args->select,
+                "Drop blurred and redundant instants first (docs/frame-selection.md)");
+  cmd->add_option("--select-band-low", args->select_low, "Selection: lowest overlap kept");
+  cmd->add_option("--select-band-high", args->select_high, "Selection: overlap aimed for");
+  cmd->add_flag("--no-lines", args->no_lines, "Leave structure lines out");
   cmd->add_flag("--no-loop-closures", args->no_loop_closures,
                 "Leave cross-strip pairs out of the global problem (the plane step still "
                 "uses its anchors)");
