@@ -14,6 +14,7 @@
 
 #include "engine/align/alignment_json.h"
 #include "engine/align/line_observer.h"
+#include "engine/align/marker_detector.h"
 #include "engine/align/survey_aligner.h"
 #include "engine/match/feature_store.h"
 #include "engine/match/gray_image.h"
@@ -90,6 +91,22 @@ int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
     ++recovered;
   }
   return recovered;
+}
+
+std::vector<MarkerObservation> ObserveMarkers(const Survey& survey) {
+  const MarkerDetectorOptions options;
+  return ForEachImage<MarkerObservation>(
+      survey, "align: markers", [&](int i, const GrayImageView& view) {
+        const SurveyImage& im = survey.images[i];
+        const Camera& camera = survey.cameras[im.camera];
+        const Pose world_from_camera = im.rough_pose->world_from_rig * camera.rig_from_camera;
+        std::vector<MarkerObservation> out;
+        for (const MarkerDetection& d :
+             DetectMarkers(view, camera, world_from_camera, survey.markers, options)) {
+          out.push_back({i, d.marker, d.centre_undistorted});
+        }
+        return out;
+      });
 }
 
 // Structure lines are looked for where a first solve puts them, which is far closer than the
@@ -185,6 +202,9 @@ void RunAlign(AlignArgs& args) {
   }
 
   AlignInput input{&survey, &matches, {}, {}};
+  if (survey.has_poses() && args.align.use_markers && !survey.markers.empty()) {
+    input.markers = ObserveMarkers(survey);
+  }
   Alignment a = ValueOrThrow(AlignSurvey(input, args.align));
   if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
     a = ValueOrThrow(AlignSurvey(input, args.align));
@@ -246,6 +266,7 @@ void AddAlignCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--select-band-low", args->select_low, "Selection: lowest overlap kept");
   cmd->add_option("--select-band-high", args->select_high, "Selection: overlap aimed for");
   cmd->add_flag("--no-lines", args->no_lines, "Leave structure lines out");
+  cmd->add_flag("--no-markers", args->no_markers, "Leave surveyed markers out");
   cmd->add_flag("--no-loop-closures", args->no_loop_closures,
                 "Leave cross-strip pairs out of the global problem (the plane step still "
                 "uses its anchors)");
