@@ -7,3 +7,6 @@ add_executable(soffit main.cpp)
 target_compile_options(soffit PRIVATE ${SOFFIT_WARNINGS})
 target_compile_definitions(soffit PRIVATE SOFFIT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(soffit PRIVATE soffit_tools CLI11::CLI11)
+
+# The viewer copies OpenSeadragon from the npm package installed in the source tree.
+target_compile_definitions(soffit_tools PRIVATE SOFFIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,26 +1,12 @@
 // soffit align SURVEY -o alignment.json: match the survey's pairs (engine/match), observe its
 // markers and structure lines, solve the hierarchy (engine/align) and write alignment.json
 // (docs/alignment.md, docs/alignment-format.md).
-#include <tbb/global_control.h>
-#include <tbb/info.h>
-#include <tbb/parallel_for.h>
-
-#include <chrono>
-#include <cstdio>
 #include <filesystem>
-#include <mutex>
+#include <memory>
 #include <string>
-#include <vector>
 
 #include "engine/align/alignment_json.h"
-#include "engine/align/line_observer.h"
-#include "engine/align/marker_detector.h"
-#include "engine/align/survey_aligner.h"
-#include "engine/match/feature_store.h"
-#include "engine/match/gray_image.h"
-#include "engine/match/survey_matching.h"
-#include "engine/select/frame_selector.h"
-#include "io/progress.h"
+#include "tools/align_job.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
 
@@ -31,219 +17,20 @@ struct AlignArgs {
   std::string input;
   std::string output;
   std::string store;
-  std::string levels = "group,strip,plane,global";
-  std::string loss = "huber";
-  int threads = 0;
-  bool select = false;
-  double select_low = 0.55, select_high = 0.65;
-  bool no_lines = false;
-  bool no_markers = false;
-  bool no_loop_closures = false;
   SurveyInputOptions survey;
-  AlignOptions align;
-  SurveyMatchOptions match;
+  AlignJobOptions job;
 };
 
-// Reads each posed image once more and runs `observe` on it, in parallel; the results are
-// gathered in image order so the run is deterministic.
-template <typename T, typename Observe>
-std::vector<T> ForEachImage(const Survey& survey, const char* stage, Observe observe) {
-  std::vector<std::vector<T>> per_image(survey.images.size());
-  Progress progress(stage, static_cast<int64_t>(survey.images.size()), "images");
-  tbb::parallel_for(size_t{0}, survey.images.size(), [&](size_t i) {
-    Result<GrayImage> image = GrayImage::Read(survey.images[i].file);
-    ThrowIfError(image.status());
-    per_image[i] = observe(static_cast<int>(i), image->view());
-    progress.Advance();
-  });
-  std::vector<T> all;
-  for (auto& v : per_image) all.insert(all.end(), v.begin(), v.end());
-  return all;
-}
-
-// A second chance for pairs that failed under the rough poses' prediction: with the first
-// solve's canvas_from_image the prediction is off by pixels, not decimetres, so the guided
-// stages can find what SIFT could not.
-int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
-                     const FeatureStore& store, const Alignment& first, SurveyMatches* matches) {
-  std::vector<SurveyPair> retry;
-  std::vector<size_t> slot;
-  for (size_t m = 0; m < matches->matches.size(); ++m) {
-    const SurveyMatch& sm = matches->matches[m];
-    const AlignedImage& a = first.images[sm.pair.a];
-    const AlignedImage& b = first.images[sm.pair.b];
-    if (sm.match.ok || !a.placed || !b.placed) continue;
-    SurveyPair p = sm.pair;
-    Eigen::Matrix3d a_from_b = a.canvas_from_image.inverse() * b.canvas_from_image;
-    p.predicted_a_from_b = a_from_b / a_from_b(2, 2);
-    retry.push_back(p);
-    slot.push_back(m);
-  }
-  if (retry.empty()) return 0;
-  Progress progress("align: rematch", static_cast<int64_t>(retry.size()), "pairs");
-  const SurveyMatches again = ValueOrThrow(MatchSurveyPairs(survey, options, store, retry, &progress));
-  progress.Finish();
-  int recovered = 0;
-  for (size_t k = 0; k < retry.size(); ++k) {
-    if (!again.matches[k].match.ok) continue;
-    matches->matches[slot[k]] = again.matches[k];
-    --matches->failed;
-    ++recovered;
-  }
-  return recovered;
-}
-
-std::vector<MarkerObservation> ObserveMarkers(const Survey& survey) {
-  const MarkerDetectorOptions options;
-  return ForEachImage<MarkerObservation>(
-      survey, "align: markers", [&](int i, const GrayImageView& view) {
-        const SurveyImage& im = survey.images[i];
-        const Camera& camera = survey.cameras[im.camera];
-        const Pose world_from_camera = im.rough_pose->world_from_rig * camera.rig_from_camera;
-        std::vector<MarkerObservation> out;
-        for (const MarkerDetection& d :
-             DetectMarkers(view, camera, world_from_camera, survey.markers, options)) {
-          out.push_back({i, d.marker, d.centre_undistorted});
-        }
-        return out;
-      });
-}
-
-// Structure lines are looked for where a first solve puts them, which is far closer than the
-// rough poses, so the gradient search can stay narrow and not lock onto a board joint.
-std::vector<LineSamples> ObserveLines(const Survey& survey, const Alignment& first) {
-  const LineObserverOptions options;
-  return ForEachImage<LineSamples>(
-      survey, "align: lines", [&](int i, const GrayImageView& view) {
-        std::vector<LineSamples> out;
-        const AlignedImage& ai = first.images[i];
-        if (!ai.placed || !ai.world_from_camera) return out;
-        const Camera& camera = survey.cameras[survey.images[i].camera];
-        for (const LineObservation& o :
-             ObserveLines(view, camera, *ai.world_from_camera, survey.lines, options)) {
-          out.push_back({i, o.line, o.samples});
-        }
-        return out;
-      });
-}
-
-void PrintSummary(const Alignment& a, const SurveyMatches& matches, int markers, int lines,
-                  const std::string& output) {
-  int placed = 0, used = 0;
-  for (const AlignedImage& im : a.images) placed += im.placed;
-  for (const PairResidual& p : a.pairs) used += p.used;
-  std::fprintf(stderr, "align: placed %d of %zu images; %d of %zu pairs used (%d reused from the "
-               "store, %d not matched), %d loop closures, %d marker and %d line observations\n",
-               placed, a.images.size(), used, a.pairs.size(), matches.reused, matches.failed,
-               a.loop_closures, markers, lines);
-  for (const SolverSummary& s : a.solver) {
-    std::fprintf(stderr, "align: %-6s %3d problem(s), %7d residuals, %4d iterations, %.2f s: %s\n",
-                 s.level.c_str(), s.problems, s.residuals, s.iterations, s.seconds,
-                 s.termination.c_str());
-  }
-  for (size_t i = 0; i < a.dropped.size() && i < 10; ++i) {
-    std::fprintf(stderr, "align: left out %s: %s\n", a.dropped[i].what.c_str(),
-                 a.dropped[i].reason.c_str());
-  }
-  if (a.dropped.size() > 10) {
-    std::fprintf(stderr, "align: ... and %zu more left out (listed in %s)\n",
-                 a.dropped.size() - 10, output.c_str());
-  }
-  std::printf("%s\n", output.c_str());
-}
-
-void RunAlign(AlignArgs& args) {
-  ThrowIfError(args.align.SetLevels(args.levels));
-  args.align.loss = args.loss == "cauchy" ? RobustLoss::kCauchy
-                    : args.loss == "none" ? RobustLoss::kNone
-                                          : RobustLoss::kHuber;
-  args.align.use_lines = !args.no_lines;
-  args.align.use_markers = !args.no_markers;
-  args.align.use_loop_closures = !args.no_loop_closures;
-  args.align.threads = args.threads;
-  ThrowIfError(args.align.Check());
-  ThrowIfError(args.match.match.Check());
-  const int threads = args.threads > 0 ? args.threads : tbb::info::default_concurrency();
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
-  const auto start = std::chrono::steady_clock::now();
-
-  Survey full = LoadSurveyInput(args.input, args.survey);
-  CheckImagesOrThrow(&full, args.survey);
-
-  // Frame selection works on whole instants; the alignment is solved on the kept ones and
-  // reported for every image, the dropped ones with the selector's reason.
-  std::vector<int> kept(full.images.size());
-  for (size_t i = 0; i < kept.size(); ++i) kept[i] = static_cast<int>(i);
-  std::vector<DroppedFrame> deselected;
-  Survey survey = full;
-  if (args.select) {
-    FrameSelectorOptions so;
-    so.overlap_low = args.select_low;
-    so.overlap_high = args.select_high;
-    ThrowIfError(so.Check());
-    const FrameSelection selection = FrameSelector(so).Select(full);
-    kept = selection.kept_images;
-    deselected = selection.dropped;
-    survey = SelectedSurvey(full, selection);
-    std::fprintf(stderr, "align: selection kept %zu of %zu images\n", kept.size(),
-                 full.images.size());
-  }
-
+void RunAlign(const AlignArgs& args) {
+  Survey survey = LoadSurveyInput(args.input, args.survey);
+  CheckImagesOrThrow(&survey, args.survey);
   const std::filesystem::path out(args.output);
-  const std::filesystem::path store_root =
+  const std::filesystem::path store =
       args.store.empty() ? out.parent_path() / (out.stem().string() + ".store")
                          : std::filesystem::path(args.store);
-  const FeatureStore store(store_root);
-  SurveyMatches matches;
-  {
-    Progress progress("align: match", 0, "pairs");
-    matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
-    progress.Finish();
-  }
-
-  AlignInput input{&survey, &matches, {}, {}};
-  if (survey.has_poses() && args.align.use_markers && !survey.markers.empty()) {
-    input.markers = ObserveMarkers(survey);
-  }
-  Alignment a = ValueOrThrow(AlignSurvey(input, args.align));
-  if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
-    a = ValueOrThrow(AlignSurvey(input, args.align));
-  }
-  if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
-    input.lines = ObserveLines(survey, a);
-    if (!input.lines.empty()) a = ValueOrThrow(AlignSurvey(input, args.align));
-  }
-  a.survey_manifest = args.input;
-
-  if (args.select) {
-    // Back to the full survey's indices.
-    Alignment expanded = a;
-    expanded.images.clear();
-    std::vector<int> slot(full.images.size(), -1);
-    for (size_t k = 0; k < kept.size(); ++k) slot[kept[k]] = static_cast<int>(k);
-    for (size_t i = 0; i < full.images.size(); ++i) {
-      AlignedImage im;
-      if (slot[i] >= 0) {
-        im = a.images[slot[i]];
-      } else {
-        const SurveyImage& s = full.images[i];
-        im.path = s.path, im.camera = s.camera, im.strip = s.strip, im.order = s.order;
-        im.reason = "left out by frame selection";
-        for (const DroppedFrame& d : deselected) {
-          if (d.image == static_cast<int>(i)) im.reason = "frame selection: " + d.reason;
-        }
-        expanded.dropped.push_back({"image " + std::to_string(i) + " (" + s.path + ")", im.reason});
-      }
-      im.index = static_cast<int>(i);
-      expanded.images.push_back(std::move(im));
-    }
-    for (PairResidual& p : expanded.pairs) p.a = kept[p.a], p.b = kept[p.b];
-    a = std::move(expanded);
-  }
-  a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  ThrowIfError(SaveAlignment(a, out));
-  PrintSummary(a, matches, static_cast<int>(input.markers.size()),
-               static_cast<int>(input.lines.size()), args.output);
+  const AlignJobResult result = RunAlignJob(survey, args.input, args.job, store);
+  ThrowIfError(SaveAlignment(result.alignment, out));
+  PrintAlignSummary(result, args.output);
 }
 
 }  // namespace
@@ -257,31 +44,7 @@ void AddAlignCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--store", args->store,
                   "Folder for features and matches, reused by later runs (default: "
                   "OUTPUT's name with .store next to it)");
-  cmd->add_option("--align-levels", args->levels,
-                  "Comma-separated hierarchy levels: group,strip,plane,global (or chain)");
-  cmd->add_option("--group-size", args->align.group_size, "Instants per group")
-      ->check(CLI::Range(2, 1000));
-  cmd->add_flag("--select", args->select,
-                "Drop blurred and redundant instants first (docs/frame-selection.md)");
-  cmd->add_option("--select-band-low", args->select_low, "Selection: lowest overlap kept");
-  cmd->add_option("--select-band-high", args->select_high, "Selection: overlap aimed for");
-  cmd->add_flag("--no-lines", args->no_lines, "Leave structure lines out");
-  cmd->add_flag("--no-markers", args->no_markers, "Leave surveyed markers out");
-  cmd->add_flag("--no-loop-closures", args->no_loop_closures,
-                "Leave cross-strip pairs out of the global problem (the plane step still "
-                "uses its anchors)");
-  cmd->add_option("--loop-closure-ratio", args->align.loop_closure_min_inlier_ratio,
-                  "Inlier ratio a cross-strip pair needs to enter the global problem");
-  cmd->add_option("--loss", args->loss, "Robust loss on matches: huber, cauchy or none")
-      ->check(CLI::IsMember({"huber", "cauchy", "none"}));
-  cmd->add_option("--loss-scale", args->align.loss_scale_px, "Robust loss scale, canvas pixels");
-  cmd->add_option("--points-per-pair", args->align.max_points_per_pair,
-                  "Point pairs per matched pair in the bundle adjustment");
-  cmd->add_option("--along-neighbours", args->match.plan.along_neighbours,
-                  "Match each frame with this many next instants of its strip");
-  cmd->add_option("--max-pyramids", args->match.max_pyramids,
-                  "Image pyramids held in memory at once while matching");
-  cmd->add_option("--threads", args->threads, "Worker threads (default: every core)");
+  AddAlignJobOptions(cmd, &args->job);
   AddSurveyInputOptions(cmd, &args->survey);
   cmd->callback([args, exit_code] {
     RunAlign(*args);
