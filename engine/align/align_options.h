@@ -58,6 +58,9 @@ struct AlignOptions {
   // Pose-less input (homographies): weight of the distortion term (Eq. 6's alpha), in
   // canvas pixels squared per unit of the term.
   double distortion_alpha = 1e5;
+  // Weight of the shape term (cost_functions.h HomographyShapeCost): shear, aspect and
+  // perspective, which no frame of a camera moving along a flat surface has. 0 = off.
+  double shape_beta = 1e8;
 
   // From a comma-separated list such as "group,strip,plane,global" or "chain,global".
   // Errors name the option.

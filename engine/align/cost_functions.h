@@ -333,4 +333,33 @@ struct HomographyDistortionCost {
   double weight_, scale_, perspective_weight_;
 };
 
+// The part of a homography that no camera moving parallel to a flat surface produces: shear,
+// unequal axis scales and perspective. Residual (4), weighted by sqrt(beta):
+//   [0] h00 - h11   [1] h01 + h10   [2] h20 * perspective_weight   [3] h21 * perspective_weight
+// Unlike the distortion term it leaves each frame's scale and rotation free (a frame taken
+// from a little higher or turned a little is still a similarity), so it can be weighted far
+// more heavily without pulling true frames off the matches. Parameter blocks: [0] (8).
+struct HomographyShapeCost {
+  HomographyShapeCost(double beta, double perspective_weight)
+      : weight_(std::sqrt(beta)), perspective_weight_(perspective_weight) {}
+
+  template <typename T>
+  bool operator()(const T* h, T* residual) const {
+    const T w(weight_), pw(perspective_weight_);
+    residual[0] = w * (h[0] - h[4]);
+    residual[1] = w * (h[1] + h[3]);
+    residual[2] = w * h[6] * pw;
+    residual[3] = w * h[7] * pw;
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double beta, double perspective_weight) {
+    return new ceres::AutoDiffCostFunction<HomographyShapeCost, 4, 8>(
+        new HomographyShapeCost(beta, perspective_weight));
+  }
+
+ private:
+  double weight_, perspective_weight_;
+};
+
 }  // namespace soffit

@@ -197,7 +197,12 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
             HomographyDistortionCost::Create(options.distortion_alpha, 1.0,
                                              std::max(c.width, c.height)),
             nullptr, &h[i * 8]);
-        ++residuals;
+        if (options.shape_beta > 0) {
+          problem.AddResidualBlock(
+              HomographyShapeCost::Create(options.shape_beta, std::max(c.width, c.height)),
+              nullptr, &h[i * 8]);
+        }
+        residuals += options.shape_beta > 0 ? 2 : 1;
       }
       // The gauge: the reference image's translation is held; rotation, scale and the
       // projective terms of the whole canvas follow from every image's distortion term, so

@@ -5,7 +5,9 @@
 // reference strip, whose translation fixes the gauge). Then, when the global
 // level is selected, one sparse least-squares problem refines every homography against every
 // admitted match, with the crack-detection paper's distortion term (its Eqs. 4-6) keeping
-// each homography near a rigid, unit-scale rectangle so the chain cannot fan out. That term on
+// each homography near a rigid, unit-scale rectangle so the chain cannot fan out, and a
+// stiffer shape term (no shear, equal axis scales, no perspective) that leaves each frame's
+// own scale and rotation to the matches. That term on
 // every image, not one fixed reference frame, sets the canvas's rotation, scale and
 // perspective, so no single frame's tilt is imposed on the whole canvas.
 // The canvas is in the reference image's pixels; its plane is nominal (the survey's GSD only

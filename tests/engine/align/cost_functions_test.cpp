@@ -203,5 +203,22 @@ TEST(CostFunctionsTest, HomographyDistortionGradientsAndValue) {
   EXPECT_NEAR(r[0], 0.1, 1e-12);
 }
 
+TEST(CostFunctionsTest, HomographyShapeGradientsAndValue) {
+  std::unique_ptr<ceres::CostFunction> cost(HomographyShapeCost::Create(1e4, 3000));
+  const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  ExpectGradientsMatch(*cost, {h});
+
+  // A similarity (scaled, rotated, moved) has no shape error; a shear has.
+  const HomographyShapeCost value(1e4, 3000);
+  const double c = 1.02 * std::cos(0.1), s = 1.02 * std::sin(0.1);
+  const double similarity[8] = {c, -s, 40, s, c, -7, 0, 0};
+  double r[4];
+  ASSERT_TRUE(value(similarity, r));
+  for (double x : r) EXPECT_NEAR(x, 0, 1e-12);
+  const double sheared[8] = {1, 0.01, 0, 0, 1, 0, 0, 0};
+  ASSERT_TRUE(value(sheared, r));
+  EXPECT_NEAR(r[1], 1.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace soffit

@@ -309,8 +309,9 @@ TEST(SurveyAlignerTest, AlignsWithoutPoses) {
   EXPECT_FALSE(a.posed);
   const Errors e = RegistrationError(f, a, true);
   EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
-  // The homography model has no notion of height: the 0.8% scale wobble of the frames is
-  // fought by the distortion term, which costs accuracy the posed solve does not lose.
+  // Without poses the mean tilt of the frames is unobservable (a global homography of the
+  // canvas), and the homography model has no notion of height: accuracy the posed solve
+  // does not lose.
   EXPECT_LT(e.median, 1.0);
   EXPECT_LT(e.max, 8.0);
 }
