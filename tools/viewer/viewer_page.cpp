@@ -57,6 +57,7 @@ const viewer = OpenSeadragon({
   tileSources: soffit.layers.map(l => ({tileSource: dzi(l), opacity: l.visible ? l.opacity : 0}))
 });
 window.viewer = viewer;
+window.soffit = soffit;
 window.soffitErrors = [];
 viewer.addHandler('open-failed', e => window.soffitErrors.push('open failed: ' + e.message));
 viewer.addHandler('tile-load-failed', e => window.soffitErrors.push('tile failed: ' + e.tile.getUrl()));
