@@ -90,17 +90,21 @@ cmd_demo() {
   log "generating the demo survey in $DEMO_DIR"
   "$soffit" synth --preset demo --seed 1 -o "$DEMO_DIR"
   "$soffit" info "$DEMO_DIR/survey.json"
+  log "aligning the demo survey"
+  "$soffit" align "$DEMO_DIR/survey.json" --select -o "$DEMO_DIR/alignment.json"
+  "$soffit" evaluate --truth "$DEMO_DIR" "$DEMO_DIR/alignment.json" | tail -n 1
   cat <<MSG
 
 Demo survey:    $DEMO_DIR/survey.json
 Ground truth:   $DEMO_DIR/truth/truth.json
-Images:         $DEMO_DIR/images/
+Alignment:      $DEMO_DIR/alignment.json  (error against the truth printed above)
 
-Not built yet: survey-wide alignment, rendering and blending, crack detection, and the
-whole-job mosaic (soffit align / render / cracks / mosaic), so there is no panorama, report
-or viewer yet: this demo stops at the survey and its summary. What exists besides:
+Not built yet: rendering and blending, crack detection, and the whole-job mosaic
+(soffit render / cracks / mosaic), so there is no panorama, report or viewer yet.
+What exists besides:
   soffit match A.jpg B.jpg      the pair matcher on any two overlapping images
   soffit pyramid IN -o OUT      any large image to a pyramidal TIFF and Deep Zoom
+  soffit viewer OUT.dzi -o DIR  the viewer page for any Deep Zoom pyramid
 MSG
 }
 
