@@ -96,10 +96,21 @@ Status ImageReader::Read(const std::filesystem::path& file, int64_t x, int64_t y
                          void* out, int64_t row_stride) const {
   const std::string key = file.string();
   SOFFIT_RETURN_IF_ERROR(impl_->Remembered(key));
+  const OIIO::ustring name(key);
+  // OpenImageIO addresses pixels in the data window, whose origin is not 0 for files that
+  // carry one (a nona layer's TIFF XPOSITION, an EXR data window); we address the image
+  // from its own top-left corner. imagespec() returns the cached spec without copying it.
+  const OIIO::ImageSpec* spec = impl_->cache_->imagespec(name);
+  if (spec == nullptr) {
+    return impl_->Remember(key, Status::Invalid(key + ": cannot read image: " +
+                                                LastError(impl_->cache_)));
+  }
+  x += spec->x;
+  y += spec->y;
   const OIIO::stride_t pixel_bytes = (channel_end - channel_begin) * BytesPerSample(sample);
   const OIIO::stride_t ystride = row_stride > 0 ? row_stride : pixel_bytes * w;
   const bool ok = impl_->cache_->get_pixels(
-      OIIO::ustring(key), 0, 0, static_cast<int>(x), static_cast<int>(x + w), static_cast<int>(y),
+      name, 0, 0, static_cast<int>(x), static_cast<int>(x + w), static_cast<int>(y),
       static_cast<int>(y + h), 0, 1, channel_begin, channel_end, ToTypeDesc(sample), out,
       pixel_bytes, ystride);
   if (!ok) {

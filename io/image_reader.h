@@ -43,7 +43,8 @@ class ImageReader {
 
   Result<ImageInfo> Info(const std::filesystem::path& file) const;
 
-  // Copies [x, x+w) x [y, y+h) of channels [channel_begin, channel_end) converted to `sample`
+  // Copies [x, x+w) x [y, y+h) (from the image's own top-left pixel, whatever data-window
+  // origin the file records) of channels [channel_begin, channel_end) converted to `sample`
   // (integer samples scale to the full range of the target type, floats clamp to [0, 1]) into
   // `out`, rows `row_stride` bytes apart (0 = packed). Pixels outside the image read as 0.
   Status Read(const std::filesystem::path& file, int64_t x, int64_t y, int64_t w, int64_t h,

@@ -146,12 +146,16 @@ int TiffPyramidWriter::LevelsToWrite(const PyramidInfo& info, int tile_size) {
   return n;
 }
 
+int TiffPyramidWriter::LevelsToWrite(const PyramidInfo& info, const TiffPyramidOptions& options) {
+  return options.flat ? 1 : LevelsToWrite(info, options.tile_size);
+}
+
 int64_t TiffPyramidWriter::EstimateBytes(const PyramidInfo& info,
                                          const TiffPyramidOptions& options) {
   const int64_t ts = options.tile_size;
   const int64_t pixel_bytes =
       StoredChannels(info, options.compression) * int64_t{BytesPerSample(info.sample)};
-  const int n = LevelsToWrite(info, options.tile_size);
+  const int n = LevelsToWrite(info, options);
   int64_t raw = 0;
   int64_t tiles = 0;
   for (int level = 0; level < n; ++level) {
@@ -291,7 +295,7 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
   flatten_alpha_ = format_.channels != info.channels;
 
   const int64_t ts = options_.tile_size;
-  levels_.resize(static_cast<size_t>(LevelsToWrite(info, options_.tile_size)));
+  levels_.resize(static_cast<size_t>(LevelsToWrite(info, options_)));
   for (size_t k = 0; k < levels_.size(); ++k) {
     LevelState& l = levels_[k];
     l.width = info.level_width(static_cast<int>(k));

@@ -68,6 +68,8 @@ struct TiffPyramidOptions {
   int tokens = 0;
   // How many announced tiles may wait for encoding before RowsReady() blocks.
   int64_t max_queued_tiles = 4096;
+  // Level 0 only: a flat tiled TIFF (as Enblend writes a flat image), the reductions unread.
+  bool flat = false;
 
   // Checks the fields that do not depend on the image; Begin() checks the rest.
   Status Check() const;
@@ -91,8 +93,9 @@ class TiffPyramidWriter final : public PyramidSink {
   bool reports_consumption() const override { return true; }
 
   // Levels written for this image and tile size: 0..n-1, where n-1 is the first level whose
-  // width and height are both <= tile_size.
+  // width and height are both <= tile_size (1 with TiffPyramidOptions::flat).
   static int LevelsToWrite(const PyramidInfo& info, int tile_size);
+  static int LevelsToWrite(const PyramidInfo& info, const TiffPyramidOptions& options);
   // A bound on the output size, for the BigTIFF decision: uncompressed tile bytes for
   // none/deflate/zstd (plus 1% for incompressible data); for JPEG a fraction of them that
   // bounds JPEG of pure noise (RGB 0.4, grey 0.9 up to quality 90; 0.75 and 1.7 above);

@@ -93,6 +93,7 @@ std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path&
     t.bigtiff = o.bigtiff == "yes"  ? TiffPyramidOptions::BigTiff::kAlways
                 : o.bigtiff == "no" ? TiffPyramidOptions::BigTiff::kNever
                                     : TiffPyramidOptions::BigTiff::kAuto;
+    t.flat = o.tiff_flat;
     const Status s = t.Check();
     if (!s.ok()) throw StatusError(Status::Invalid(s.message()));
     std::filesystem::path path = base;

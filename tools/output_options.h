@@ -23,6 +23,7 @@ struct OutputOptions {
   int dzi_tile_size = 254;
   int dzi_overlap = 1;
   std::string dzi_format = "jpeg";    // jpeg, png
+  bool tiff_flat = false;             // level 0 only (set by commands that offer --flat)
 
   bool tiff() const;
   bool dzi() const;

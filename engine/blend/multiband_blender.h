@@ -19,9 +19,19 @@
 //
 // Thread safety: Blend() is const and reentrant; per-call scratch only. Memory: about
 // (layers + 2) x 4/3 x the region's pixel count x 4 floats of scratch per call.
+// (The implementation needs less: ScratchBytes(); it keeps one layer's pyramid at a time and
+// accumulates the blended bands, so scratch does not grow with the layer count.)
+//
+// Edges. Pixels outside the region count as invalid, exactly like pixels outside a footprint:
+// every pyramid is a normalised one (Gaussian of the premultiplied layer over the Gaussian of
+// its validity), so a result pixel never sees the region's or the canvas's edge as black. A
+// region clipped to the canvas therefore gives the canvas-edge tiles the same pixels as any
+// other tiling. Where only one layer has weight, the pyramids telescope and the output is that
+// layer's pixels to float rounding.
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "io/status.h"
@@ -46,9 +56,68 @@ int BandsForOverlap(double overlap_px);
 // Pixels of context a result pixel depends on, for `bands` bands.
 int BlendHalo(int bands);
 
+// A rectangle in region-local pixels (0,0 = the region's origin).
+struct BlendRect {
+  int x = 0;
+  int y = 0;
+  int width = 0;
+  int height = 0;
+};
+
+// Scratch memory for blending: pyramid planes, accumulators and row buffers, grown to the
+// largest region blended with it and then reused, so a thread that blends tile after tile
+// allocates only on its first tiles. Owned by the caller (one per thread: not thread safe);
+// Blend() without one uses a thread-local instance that lives as long as its thread.
+class BlendScratch {
+ public:
+  BlendScratch();
+  ~BlendScratch();
+  BlendScratch(BlendScratch&&) noexcept;
+  BlendScratch& operator=(BlendScratch&&) noexcept;
+  int64_t bytes() const;  // held now
+  void Release();         // frees everything (the next use grows it again)
+
+ private:
+  friend class MultiBandBlender;
+  struct Arena;
+  std::unique_ptr<Arena> arena_;
+};
+
 class MultiBandBlender {
  public:
   explicit MultiBandBlender(const MultiBandOptions& options);  // throws StatusError if bad
+
+  // The streaming form of Blend(), for callers that hold one layer's pixels at a time:
+  // Begin(), then Add() once per layer (any order; the result does not depend on it beyond
+  // float rounding), then Finish(). Only `out` (region-local, inside the region) is computed;
+  // it depends on inputs within BlendHalo() of it, so a tile blended with that halo around
+  // it needs out = the tile. Layer arrays cover the whole region (width x height) and are
+  // not used after Add() returns. `scratch` must outlive the session and serve one session
+  // at a time. Not thread safe (one session, one thread); sessions on distinct scratches run
+  // in parallel.
+  class Session {
+   public:
+    Session(const MultiBandBlender& blender, int64_t origin_x, int64_t origin_y, int width,
+            int height, BlendRect out, BlendScratch* scratch);
+    ~Session();
+    Session(const Session&) = delete;
+    Session& operator=(const Session&) = delete;
+
+    void Add(const BlendLayer& layer);
+    // Writes out.width x out.height pixels: 3 floats each to `out_rgb` and the coverage to
+    // `out_alpha` (may be null), rows `rgb_stride` / `alpha_stride` floats apart (0: packed).
+    // Uncovered pixels get rgb 0.
+    void Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride = 0,
+                int64_t alpha_stride = 0);
+
+   private:
+    struct State;
+    std::unique_ptr<State> state_;
+  };
+
+  // Scratch a Session over a `width` x `height` region computing `out_width` x `out_height`
+  // pixels needs (the bytes a BlendScratch grows to), for memory plans.
+  static int64_t ScratchBytes(int width, int height, int out_width, int out_height, int bands);
 
   // Blends `layers` over the region [origin_x, origin_x + width) x [origin_y, ...), whose
   // origin must be a multiple of 2^bands. Writes 3 floats per pixel to `out_rgb` and the

@@ -1,0 +1,566 @@
+#include "engine/blend/multiband_blender.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "engine/check.h"
+
+namespace soffit {
+namespace {
+
+constexpr int kMaxBands = 10;
+// Divisions by a pyramid's validity or weight sum use max(value, kTiny): where the sum is 0
+// the numerator is exactly 0 too (every term carries a zero factor), so the quotient is 0
+// without a branch in the inner loops.
+constexpr float kTiny = 1e-30f;
+
+// Arithmetic shifts floor in C++20, for the negative node indices of a region's halo.
+inline int FloorHalf(int v) { return v >> 1; }
+inline int CeilHalf(int v) { return -((-v) >> 1); }
+
+// A half-open range of node indices on one axis of one level, in region-local coordinates of
+// that level (node j of level l sits at region-local pixel j * 2^l).
+struct Span {
+  int lo = 0;
+  int hi = 0;
+  int size() const { return hi > lo ? hi - lo : 0; }
+  bool empty() const { return hi <= lo; }
+};
+
+Span Intersect(Span a, Span b) {
+  Span s{std::max(a.lo, b.lo), std::min(a.hi, b.hi)};
+  if (s.hi < s.lo) s.hi = s.lo;
+  return s;
+}
+Span Hull(Span a, Span b) {
+  if (a.empty()) return b;
+  if (b.empty()) return a;
+  return {std::min(a.lo, b.lo), std::max(a.hi, b.hi)};
+}
+// Coarse nodes m within |i - 2m| <= 2 of a fine node i of `s`: those an EXPAND onto `s` reads,
+// and equally those whose REDUCE reads a node of `s` (both kernels reach two fine nodes).
+Span Coarser(Span s) {
+  if (s.empty()) return {};
+  return {CeilHalf(s.lo - 2), FloorHalf(s.hi + 1) + 1};
+}
+// Fine nodes a REDUCE onto coarse span `s` reads.
+Span ReduceSource(Span s) {
+  if (s.empty()) return {};
+  return {2 * s.lo - 2, 2 * s.hi + 1};
+}
+
+struct Rect {
+  Span x, y;
+  int64_t area() const { return int64_t{x.size()} * y.size(); }
+  bool empty() const { return x.empty() || y.empty(); }
+};
+Rect Intersect(const Rect& a, const Rect& b) { return {Intersect(a.x, b.x), Intersect(a.y, b.y)}; }
+Rect Hull(const Rect& a, const Rect& b) {
+  if (a.empty()) return b;
+  if (b.empty()) return a;
+  return {Hull(a.x, b.x), Hull(a.y, b.y)};
+}
+Rect Coarser(const Rect& r) { return r.empty() ? Rect{} : Rect{Coarser(r.x), Coarser(r.y)}; }
+Rect ReduceSource(const Rect& r) {
+  return r.empty() ? Rect{} : Rect{ReduceSource(r.x), ReduceSource(r.y)};
+}
+
+// One float plane stored over `store` (row-major, stride = store width), of which the part
+// inside a separately tracked active rectangle holds data.
+struct Plane {
+  float* data = nullptr;
+  Rect store;
+  int stride = 0;
+  float* at(int x, int y) const {
+    return data + static_cast<int64_t>(y - store.y.lo) * stride + (x - store.x.lo);
+  }
+};
+
+// The spans one session works over, per level: Q (needed by the collapse towards `out`) and
+// P (needed by the reductions that feed Q). Both follow from `out` alone, so every tile computes
+// the same node values wherever its borders fall.
+struct Geometry {
+  int levels = 1;  // bands + 1
+  Rect region;     // level 0: [0, width) x [0, height)
+  Rect q[kMaxBands + 1];
+  Rect p[kMaxBands + 1];
+  int max_row = 0;  // widest row any buffer needs, padding included
+};
+
+Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
+  Geometry g;
+  g.levels = bands + 1;
+  g.region = {{0, width}, {0, height}};
+  g.q[0] = {{out.x, out.x + out.width}, {out.y, out.y + out.height}};
+  for (int l = 1; l < g.levels; ++l) g.q[l] = Coarser(g.q[l - 1]);
+  g.p[bands] = g.q[bands];
+  for (int l = bands - 1; l >= 0; --l) g.p[l] = Hull(g.q[l], ReduceSource(g.p[l + 1]));
+  g.p[0] = Intersect(g.p[0], g.region);
+  for (int l = 0; l < g.levels; ++l) {
+    g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
+  }
+  g.max_row += 16;
+  return g;
+}
+
+// Arena allocations start on 64-byte boundaries, so rows of planes stay vector aligned.
+constexpr int64_t ArenaStep(int64_t floats) { return (floats + 15) & ~int64_t{15}; }
+
+// Floats a session takes from the arena, as Session's constructor lays them out.
+int64_t ArenaFloats(const Geometry& g) {
+  int64_t n = 8 * ArenaStep(g.max_row);  // zero row and row buffers
+  for (int l = 0; l < g.levels; ++l) {
+    n += 5 * ArenaStep(g.p[l].area());  // one layer's N (r, g, b), a and w
+    n += 4 * ArenaStep(g.q[l].area());  // accumulated numerator (r, g, b) and weight sum
+    if (l > 0) n += 3 * ArenaStep(g.q[l].area());  // one layer's normalised Gaussian G
+  }
+  return n + ArenaStep(g.q[0].area());  // coverage
+}
+
+// ---- Row kernels. Plain loops over restrict pointers that compilers vectorise. ----
+
+// t = (r0 + r4) + 4 (r1 + r3) + 6 r2: the vertical half of the 5-tap binomial (unscaled).
+void VerticalReduce(const float* __restrict r0, const float* __restrict r1,
+                    const float* __restrict r2, const float* __restrict r3,
+                    const float* __restrict r4, float* __restrict t, int n) {
+  for (int i = 0; i < n; ++i) t[i] = (r0[i] + r4[i]) + 4.0f * (r1[i] + r3[i]) + 6.0f * r2[i];
+}
+
+// out[n] = binomial of t around 2n, scaled by 1/256 (both halves' 1/16). `t` points at the
+// fine node 2 * first_output - 2.
+void HorizontalReduce(const float* __restrict t, float* __restrict out, int n) {
+  constexpr float kScale = 1.0f / 256.0f;
+  for (int i = 0; i < n; ++i) {
+    const float* s = t + 2 * i;
+    out[i] = ((s[0] + s[4]) + 4.0f * (s[1] + s[3]) + 6.0f * s[2]) * kScale;
+  }
+}
+
+// EXPAND's vertical half for fine row parity: even rows take (1, 6, 1)/8 of coarse rows
+// m-1, m, m+1; odd rows (1, 1)/2 of m, m+1.
+void VerticalExpandEven(const float* __restrict a, const float* __restrict b,
+                        const float* __restrict c, float* __restrict t, int n) {
+  for (int i = 0; i < n; ++i) t[i] = (a[i] + c[i]) * 0.125f + b[i] * 0.75f;
+}
+void VerticalExpandOdd(const float* __restrict a, const float* __restrict b, float* __restrict t,
+                       int n) {
+  for (int i = 0; i < n; ++i) t[i] = (a[i] + b[i]) * 0.5f;
+}
+
+// EXPAND's horizontal half onto fine nodes [x0, x1): `t` holds coarse nodes from
+// Coarser({x0, x1}).lo on. Even fine nodes 2m take (t[m-1] + t[m+1]) / 8 + 3/4 t[m], odd ones
+// 2m+1 take (t[m] + t[m+1]) / 2.
+void HorizontalExpand(const float* __restrict t, int t_lo, int x0, int x1, float* __restrict out) {
+  int j = x0;
+  float* o = out;
+  if (j < x1 && (j & 1)) {
+    const int m = FloorHalf(j) - t_lo;
+    *o++ = (t[m] + t[m + 1]) * 0.5f;
+    ++j;
+  }
+  const int pairs = (x1 - j) / 2;
+  const float* s = t + (FloorHalf(j) - t_lo);
+  for (int i = 0; i < pairs; ++i) {
+    o[2 * i] = (s[i - 1] + s[i + 1]) * 0.125f + s[i] * 0.75f;
+    o[2 * i + 1] = (s[i] + s[i + 1]) * 0.5f;
+  }
+  j += 2 * pairs;
+  o += 2 * pairs;
+  if (j < x1) {
+    const int m = FloorHalf(j) - t_lo;
+    *o = (t[m - 1] + t[m + 1]) * 0.125f + t[m] * 0.75f;
+  }
+}
+
+}  // namespace
+
+// ---- Scratch ----
+
+struct BlendScratch::Arena {
+  std::vector<float> floats;
+};
+
+BlendScratch::BlendScratch() : arena_(std::make_unique<Arena>()) {}
+BlendScratch::~BlendScratch() = default;
+BlendScratch::BlendScratch(BlendScratch&&) noexcept = default;
+BlendScratch& BlendScratch::operator=(BlendScratch&&) noexcept = default;
+int64_t BlendScratch::bytes() const {
+  return arena_ ? static_cast<int64_t>(arena_->floats.capacity() * sizeof(float)) : 0;
+}
+void BlendScratch::Release() {
+  if (arena_) std::vector<float>().swap(arena_->floats);
+}
+
+// ---- Options and sizing ----
+
+Status MultiBandOptions::Check() const {
+  if (bands < 0 || bands > kMaxBands) {
+    return Status::Invalid("bands: " + std::to_string(bands) + " is outside 0.." +
+                           std::to_string(kMaxBands));
+  }
+  return Status::Ok();
+}
+
+int BandsForOverlap(double overlap_px) {
+  if (!(overlap_px >= 4.0)) return 1;  // also NaN
+  const int b = static_cast<int>(std::floor(std::log2(overlap_px)));
+  return std::clamp(b, 1, kMaxBands);
+}
+
+// The reductions reach 2 (2^l - 1) pixels down to level l, an EXPAND adds 2^(l+1) per level on
+// the way back up, so a result pixel depends on inputs within 3 * 2^bands - 2 of it (the spans
+// in MakeGeometry reach at most that far); 4 * 2^bands rounds it up to a multiple of 2^bands,
+// which keeps a tile's halo-extended origin on the anchored grid.
+int BlendHalo(int bands) { return bands <= 0 ? 0 : 4 << bands; }
+
+MultiBandBlender::MultiBandBlender(const MultiBandOptions& options) : options_(options) {
+  const Status s = options.Check();
+  if (!s.ok()) throw StatusError(Status::Invalid("multi-band blender: " + s.message()));
+}
+
+int64_t MultiBandBlender::ScratchBytes(int width, int height, int out_width, int out_height,
+                                       int bands) {
+  // The most any placement of `out` inside the region needs: the reductions' spans unclipped
+  // (as far from the region's edges as they reach), level 0 then clipped to the region's size.
+  constexpr int kFar = 1 << 20;
+  Geometry g = MakeGeometry(2 * kFar, 2 * kFar, BlendRect{kFar, kFar, out_width, out_height},
+                            std::clamp(bands, 0, kMaxBands));
+  g.p[0].x.hi = g.p[0].x.lo + std::min(g.p[0].x.size(), width);
+  g.p[0].y.hi = g.p[0].y.lo + std::min(g.p[0].y.size(), height);
+  g.max_row = 0;
+  for (int l = 0; l < g.levels; ++l) {
+    g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
+  }
+  g.max_row += 16;
+  return ArenaFloats(g) * static_cast<int64_t>(sizeof(float));
+}
+
+// ---- Session ----
+
+struct MultiBandBlender::Session::State {
+  int bands = 0;
+  int width = 0;
+  int height = 0;
+  Geometry geo;
+  float* zero_row = nullptr;
+  float* rows[7] = {};              // row buffers, max_row floats each
+  Plane layer[kMaxBands + 1][5];    // one layer's N r, g, b, a, w over p[l]
+  Plane gauss[kMaxBands + 1][3];    // one layer's G over q[l] (l >= 1; level 0 uses N)
+  Plane acc[kMaxBands + 1][4];      // numerator r, g, b and weight sum over q[l]
+  Plane coverage;                   // over q[0]
+  bool finished = false;
+
+  void Reduce(int l, const Rect& src_active, const Rect& dst_active);
+  void Normalise(int l, const Rect& active);
+  void Accumulate(int l, const Rect& weight_active, const Rect& next_active);
+  void Expand(const Plane& coarse, const Rect& coarse_valid, int i, Span fine, float* out) const;
+};
+
+MultiBandBlender::Session::Session(const MultiBandBlender& blender, int64_t origin_x,
+                                   int64_t origin_y, int width, int height, BlendRect out,
+                                   BlendScratch* scratch)
+    : state_(std::make_unique<State>()) {
+  State& s = *state_;
+  s.bands = blender.options().bands;
+  s.width = width;
+  s.height = height;
+  const int64_t grid = int64_t{1} << s.bands;
+  SOFFIT_CHECK(origin_x % grid == 0 && origin_y % grid == 0,
+               "blend region origin (" << origin_x << ", " << origin_y
+                                       << ") is not a multiple of 2^bands = " << grid);
+  SOFFIT_CHECK(width > 0 && height > 0, "blend region " << width << " x " << height);
+  SOFFIT_CHECK(out.x >= 0 && out.y >= 0 && out.width > 0 && out.height > 0 &&
+                   out.x + out.width <= width && out.y + out.height <= height,
+               "blend output rectangle " << out.x << "," << out.y << " " << out.width << "x"
+                                         << out.height << " is not inside the region");
+  SOFFIT_CHECK(scratch != nullptr && scratch->arena_ != nullptr, "blend session needs scratch");
+  s.geo = MakeGeometry(width, height, out, s.bands);
+  const Geometry& g = s.geo;
+
+  std::vector<float>& arena = scratch->arena_->floats;
+  const int64_t need = ArenaFloats(g);
+  if (static_cast<int64_t>(arena.size()) < need) {
+    arena.clear();
+    arena.shrink_to_fit();
+    arena.resize(static_cast<size_t>(need));
+  }
+  float* cursor = arena.data();
+  const auto take = [&](int64_t n) {
+    float* p = cursor;
+    cursor += ArenaStep(n);
+    SOFFIT_CHECK(cursor <= arena.data() + arena.size(), "blend arena overrun");
+    return p;
+  };
+  const auto plane = [&](const Rect& r) {
+    Plane p;
+    p.store = r;
+    p.stride = r.x.size();
+    p.data = take(r.area());
+    return p;
+  };
+  s.zero_row = take(g.max_row);
+  std::fill_n(s.zero_row, g.max_row, 0.0f);
+  for (float*& r : s.rows) r = take(g.max_row);
+  for (int l = 0; l < g.levels; ++l) {
+    for (Plane& p : s.layer[l]) p = plane(g.p[l]);
+    for (Plane& p : s.acc[l]) {
+      p = plane(g.q[l]);
+      std::fill_n(p.data, g.q[l].area(), 0.0f);
+    }
+    if (l > 0) {
+      for (Plane& p : s.gauss[l]) p = plane(g.q[l]);
+    }
+  }
+  s.coverage = plane(g.q[0]);
+  std::fill_n(s.coverage.data, g.q[0].area(), 0.0f);
+}
+
+MultiBandBlender::Session::~Session() = default;
+
+// Level l (active nodes `src`) to level l + 1 (active nodes `dst`), all five planes. Rows and
+// columns outside `src` read as zero (invalid), through the zero row and zeroed row ends.
+void MultiBandBlender::Session::State::Reduce(int l, const Rect& src, const Rect& dst) {
+  const Span sx = ReduceSource(dst.x);  // fine columns the horizontal pass reads
+  Span inside = Intersect(sx, src.x);
+  if (inside.empty()) inside = {sx.lo, sx.lo};
+  float* t = rows[0];
+  for (int c = 0; c < 5; ++c) {
+    const Plane& in = layer[l][c];
+    const Plane& out = layer[l + 1][c];
+    // Zero the row ends outside the source once per plane; the vertical pass never writes
+    // them.
+    std::fill(t, t + (inside.lo - sx.lo), 0.0f);
+    std::fill(t + (inside.hi - sx.lo), t + sx.size(), 0.0f);
+    for (int m = dst.y.lo; m < dst.y.hi; ++m) {
+      const float* r[5];
+      for (int k = 0; k < 5; ++k) {
+        const int y = 2 * m - 2 + k;
+        r[k] = (y >= src.y.lo && y < src.y.hi && !inside.empty()) ? in.at(inside.lo, y)
+                                                                    : zero_row;
+      }
+      VerticalReduce(r[0], r[1], r[2], r[3], r[4], t + (inside.lo - sx.lo), inside.size());
+      HorizontalReduce(t, out.at(dst.x.lo, m), dst.x.size());
+    }
+  }
+}
+
+// G = N / a for level l >= 1 over the active part of q[l].
+void MultiBandBlender::Session::State::Normalise(int l, const Rect& active) {
+  const Rect r = Intersect(active, geo.q[l]);
+  for (int y = r.y.lo; y < r.y.hi; ++y) {
+    const float* __restrict a = layer[l][3].at(r.x.lo, y);
+    for (int c = 0; c < 3; ++c) {
+      const float* __restrict n = layer[l][c].at(r.x.lo, y);
+      float* __restrict out = gauss[l][c].at(r.x.lo, y);
+      for (int x = 0; x < r.x.size(); ++x) out[x] = n[x] / std::max(a[x], kTiny);
+    }
+  }
+}
+
+// EXPAND of `coarse` (valid over `valid`, zero elsewhere) onto fine row i, columns `fine`.
+void MultiBandBlender::Session::State::Expand(const Plane& coarse, const Rect& valid, int i,
+                                              Span fine, float* out) const {
+  const Span cx = Coarser(fine);
+  Span in = Intersect(cx, valid.x);
+  if (in.empty()) in = {cx.lo, cx.lo};
+  float* t = rows[1];
+  std::fill(t, t + (in.lo - cx.lo), 0.0f);
+  std::fill(t + (in.hi - cx.lo), t + cx.size(), 0.0f);
+  const auto row = [&](int m) {
+    return (m >= valid.y.lo && m < valid.y.hi && !in.empty()) ? coarse.at(in.lo, m) : zero_row;
+  };
+  if (!in.empty()) {
+    if ((i & 1) == 0) {
+      const int m = FloorHalf(i);
+      VerticalExpandEven(row(m - 1), row(m), row(m + 1), t + (in.lo - cx.lo), in.size());
+    } else {
+      const int m = FloorHalf(i);
+      VerticalExpandOdd(row(m), row(m + 1), t + (in.lo - cx.lo), in.size());
+    }
+  }
+  HorizontalExpand(t, cx.lo, fine.lo, fine.hi, out);
+}
+
+// Adds one layer's band l: num += (G_l - EXPAND(G_{l+1})) w_l, den += w_l, over the part of
+// q[l] where its weight pyramid can be non-zero; at the coarsest level the band is G itself.
+void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_active,
+                                                  const Rect& next_active) {
+  const Rect r = Intersect(weight_active, geo.q[l]);
+  if (r.empty()) return;
+  const bool top = l == bands;
+  const Plane* g = l == 0 ? layer[0] : gauss[l];
+  const Rect next_valid = top ? Rect{} : Intersect(next_active, geo.q[l + 1]);
+  const int n = r.x.size();
+  for (int y = r.y.lo; y < r.y.hi; ++y) {
+    const float* __restrict w = layer[l][4].at(r.x.lo, y);
+    if (l > 0) {
+      // The band's weight is the seam weight's Gaussian times the layer's own validity
+      // there: where a coarse weight has spread past the layer's footprint, its extrapolated
+      // content yields to the layers that have data (level 0: validity is already in w).
+      const float* __restrict a = layer[l][3].at(r.x.lo, y);
+      float* __restrict wa = rows[3];
+      for (int x = 0; x < n; ++x) wa[x] = w[x] * a[x];
+      w = wa;
+    }
+    float* __restrict den = acc[l][3].at(r.x.lo, y);
+    for (int x = 0; x < n; ++x) den[x] += w[x];
+    for (int c = 0; c < 3; ++c) {
+      const float* __restrict gc = g[c].at(r.x.lo, y);
+      float* __restrict num = acc[l][c].at(r.x.lo, y);
+      if (top) {
+        for (int x = 0; x < n; ++x) num[x] += gc[x] * w[x];
+      } else {
+        float* __restrict e = rows[2];
+        Expand(gauss[l + 1][c], next_valid, y, r.x, e);
+        for (int x = 0; x < n; ++x) num[x] += (gc[x] - e[x]) * w[x];
+      }
+    }
+  }
+}
+
+void MultiBandBlender::Session::Add(const BlendLayer& in) {
+  State& s = *state_;
+  SOFFIT_CHECK(!s.finished, "blend session: Add after Finish");
+  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
+               "blend layer with a null array");
+  const Geometry& g = s.geo;
+  const int64_t W = s.width;
+
+  // Coverage over the output, whatever the weight.
+  const Rect& q0 = g.q[0];
+  for (int y = q0.y.lo; y < q0.y.hi; ++y) {
+    const uint8_t* __restrict v = in.valid + y * W + q0.x.lo;
+    float* __restrict cov = s.coverage.at(q0.x.lo, y);
+    for (int x = 0; x < q0.x.size(); ++x) cov[x] = v[x] ? 1.0f : cov[x];
+  }
+
+  // The layer's valid bounding box inside p[0]: nothing outside it is ever computed.
+  const Rect& p0 = g.p[0];
+  Rect box{{p0.x.hi, p0.x.lo}, {p0.y.hi, p0.y.lo}};
+  for (int y = p0.y.lo; y < p0.y.hi; ++y) {
+    const uint8_t* v = in.valid + y * W;
+    int x0 = p0.x.lo;
+    while (x0 < p0.x.hi && !v[x0]) ++x0;
+    if (x0 == p0.x.hi) continue;
+    int x1 = p0.x.hi;
+    while (!v[x1 - 1]) --x1;
+    box.x.lo = std::min(box.x.lo, x0);
+    box.x.hi = std::max(box.x.hi, x1);
+    box.y.lo = std::min(box.y.lo, y);
+    box.y.hi = y + 1;
+  }
+  if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return;  // no data near the output
+
+  // Level 0 planes: premultiplied colour, validity, and the weight where valid.
+  Rect wbox{{box.x.hi, box.x.lo}, {box.y.hi, box.y.lo}};
+  for (int y = box.y.lo; y < box.y.hi; ++y) {
+    const float* __restrict rgb = in.rgb + (y * W + box.x.lo) * 3;
+    const uint8_t* __restrict v = in.valid + y * W + box.x.lo;
+    const float* __restrict wt = in.weight + y * W + box.x.lo;
+    float* __restrict nr = s.layer[0][0].at(box.x.lo, y);
+    float* __restrict ng = s.layer[0][1].at(box.x.lo, y);
+    float* __restrict nb = s.layer[0][2].at(box.x.lo, y);
+    float* __restrict a = s.layer[0][3].at(box.x.lo, y);
+    float* __restrict w = s.layer[0][4].at(box.x.lo, y);
+    const int n = box.x.size();
+    for (int x = 0; x < n; ++x) {
+      // Selects, not products: invalid colour may be anything, NaN included.
+      const bool ok = v[x] != 0;
+      nr[x] = ok ? rgb[3 * x] : 0.0f;
+      ng[x] = ok ? rgb[3 * x + 1] : 0.0f;
+      nb[x] = ok ? rgb[3 * x + 2] : 0.0f;
+      a[x] = ok ? 1.0f : 0.0f;
+      w[x] = ok ? wt[x] : 0.0f;
+    }
+    int x0 = 0;
+    while (x0 < n && !(w[x0] > 0.0f)) ++x0;
+    if (x0 == n) continue;
+    int x1 = n;
+    while (!(w[x1 - 1] > 0.0f)) --x1;
+    wbox.x.lo = std::min(wbox.x.lo, box.x.lo + x0);
+    wbox.x.hi = std::max(wbox.x.hi, box.x.lo + x1);
+    wbox.y.lo = std::min(wbox.y.lo, y);
+    wbox.y.hi = y + 1;
+  }
+  if (wbox.x.lo >= wbox.x.hi || wbox.y.lo >= wbox.y.hi) return;  // no weight: no contribution
+
+  // Active rectangles per level: where validity (and weight) can be non-zero.
+  Rect active[kMaxBands + 1];
+  Rect weighted[kMaxBands + 1];
+  active[0] = box;
+  weighted[0] = wbox;
+  for (int l = 1; l < g.levels; ++l) {
+    active[l] = Intersect(Coarser(active[l - 1]), g.p[l]);
+    weighted[l] = Intersect(Coarser(weighted[l - 1]), active[l]);
+  }
+  for (int l = 0; l + 1 < g.levels; ++l) {
+    if (!active[l + 1].empty()) s.Reduce(l, active[l], active[l + 1]);
+  }
+  for (int l = 1; l < g.levels; ++l) s.Normalise(l, active[l]);
+  for (int l = 0; l < g.levels; ++l) {
+    s.Accumulate(l, weighted[l], l + 1 < g.levels ? active[l + 1] : Rect{});
+  }
+}
+
+void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride,
+                                       int64_t alpha_stride) {
+  State& s = *state_;
+  SOFFIT_CHECK(!s.finished, "blend session: Finish twice");
+  s.finished = true;
+  const Geometry& g = s.geo;
+  const int top = s.bands;
+  // R_top = num / den; then R_l = num_l / den_l + EXPAND(R_{l+1}), in place in the numerators.
+  for (int l = top; l >= 0; --l) {
+    const Rect& q = g.q[l];
+    const int n = q.x.size();
+    for (int y = q.y.lo; y < q.y.hi; ++y) {
+      const float* __restrict den = s.acc[l][3].at(q.x.lo, y);
+      for (int c = 0; c < 3; ++c) {
+        float* __restrict num = s.acc[l][c].at(q.x.lo, y);
+        if (l == top) {
+          for (int x = 0; x < n; ++x) num[x] = num[x] / std::max(den[x], kTiny);
+        } else {
+          float* __restrict e = s.rows[2];
+          s.Expand(s.acc[l + 1][c], g.q[l + 1], y, q.x, e);
+          for (int x = 0; x < n; ++x) num[x] = num[x] / std::max(den[x], kTiny) + e[x];
+        }
+      }
+    }
+  }
+  const Rect& q0 = g.q[0];
+  const int w = q0.x.size();
+  if (rgb_stride == 0) rgb_stride = int64_t{w} * 3;
+  if (alpha_stride == 0) alpha_stride = w;
+  for (int y = q0.y.lo; y < q0.y.hi; ++y) {
+    const float* __restrict cov = s.coverage.at(q0.x.lo, y);
+    const float* __restrict r = s.acc[0][0].at(q0.x.lo, y);
+    const float* __restrict gr = s.acc[0][1].at(q0.x.lo, y);
+    const float* __restrict b = s.acc[0][2].at(q0.x.lo, y);
+    float* __restrict o = out_rgb + (y - q0.y.lo) * rgb_stride;
+    for (int x = 0; x < w; ++x) {
+      o[3 * x] = r[x] * cov[x];
+      o[3 * x + 1] = gr[x] * cov[x];
+      o[3 * x + 2] = b[x] * cov[x];
+    }
+    if (out_alpha != nullptr) {
+      std::memcpy(out_alpha + (y - q0.y.lo) * alpha_stride, cov, sizeof(float) * w);
+    }
+  }
+}
+
+// ---- The one-call form ----
+
+void MultiBandBlender::Blend(int64_t origin_x, int64_t origin_y, int width, int height,
+                             const std::vector<BlendLayer>& layers, float* out_rgb,
+                             float* out_alpha) const {
+  // One arena per thread: tile after tile reuses it, so the hot loop allocates nothing.
+  thread_local BlendScratch scratch;
+  Session session(*this, origin_x, origin_y, width, height, BlendRect{0, 0, width, height},
+                  &scratch);
+  for (const BlendLayer& layer : layers) session.Add(layer);
+  session.Finish(out_rgb, out_alpha);
+}
+
+}  // namespace soffit

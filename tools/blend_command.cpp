@@ -1,0 +1,692 @@
+// soffit blend LAYER.tif ... -o OUT: the Enblend step of a Hugin workflow. Pre-warped RGBA
+// layers placed on one canvas by their TIFF position tags are blended multi-band, tile by
+// tile in bounded memory, into a pyramidal (or flat) TIFF and/or Deep Zoom.
+//
+// Seams follow the nearest-feature rule: a canvas pixel belongs to the valid layer whose alpha
+// border is farthest from it. Each layer's distance to its border is computed once, on a grid
+// of cells a few pixels wide (a distance transform of its coverage), and read back by bilinear
+// interpolation, so a pixel's owner is a pointwise function of the canvas position and every
+// tile agrees on it. Each blend tile is blended with BlendHalo(bands) of context and only its
+// own pixels are kept (engine/blend/multiband_blender.h), so the output does not depend on the
+// tile size or the thread count.
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "engine/blend/multiband_blender.h"
+#include "io/byte_size.h"
+#include "io/image_reader.h"
+#include "io/layer_placement.h"
+#include "io/progress.h"
+#include "tiles/pyramid_builder.h"
+#include "tiles/tile_cache.h"
+#include "tools/command_util.h"
+#include "tools/commands.h"
+#include "tools/memory_plan.h"
+#include "tools/output_options.h"
+
+namespace soffit {
+namespace {
+
+// Without --bands: 2^bands about a quarter of the typical overlap (the seam sits mid-overlap
+// and the coarsest band's weights spread about 2 x 2^bands to either side), capped so the
+// halo (4 x 2^bands) stays a small multiple of the tile.
+constexpr int kMaxDefaultBands = 7;
+
+struct BlendArgs {
+  std::vector<std::string> layers;
+  std::string output;
+  int bands = -1;  // -1: from the overlap
+  std::string memory = "512MiB";
+  int threads = 0;
+  int blend_tile = 512;
+  std::string scratch;
+  bool flat = false;
+  OutputOptions out;
+};
+
+// A layer's distance to its alpha border, on cells of `scale` x `scale` layer pixels with a
+// one-cell border of "outside" around the layer, in layer pixels.
+struct DistanceField {
+  int scale = 8;
+  int cells_x = 0;  // border included
+  int cells_y = 0;
+  std::vector<float> d;
+  float at(int cx, int cy) const { return d[static_cast<size_t>(cy) * cells_x + cx]; }
+};
+
+struct Layer {
+  std::filesystem::path path;
+  LayerPlacement place;
+  int colour_channels = 3;
+  DistanceField dist;
+  int64_t x0() const { return place.x; }
+  int64_t y0() const { return place.y; }
+  int64_t x1() const { return place.x + place.width; }
+  int64_t y1() const { return place.y + place.height; }
+};
+
+// Felzenszwalb & Huttenlocher's 1D squared distance transform of `f` (n samples, stride 1)
+// into `out`; `v`, `z` are scratch of n and n + 1.
+void SquaredDistance1D(const float* f, int n, float* out, int* v, float* z) {
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  int k = 0;
+  v[0] = 0;
+  z[0] = -kInf;
+  z[1] = kInf;
+  for (int q = 1; q < n; ++q) {
+    if (f[q] == kInf) continue;
+    while (true) {
+      const int p = v[k];
+      if (f[p] == kInf) {  // only possible for the first parabola
+        v[k] = q;
+        z[k] = -kInf;
+        z[k + 1] = kInf;
+        break;
+      }
+      const float s = ((f[q] + float(q) * q) - (f[p] + float(p) * p)) / (2.0f * (q - p));
+      if (s <= z[k]) {
+        if (k == 0) {
+          v[0] = q;
+          z[0] = -kInf;
+          z[1] = kInf;
+          break;
+        }
+        --k;
+        continue;
+      }
+      ++k;
+      v[k] = q;
+      z[k] = s;
+      z[k + 1] = kInf;
+      break;
+    }
+  }
+  if (f[v[0]] == kInf) {
+    for (int q = 0; q < n; ++q) out[q] = kInf;
+    return;
+  }
+  k = 0;
+  for (int q = 0; q < n; ++q) {
+    while (z[k + 1] < q) ++k;
+    const float d = float(q - v[k]);
+    out[q] = d * d + f[v[k]];
+  }
+}
+
+// Reads the layer's alpha band by band, marks cells at least half covered as inside, and
+// takes the Euclidean distance transform of the cell grid.
+Status ComputeDistanceField(const ImageReader& reader, Layer* layer, int scale) {
+  DistanceField& df = layer->dist;
+  df.scale = scale;
+  const int64_t w = layer->place.width, h = layer->place.height;
+  df.cells_x = static_cast<int>((w + scale - 1) / scale) + 2;
+  df.cells_y = static_cast<int>((h + scale - 1) / scale) + 2;
+  std::vector<float> covered(static_cast<size_t>(df.cells_x) * df.cells_y, 0.0f);
+  std::vector<uint8_t> band(static_cast<size_t>(w) * scale);
+  const int a = layer->place.alpha_channel;
+  for (int64_t y = 0; y < h; y += scale) {
+    const int64_t rows = std::min<int64_t>(scale, h - y);
+    SOFFIT_RETURN_IF_ERROR(
+        reader.Read(layer->path, 0, y, w, rows, a, a + 1, SampleType::kUint8, band.data()));
+    float* cells = &covered[static_cast<size_t>(y / scale + 1) * df.cells_x + 1];
+    for (int64_t r = 0; r < rows; ++r) {
+      const uint8_t* px = &band[static_cast<size_t>(r * w)];
+      for (int64_t x = 0; x < w; ++x) cells[x / scale] += px[x] > 127 ? 1.0f : 0.0f;
+    }
+  }
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const float half_cell = 0.5f * scale * scale;
+  std::vector<float> f(covered.size());
+  for (size_t i = 0; i < covered.size(); ++i) f[i] = covered[i] >= half_cell ? kInf : 0.0f;
+  const int n = std::max(df.cells_x, df.cells_y);
+  std::vector<float> line(n), out(n), zs(n + 1);
+  std::vector<int> vs(n);
+  for (int cx = 0; cx < df.cells_x; ++cx) {
+    for (int cy = 0; cy < df.cells_y; ++cy) line[cy] = f[static_cast<size_t>(cy) * df.cells_x + cx];
+    SquaredDistance1D(line.data(), df.cells_y, out.data(), vs.data(), zs.data());
+    for (int cy = 0; cy < df.cells_y; ++cy) f[static_cast<size_t>(cy) * df.cells_x + cx] = out[cy];
+  }
+  df.d.resize(f.size());
+  for (int cy = 0; cy < df.cells_y; ++cy) {
+    float* row = &f[static_cast<size_t>(cy) * df.cells_x];
+    SquaredDistance1D(row, df.cells_x, out.data(), vs.data(), zs.data());
+    // Cell centres to the nearest outside centre, less half a cell: about the distance from
+    // the centre to the alpha border.
+    for (int cx = 0; cx < df.cells_x; ++cx) {
+      df.d[static_cast<size_t>(cy) * df.cells_x + cx] =
+          std::max(0.0f, (std::sqrt(out[cx]) - 0.5f) * scale);
+    }
+  }
+  return Status::Ok();
+}
+
+// Per-thread buffers of one blend tile; sized on first use, reused after.
+struct TileWork {
+  BlendScratch scratch;
+  std::vector<std::vector<uint8_t>> valid;  // per candidate layer, region-sized
+  std::vector<uint16_t> owner;               // candidate index per region pixel
+  std::vector<float> best;                   // one region row of distances
+  std::vector<float> dist_row;               // one layer's cells, interpolated vertically
+  std::vector<int> cell_x;                   // per region column, for the current layer
+  std::vector<float> frac_x;
+  std::vector<float> weight;
+  std::vector<float> rgb;
+  std::vector<float> out_rgb;
+  std::vector<float> out_alpha;
+  std::vector<uint8_t> pixels;  // the tile in the output's sample type
+};
+
+constexpr uint16_t kNoOwner = 0xFFFF;
+
+// The region of tile (tx, ty): the tile plus the halo, clipped to the canvas (outside it no
+// layer is valid, which the blender treats exactly like a footprint's outside).
+void TileRegion(int64_t tx, int64_t ty, int tile, int halo, int64_t canvas_w, int64_t canvas_h,
+                int64_t* x0, int64_t* y0, int64_t* x1, int64_t* y1) {
+  *x0 = std::max<int64_t>(0, tx * tile - halo);
+  *y0 = std::max<int64_t>(0, ty * tile - halo);
+  *x1 = std::min<int64_t>(canvas_w, (tx + 1) * tile + halo);
+  *y1 = std::min<int64_t>(canvas_h, (ty + 1) * tile + halo);
+}
+
+// Layers whose rectangle meets [x0, x1) x [y0, y1), in command-line order.
+std::vector<int> Candidates(const std::vector<Layer>& layers, int64_t x0, int64_t y0, int64_t x1,
+                            int64_t y1) {
+  std::vector<int> c;
+  for (int k = 0; k < static_cast<int>(layers.size()); ++k) {
+    const Layer& l = layers[k];
+    if (l.x0() < x1 && l.x1() > x0 && l.y0() < y1 && l.y1() > y0) c.push_back(k);
+  }
+  return c;
+}
+
+class Blender {
+ public:
+  Blender(const std::vector<Layer>& layers, const ImageReader& reader, int bands, int tile,
+          int64_t canvas_w, int64_t canvas_h, SampleType sample)
+      : layers_(layers),
+        reader_(reader),
+        blender_(MultiBandOptions{bands}),
+        bands_(bands),
+        halo_(BlendHalo(bands)),
+        tile_(tile),
+        canvas_w_(canvas_w),
+        canvas_h_(canvas_h),
+        sample_(sample) {}
+
+
+  // Blends tile (tx, ty) into `work.pixels` (tw x th pixels, RGBA in the output sample type).
+  Status BlendTile(int64_t tx, int64_t ty, TileWork& work) const;
+
+  static int64_t WorkBytes(int tile, int halo, int bands, int candidates, SampleType sample) {
+    const int64_t r = tile + 2 * int64_t{halo};
+    const int64_t px = r * r;
+    return MultiBandBlender::ScratchBytes(static_cast<int>(r), static_cast<int>(r), tile, tile,
+                                          bands) +
+           candidates * px + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
+           int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r;
+  }
+
+ private:
+  Status ReadAlpha(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                   std::vector<uint8_t>* valid) const;
+  Status ReadColour(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                    float* rgb) const;
+
+  const std::vector<Layer>& layers_;
+  const ImageReader& reader_;
+  MultiBandBlender blender_;
+  int bands_;
+  int halo_;
+  int tile_;
+  int64_t canvas_w_, canvas_h_;
+  SampleType sample_;
+};
+
+Status Blender::ReadAlpha(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                          std::vector<uint8_t>* valid) const {
+  valid->assign(static_cast<size_t>(rw * rh), 0);
+  const int64_t ix0 = std::max(x0, l.x0()), iy0 = std::max(y0, l.y0());
+  const int64_t ix1 = std::min(x0 + rw, l.x1()), iy1 = std::min(y0 + rh, l.y1());
+  if (ix0 >= ix1 || iy0 >= iy1) return Status::Ok();
+  uint8_t* dst = valid->data() + (iy0 - y0) * rw + (ix0 - x0);
+  const int a = l.place.alpha_channel;
+  SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, ix0 - l.x0(), iy0 - l.y0(), ix1 - ix0, iy1 - iy0,
+                                      a, a + 1, SampleType::kUint8, dst, rw));
+  for (int64_t y = iy0; y < iy1; ++y) {
+    uint8_t* row = valid->data() + (y - y0) * rw + (ix0 - x0);
+    for (int64_t x = 0; x < ix1 - ix0; ++x) row[x] = row[x] > 127 ? 1 : 0;
+  }
+  return Status::Ok();
+}
+
+// Colour over the part of the region the layer covers; the rest is left as it is (the blender
+// reads colour only where the layer is valid).
+Status Blender::ReadColour(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                           float* rgb) const {
+  const int64_t ix0 = std::max(x0, l.x0()), iy0 = std::max(y0, l.y0());
+  const int64_t ix1 = std::min(x0 + rw, l.x1()), iy1 = std::min(y0 + rh, l.y1());
+  if (ix0 >= ix1 || iy0 >= iy1) return Status::Ok();
+  float* dst = rgb + ((iy0 - y0) * rw + (ix0 - x0)) * 3;
+  const int64_t stride = rw * 3 * static_cast<int64_t>(sizeof(float));
+  if (l.colour_channels == 3) {
+    return reader_.Read(l.path, ix0 - l.x0(), iy0 - l.y0(), ix1 - ix0, iy1 - iy0, 0, 3,
+                        SampleType::kFloat32, dst, stride);
+  }
+  // Grey layers: read the grey into the red slot, then copy it to green and blue.
+  for (int64_t y = iy0; y < iy1; ++y) {
+    float* row = rgb + ((y - y0) * rw + (ix0 - x0)) * 3;
+    SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, ix0 - l.x0(), y - l.y0(), ix1 - ix0, 1, 0, 1,
+                                        SampleType::kFloat32, row, 0));
+    for (int64_t x = ix1 - ix0 - 1; x >= 0; --x) row[3 * x] = row[x];
+    for (int64_t x = 0; x < ix1 - ix0; ++x) row[3 * x + 1] = row[3 * x + 2] = row[3 * x];
+  }
+  return Status::Ok();
+}
+
+Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
+  int64_t x0, y0, x1, y1;
+  TileRegion(tx, ty, tile_, halo_, canvas_w_, canvas_h_, &x0, &y0, &x1, &y1);
+  const int64_t rw = x1 - x0, rh = y1 - y0;
+  const int64_t ox = tx * tile_ - x0, oy = ty * tile_ - y0;  // the tile inside the region
+  const int64_t tw = std::min<int64_t>(tile_, canvas_w_ - tx * tile_);
+  const int64_t th = std::min<int64_t>(tile_, canvas_h_ - ty * tile_);
+  const std::vector<int> cand = Candidates(layers_, x0, y0, x1, y1);
+  if (cand.size() >= kNoOwner) {
+    return Status::Invalid("blend: more than 65534 layers overlap one tile");
+  }
+  const int bpp = 4 * BytesPerSample(sample_);
+  work.pixels.assign(static_cast<size_t>(tw * th * bpp), 0);
+  if (cand.empty()) return Status::Ok();
+
+  // Validity of every candidate, then each pixel's owner: the valid layer deepest inside its
+  // own footprint (ties to the earlier layer on the command line).
+  if (work.valid.size() < cand.size()) work.valid.resize(cand.size());
+  for (size_t c = 0; c < cand.size(); ++c) {
+    SOFFIT_RETURN_IF_ERROR(ReadAlpha(layers_[cand[c]], x0, y0, rw, rh, &work.valid[c]));
+  }
+  work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
+  work.best.resize(static_cast<size_t>(rw));
+  work.cell_x.resize(static_cast<size_t>(rw));
+  work.frac_x.resize(static_cast<size_t>(rw));
+  std::vector<int64_t> owned(cand.size(), 0);
+  for (int64_t y = 0; y < rh; ++y) {
+    std::fill(work.best.begin(), work.best.end(), -1.0f);
+    uint16_t* own = &work.owner[static_cast<size_t>(y * rw)];
+    for (size_t c = 0; c < cand.size(); ++c) {
+      const Layer& l = layers_[cand[c]];
+      const int64_t v = y0 + y - l.y0();
+      if (v < 0 || v >= l.place.height) continue;
+      const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
+      const uint8_t* valid = &work.valid[c][static_cast<size_t>(y * rw)];
+      // Bilinear in the cell grid: cell centres sit at layer pixel (i + 0.5) * scale - 0.5,
+      // the grid's index i + 1 (one border cell).
+      const DistanceField& df = l.dist;
+      const float inv = 1.0f / df.scale;
+      const float gy = (v + 0.5f) * inv - 0.5f + 1.0f;
+      const int cy = std::clamp(static_cast<int>(std::floor(gy)), 0, df.cells_y - 2);
+      const float fy = std::clamp(gy - cy, 0.0f, 1.0f);
+      work.dist_row.resize(static_cast<size_t>(df.cells_x));
+      for (int i = 0; i < df.cells_x; ++i) {
+        work.dist_row[i] = df.at(i, cy) + fy * (df.at(i, cy + 1) - df.at(i, cy));
+      }
+      const float* drow = work.dist_row.data();
+      for (int64_t x = lx0; x < lx1; ++x) {
+        if (!valid[x]) continue;
+        const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
+        const int cx = std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
+        const float fx = std::clamp(gx - cx, 0.0f, 1.0f);
+        const float d = drow[cx] + fx * (drow[cx + 1] - drow[cx]);
+        if (d > work.best[x]) {
+          work.best[x] = d;
+          own[x] = static_cast<uint16_t>(c);
+        }
+      }
+    }
+    for (int64_t x = 0; x < rw; ++x) {
+      if (own[x] != kNoOwner) ++owned[own[x]];
+    }
+  }
+  int owners = 0, only = -1;
+  for (size_t c = 0; c < cand.size(); ++c) {
+    if (owned[c] > 0) {
+      ++owners;
+      only = static_cast<int>(c);
+    }
+  }
+  if (owners == 0) return Status::Ok();
+
+  work.out_rgb.resize(static_cast<size_t>(tw * th * 3));
+  work.out_alpha.resize(static_cast<size_t>(tw * th));
+  if (owners == 1) {
+    // One owner over the whole region: the pyramids would telescope to its pixels, so copy
+    // them (what the blend gives, to float rounding) and skip the work.
+    work.rgb.resize(static_cast<size_t>(rw * rh * 3));
+    SOFFIT_RETURN_IF_ERROR(ReadColour(layers_[cand[only]], x0, y0, rw, rh, work.rgb.data()));
+    for (int64_t y = 0; y < th; ++y) {
+      for (int64_t x = 0; x < tw; ++x) {
+        const size_t r = static_cast<size_t>((oy + y) * rw + ox + x);
+        const size_t o = static_cast<size_t>(y * tw + x);
+        const bool covered = work.owner[r] != kNoOwner;
+        for (int k = 0; k < 3; ++k) work.out_rgb[o * 3 + k] = covered ? work.rgb[r * 3 + k] : 0.0f;
+        work.out_alpha[o] = covered ? 1.0f : 0.0f;
+      }
+    }
+  } else {
+    MultiBandBlender::Session session(
+        blender_, x0, y0, static_cast<int>(rw), static_cast<int>(rh),
+        BlendRect{static_cast<int>(ox), static_cast<int>(oy), static_cast<int>(tw),
+                  static_cast<int>(th)},
+        &work.scratch);
+    work.weight.resize(static_cast<size_t>(rw * rh));
+    work.rgb.resize(static_cast<size_t>(rw * rh * 3));
+    for (size_t c = 0; c < cand.size(); ++c) {
+      // A layer that owns nothing here adds nothing: where it is valid some owner is too, so
+      // even the coverage is complete without it.
+      if (owned[c] == 0) continue;
+      for (size_t i = 0; i < work.owner.size(); ++i) {
+        work.weight[i] = work.owner[i] == c ? 1.0f : 0.0f;
+      }
+      SOFFIT_RETURN_IF_ERROR(ReadColour(layers_[cand[c]], x0, y0, rw, rh, work.rgb.data()));
+      session.Add(BlendLayer{work.rgb.data(), work.weight.data(), work.valid[c].data()});
+    }
+    session.Finish(work.out_rgb.data(), work.out_alpha.data());
+  }
+
+  // To the output's samples: RGB rounded, alpha = coverage.
+  const size_t n = static_cast<size_t>(tw * th);
+  if (sample_ == SampleType::kUint16) {
+    auto* p = reinterpret_cast<uint16_t*>(work.pixels.data());
+    for (size_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
+        p[i * 4 + k] = static_cast<uint16_t>(v * 65535.0f + 0.5f);
+      }
+      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 65535 : 0;
+    }
+  } else {
+    uint8_t* p = work.pixels.data();
+    for (size_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
+        p[i * 4 + k] = static_cast<uint8_t>(v * 255.0f + 0.5f);
+      }
+      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 255 : 0;
+    }
+  }
+  return Status::Ok();
+}
+
+// The typical overlap between layers: the median, over pairs whose rectangles meet, of the
+// narrow side of their intersection.
+double TypicalOverlap(const std::vector<Layer>& layers) {
+  std::vector<double> widths;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    for (size_t j = i + 1; j < layers.size(); ++j) {
+      const int64_t w = std::min(layers[i].x1(), layers[j].x1()) -
+                        std::max(layers[i].x0(), layers[j].x0());
+      const int64_t h = std::min(layers[i].y1(), layers[j].y1()) -
+                        std::max(layers[i].y0(), layers[j].y0());
+      if (w > 0 && h > 0) widths.push_back(static_cast<double>(std::min(w, h)));
+    }
+  }
+  if (widths.empty()) return 0;
+  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
+  return widths[widths.size() / 2];
+}
+
+void RunBlend(const BlendArgs& a) {
+  CheckOutputOptions(a.out);
+  OutputOptions out = a.out;
+  out.tiff_flat = a.flat;
+  if (a.flat && !out.tiff()) {
+    throw StatusError(Status::Invalid("--flat: only applies to the TIFF output (--format tiff)"));
+  }
+  const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
+  const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  if (a.bands > 10) throw StatusError(Status::Invalid("--bands: at most 10"));
+  if (a.blend_tile < 64 || a.blend_tile % 64 != 0) {
+    throw StatusError(Status::Invalid("--blend-tile: " + std::to_string(a.blend_tile) +
+                                      " is not a multiple of 64 (at least 64)"));
+  }
+
+  // Layers and the canvas they span.
+  std::vector<Layer> layers(a.layers.size());
+  bool sixteen = false;
+  int64_t canvas_w = 0, canvas_h = 0;
+  for (size_t i = 0; i < a.layers.size(); ++i) {
+    Layer& l = layers[i];
+    l.path = a.layers[i];
+    l.place = ValueOrThrow(ReadLayerPlacement(l.path));
+    l.colour_channels = l.place.alpha_channel;
+    sixteen = sixteen || l.place.bits_per_sample == 16;
+    canvas_w = std::max({canvas_w, l.place.full_width, l.x1()});
+    canvas_h = std::max({canvas_h, l.place.full_height, l.y1()});
+  }
+  const int bands =
+      a.bands >= 0 ? a.bands
+                   : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
+  const int halo = BlendHalo(bands);
+  // The tile's origin and its halo's must stay on the 2^bands grid.
+  const int tile = std::max(a.blend_tile, 1 << bands) / std::max(64, 1 << bands) *
+                   std::max(64, 1 << bands);
+
+  const std::filesystem::path base = OutputBase(a.output);
+  std::error_code ec;
+  if (!base.parent_path().empty()) std::filesystem::create_directories(base.parent_path(), ec);
+  if (ec) {
+    throw StatusError(Status::IoError(base.parent_path().string() +
+                                      ": cannot create output folder: " + ec.message()));
+  }
+
+  PyramidInfo info;
+  info.width = canvas_w;
+  info.height = canvas_h;
+  info.channels = 4;
+  const bool lossless_tiff = !out.tiff() || out.compression != "jpeg";
+  const bool png_dzi = !out.dzi() || out.dzi_format == "png";
+  info.sample = sixteen && lossless_tiff && png_dzi ? SampleType::kUint16 : SampleType::kUint8;
+
+  // Memory: the distance grids (cells grow until they take at most a sixteenth of the
+  // budget), each thread's tile work, then the plan's caches from what is left.
+  int scale = 4;
+  const auto grid_bytes = [&](int s) {
+    int64_t n = 0;
+    for (const Layer& l : layers) {
+      n += ((l.place.width + s - 1) / s + 2) * ((l.place.height + s - 1) / s + 2) * 4;
+    }
+    return n;
+  };
+  while (scale < 256 && grid_bytes(scale) > budget / 16) scale *= 2;
+  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
+  size_t max_candidates = 1;
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    for (int64_t tx = 0; tx < tiles_x; ++tx) {
+      int64_t x0, y0, x1, y1;
+      TileRegion(tx, ty, tile, halo, canvas_w, canvas_h, &x0, &y0, &x1, &y1);
+      max_candidates = std::max(max_candidates, Candidates(layers, x0, y0, x1, y1).size());
+    }
+  }
+  const int64_t work_bytes =
+      threads * Blender::WorkBytes(tile, halo, bands, static_cast<int>(max_candidates), info.sample);
+  const int64_t fixed = grid_bytes(scale) + work_bytes;
+  int cache_tile = 256;
+  while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
+  const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
+  while (cache_tile > 64) {
+    const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
+    // A blend tile row spans tile / cache_tile cache rows; keep those, the pair being reduced
+    // and the writers' backlog.
+    const int64_t rows = 4 + 2 * (tile / cache_tile);
+    if (rows * row <= PlanMemory(budget - fixed, tile_bytes_of(cache_tile), threads).tile_cache) {
+      break;
+    }
+    cache_tile /= 2;
+  }
+  const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
+  const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads);
+  const int64_t smallest =
+      fixed + MinimumBudget(std::max<int64_t>(
+                                PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
+                                    2 * (tile / cache_tile) *
+                                        ((info.width + cache_tile - 1) / cache_tile) *
+                                        cache_tile_bytes,
+                                8 << 20),
+                            cache_tile_bytes, threads);
+  if (budget < smallest) {
+    throw StatusError(Status::Invalid(
+        "--memory: " + a.memory + " is too small for " + std::to_string(threads) +
+        " threads, " + std::to_string(bands) + " bands and --blend-tile " +
+        std::to_string(tile) + "; give at least " + FormatBytes(static_cast<double>(smallest)) +
+        " (or fewer threads, bands or a smaller --blend-tile)"));
+  }
+
+  ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
+  for (Layer& l : layers) {
+    // OpenImageIO must see the same image libtiff did (it reads the pixels).
+    const ImageInfo ii = ValueOrThrow(reader.Info(l.path));
+    if (ii.width != l.place.width || ii.height != l.place.height ||
+        ii.channels != l.place.channels) {
+      throw StatusError(Status::Invalid(l.path.string() +
+                                        ": OpenImageIO reads a different image than its TIFF "
+                                        "tags describe"));
+    }
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  {
+    Progress progress("seams", static_cast<int64_t>(layers.size()), "layers");
+    tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
+      ThrowIfError(ComputeDistanceField(reader, &layers[i], scale));
+      progress.Advance();
+    });
+    progress.Finish();
+  }
+
+  TileCacheOptions cache_options;
+  cache_options.budget_bytes = plan.tile_cache;
+  cache_options.store.scratch_dir =
+      a.scratch.empty() ? base.parent_path() : std::filesystem::path(a.scratch);
+  if (cache_options.store.scratch_dir.empty()) cache_options.store.scratch_dir = ".";
+  cache_options.store.compression = TileCompression::kZstd;
+  std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
+  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, out);
+  std::vector<PyramidSink*> sink_ptrs;
+  for (auto& s : sinks) sink_ptrs.push_back(s.get());
+  PyramidBuilderOptions builder_options;
+  builder_options.tile_size = cache_tile;
+  std::unique_ptr<PyramidBuilder> builder =
+      ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
+
+  const Blender blender(layers, reader, bands, tile, canvas_w, canvas_h, info.sample);
+  tbb::enumerable_thread_specific<TileWork> works;
+  const int64_t total = tiles_x * tiles_y;
+  Progress progress("blend", total, "tiles");
+  const int64_t row_bytes = (info.width + cache_tile - 1) / cache_tile * cache_tile_bytes;
+  const int64_t writer_band =
+      std::max<int64_t>(out.tiff() ? out.tile_size : 0,
+                        out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
+  const int64_t pending_rows = std::max({int64_t{2} * tile, 2 * writer_band + tile,
+                                         plan.tile_cache / row_bytes / 3 * cache_tile});
+  int64_t next = 0;
+  // Raster order (untiled layers decode each band once), a fixed token count bounding the
+  // tiles in flight, and the writers' backlog bounded before each tile row.
+  tbb::parallel_pipeline(
+      static_cast<size_t>(2 * threads),
+      tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& fc) -> int64_t {
+                                        if (next >= total) {
+                                          fc.stop();
+                                          return 0;
+                                        }
+                                        if (next % tiles_x == 0) {
+                                          ThrowIfError(builder->WaitForSinks(pending_rows));
+                                        }
+                                        return next++;
+                                      }) &
+          tbb::make_filter<int64_t, void>(tbb::filter_mode::parallel, [&](int64_t index) {
+            const int64_t tx = index % tiles_x, ty = index / tiles_x;
+            TileWork& work = works.local();
+            ThrowIfError(blender.BlendTile(tx, ty, work));
+            const int64_t x = tx * tile, y = ty * tile;
+            const int64_t w = std::min<int64_t>(tile, canvas_w - x);
+            const int64_t h = std::min<int64_t>(tile, canvas_h - y);
+            ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+            for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
+              for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
+                ThrowIfError(builder->TileDone(cx, cy));
+              }
+            }
+            progress.Advance();
+          }));
+  ThrowIfError(builder->Finish());
+  progress.Finish();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  int64_t scratch_peak = 0;
+  for (const TileWork& w : works) scratch_peak += w.scratch.bytes();
+  const TileCacheStats stats = cache->stats();
+  std::printf("blend    %zu layers onto %lld x %lld px, %d bands (halo %d px), tiles of %d, "
+              "%.1f megapixels/s\n",
+              layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h),
+              bands, halo, tile, canvas_w * canvas_h / 1e6 / seconds);
+  for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
+  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
+              "seam grids %s (cells of %d px)\n",
+              FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
+              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+              FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
+              FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
+              FormatBytes(static_cast<double>(scratch_peak)).c_str(),
+              FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
+}
+
+}  // namespace
+
+void AddBlendCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand(
+      "blend",
+      "Blend pre-warped RGBA layers (as nona writes them) multi-band into one image, like "
+      "Enblend, in bounded memory");
+  auto args = std::make_shared<BlendArgs>();
+  args->out.formats = "tiff";
+  args->out.compression = "deflate";
+  cmd->add_option("LAYER", args->layers,
+                  "Layers: 8/16-bit RGBA TIFFs placed by XPOSITION/YPOSITION tags")
+      ->required();
+  cmd->add_option("-o,--output", args->output, "Output base path: writes OUT.tif and/or OUT.dzi")
+      ->required();
+  cmd->add_option("--bands", args->bands,
+                  "Pyramid bands (0: hard seams; default: from the layers' overlap, at most 7)")
+      ->check(CLI::Range(0, 10));
+  cmd->add_option("--memory", args->memory, "Memory budget for the whole run, e.g. 256MiB, 2GiB")
+      ->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--blend-tile", args->blend_tile,
+                  "Blend tile size in pixels (a multiple of 64; each is blended with its halo)")
+      ->capture_default_str();
+  cmd->add_option("--scratch", args->scratch,
+                  "Folder for spilled tiles (default: the output's folder)");
+  cmd->add_flag("--flat", args->flat, "Write a flat TIFF (level 0 only), as Enblend does");
+  AddOutputOptions(cmd, &args->out);
+  cmd->callback([args, exit_code] {
+    RunBlend(*args);
+    *exit_code = 0;
+  });
+}
+
+}  // namespace soffit
