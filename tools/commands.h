@@ -14,5 +14,6 @@ void AddPyramidCommand(CLI::App& app, int* exit_code);
 void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
 void AddViewerCommand(CLI::App& app, int* exit_code);
+void AddBlendCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit
