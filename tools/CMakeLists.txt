@@ -7,3 +7,7 @@ add_executable(soffit main.cpp)
 target_compile_options(soffit PRIVATE ${SOFFIT_WARNINGS})
 target_compile_definitions(soffit PRIVATE SOFFIT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(soffit PRIVATE soffit_tools CLI11::CLI11)
+
+# The shipped default crack model (docs/cracks.md) is found in the source tree when soffit
+# runs from its build folder.
+target_compile_definitions(soffit_tools PRIVATE SOFFIT_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")

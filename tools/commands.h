@@ -13,5 +13,8 @@ void AddMatchCommand(CLI::App& app, int* exit_code);
 void AddPyramidCommand(CLI::App& app, int* exit_code);
 void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
+void AddCracksCommand(CLI::App& app, int* exit_code);
+void AddCrackTrainCommand(CLI::App& app, int* exit_code);
+void AddCrackEvalCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit
