@@ -105,8 +105,12 @@ class CrackClassifier::Impl {
       }
       return;
     }
+    // Boost needs PREDICT_SUM as well, or RAW_OUTPUT returns the class label.
+    const int flags = kind == ClassifierKind::kBoost
+                          ? cv::ml::StatModel::RAW_OUTPUT | cv::ml::DTrees::PREDICT_SUM
+                          : cv::ml::StatModel::RAW_OUTPUT;
     cv::Mat raw;
-    model->predict(x, raw, cv::ml::StatModel::RAW_OUTPUT);
+    model->predict(x, raw, flags);
     for (int i = 0; i < x.rows; ++i) out[i] = raw.at<float>(i);
   }
 };

@@ -115,8 +115,11 @@ std::vector<BlockLabel> LabelBlocks(const std::vector<CrackBlock>& blocks, int b
   std::vector<BlockLabel> labels(blocks.size(), BlockLabel::kAmbiguous);
   const int reach = static_cast<int>(std::ceil(o.line_tolerance_px));
   const double tol2 = o.line_tolerance_px * o.line_tolerance_px;
-  auto on = [&](int64_t x, int64_t y) {
+  auto any_at = [&](int64_t x, int64_t y) {
     return x >= 0 && y >= 0 && x < width && y < height && truth[y * stride + x] != 0;
+  };
+  auto on = [&](int64_t x, int64_t y) {
+    return x >= 0 && y >= 0 && x < width && y < height && truth[y * stride + x] == 255;
   };
   for (size_t i = 0; i < blocks.size(); ++i) {
     const CrackBlock& blk = blocks[i];
@@ -124,7 +127,7 @@ std::vector<BlockLabel> LabelBlocks(const std::vector<CrackBlock>& blocks, int b
     bool any = false;
     for (int64_t y = y0 - o.margin_px; y < y0 + blk.h + o.margin_px && !any; ++y) {
       for (int64_t x = x0 - o.margin_px; x < x0 + blk.w + o.margin_px && !any; ++x) {
-        any = on(x, y);
+        any = any_at(x, y);
       }
     }
     if (!any) {

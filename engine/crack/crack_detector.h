@@ -80,7 +80,9 @@ struct BlockLabelOptions {
   int margin_px = 1;
 };
 
-// Labels of `blocks` from a truth mask of the canvas (non-zero = crack).
+// Labels of `blocks` from a truth mask of the canvas: 255 crack, 0 background, any other value
+// "uncertain" (a crack too faint to call either way: a block touching one is not background,
+// and a line on one is not on a crack).
 std::vector<BlockLabel> LabelBlocks(const std::vector<CrackBlock>& blocks, int block_size,
                                     const uint8_t* truth, int width, int height, int64_t stride,
                                     const BlockLabelOptions& options);

@@ -50,8 +50,15 @@ void CleanCrackMask(uint8_t* window, int w, int h, int64_t stride, const CrackMa
                     WindowEdges edge) {
   cv::Mat m(h, w, CV_8U, window, static_cast<size_t>(stride));
   if (o.closing_radius_px > 0) {
-    const int k = 2 * o.closing_radius_px + 1;
-    const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k));
+    // A digital disc of radius r + 1/2 (OpenCV's 5x5 ellipse lacks the (1, 2) offsets and so
+    // cannot bridge a gap between the ends of one-pixel lines).
+    const int r = o.closing_radius_px, k = 2 * r + 1;
+    cv::Mat disc(k, k, CV_8U);
+    for (int y = -r; y <= r; ++y) {
+      for (int x = -r; x <= r; ++x) {
+        disc.at<uint8_t>(y + r, x + r) = (x * x + y * y) * 4 <= (2 * r + 1) * (2 * r + 1) ? 1 : 0;
+      }
+    }
     // Outside the window counts as background for the dilation and as crack for the erosion
     // (OpenCV's defaults), so nothing is eroded in from a window edge.
     cv::morphologyEx(m, m, cv::MORPH_CLOSE, disc);

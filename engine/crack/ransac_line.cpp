@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace soffit {
 namespace {
@@ -21,18 +22,23 @@ struct Score {
   }
 };
 
-Score Evaluate(std::span<const Point2f> pts, double px, double py, double dx, double dy,
-               double t) {
-  Score s;
-  s.inliers = 0;
-  s.sse = 0;
-  for (const Point2f& p : pts) {
-    const double d = std::abs((p.x - px) * dy - (p.y - py) * dx);
-    if (d <= t) {
-      ++s.inliers;
-      s.sse += d * d;
-    }
+// Branch-free over structure-of-arrays coordinates so the compiler vectorises it: RANSAC
+// spends nearly all its time here.
+Score Evaluate(const std::vector<float>& xs, const std::vector<float>& ys, float px, float py,
+               float dx, float dy, float t) {
+  int inliers = 0;
+  float sse = 0;
+  const size_t n = xs.size();
+  for (size_t i = 0; i < n; ++i) {
+    const float d = (xs[i] - px) * dy - (ys[i] - py) * dx;
+    const float d2 = d * d;
+    const bool in = d2 <= t * t;
+    inliers += in ? 1 : 0;
+    sse += in ? d2 : 0.f;
   }
+  Score s;
+  s.inliers = inliers;
+  s.sse = sse;
   return s;
 }
 
@@ -43,18 +49,23 @@ RansacLine FitLineRansac(std::span<const Point2f> points, const RansacLineOption
   RansacLine best;
   const size_t n = points.size();
   if (n < 2) return best;
-  const double t = options.inlier_distance;
+  const float t = static_cast<float>(options.inlier_distance);
+  std::vector<float> xs(n), ys(n);
+  for (size_t i = 0; i < n; ++i) {
+    xs[i] = points[i].x;
+    ys[i] = points[i].y;
+  }
   Score best_score;
-  double bx = 0, by = 0, bdx = 1, bdy = 0;
+  float bx = 0, by = 0, bdx = 1, bdy = 0;
   auto consider = [&](size_t i, size_t j) {
-    const double dx = points[j].x - points[i].x, dy = points[j].y - points[i].y;
-    const double len = std::sqrt(dx * dx + dy * dy);
-    if (len < 1e-9) return;
-    const Score s = Evaluate(points, points[i].x, points[i].y, dx / len, dy / len, t);
+    const float dx = xs[j] - xs[i], dy = ys[j] - ys[i];
+    const float len = std::sqrt(dx * dx + dy * dy);
+    if (len < 1e-6f) return;
+    const Score s = Evaluate(xs, ys, xs[i], ys[i], dx / len, dy / len, t);
     if (s.Better(best_score)) {
       best_score = s;
-      bx = points[i].x;
-      by = points[i].y;
+      bx = xs[i];
+      by = ys[i];
       bdx = dx / len;
       bdy = dy / len;
     }
@@ -75,30 +86,43 @@ RansacLine FitLineRansac(std::span<const Point2f> points, const RansacLineOption
   }
   if (best_score.inliers < 2) return best;
 
-  // Total least squares on the inliers: centroid and principal direction.
-  double sx = 0, sy = 0;
-  int m = 0;
-  for (const Point2f& p : points) {
-    if (std::abs((p.x - bx) * bdy - (p.y - by) * bdx) <= t) {
-      sx += p.x;
-      sy += p.y;
-      ++m;
+  // Refinement: total least squares (centroid and principal direction) on the points within
+  // half the inlier distance, twice, the second time around the first fit. The tighter band
+  // keeps outliers that happen to lie near the line from tilting it.
+  const float t_fit = 0.5f * t;
+  double cx = bx, cy = by, dx = bdx, dy = bdy;
+  for (int pass = 0; pass < 2; ++pass) {
+    const float fx = static_cast<float>(cx), fy = static_cast<float>(cy);
+    const float fdx = static_cast<float>(dx), fdy = static_cast<float>(dy);
+    auto near = [&](size_t i) {
+      const float d = (xs[i] - fx) * fdy - (ys[i] - fy) * fdx;
+      return d * d <= t_fit * t_fit;
+    };
+    double sx = 0, sy = 0;
+    int m = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (near(i)) {
+        sx += xs[i];
+        sy += ys[i];
+        ++m;
+      }
     }
-  }
-  const double cx = sx / m, cy = sy / m;
-  double sxx = 0, sxy = 0, syy = 0;
-  for (const Point2f& p : points) {
-    if (std::abs((p.x - bx) * bdy - (p.y - by) * bdx) <= t) {
-      const double ex = p.x - cx, ey = p.y - cy;
-      sxx += ex * ex;
-      sxy += ex * ey;
-      syy += ey * ey;
+    if (m < 2) break;
+    const double mx = sx / m, my = sy / m;
+    double sxx = 0, sxy = 0, syy = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (near(i)) {
+        const double ex = xs[i] - mx, ey = ys[i] - my;
+        sxx += ex * ex;
+        sxy += ex * ey;
+        syy += ey * ey;
+      }
     }
-  }
-  // Major axis of [[sxx, sxy], [sxy, syy]]: angle 0.5 * atan2(2 sxy, sxx - syy).
-  double dx = bdx, dy = bdy;
-  if (sxx + syy > 1e-12) {
+    if (sxx + syy < 1e-12) break;
+    // Major axis of [[sxx, sxy], [sxy, syy]]: angle 0.5 * atan2(2 sxy, sxx - syy).
     const double angle = 0.5 * std::atan2(2 * sxy, sxx - syy);
+    cx = mx;
+    cy = my;
     dx = std::cos(angle);
     dy = std::sin(angle);
   }
@@ -107,7 +131,9 @@ RansacLine FitLineRansac(std::span<const Point2f> points, const RansacLineOption
   best.py = cy;
   best.dx = dx;
   best.dy = dy;
-  best.inliers = Evaluate(points, cx, cy, dx, dy, t).inliers;
+  best.inliers = Evaluate(xs, ys, static_cast<float>(cx), static_cast<float>(cy),
+                          static_cast<float>(dx), static_cast<float>(dy), t)
+                     .inliers;
   return best;
 }
 

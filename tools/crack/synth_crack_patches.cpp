@@ -97,15 +97,46 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
   rect.y0 =
       std::clamp<int64_t>(std::llround(centre.y()) - o.height / 2, 0, canvas.height - o.height);
 
-  const Raster8 texture = RenderTrueTexture(surface, canvas, rect);
+  // Linear grey reflectance and the cracks' darkening, pixel by pixel.
+  const RasterF albedo = RenderTrueAlbedo(surface, canvas, rect);
   const int w = o.width, h = o.height;
-  std::vector<float> grey(static_cast<size_t>(w) * h);
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<float> base(n), dark(n);
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
-      grey[y * w + x] = static_cast<float>(0.299 * texture.at(x, y, 0) +
-                                           0.587 * texture.at(x, y, 1) +
-                                           0.114 * texture.at(x, y, 2));
+      const Eigen::Vector2d uv = canvas.UvFromCanvas(
+          Eigen::Vector2d(static_cast<double>(rect.x0 + x), static_cast<double>(rect.y0 + y)));
+      const float d = static_cast<float>(surface.SampleCracks(uv.x(), uv.y(), canvas.gsd_m).darkening);
+      const float l = 0.2126f * albedo.at(x, y, 0) + 0.7152f * albedo.at(x, y, 1) +
+                      0.0722f * albedo.at(x, y, 2);
+      dark[y * w + x] = d;
+      base[y * w + x] = l / std::max(1.f - d, 0.05f);  // the surface without its cracks
     }
+  }
+  // Domain randomisation of the surface, so the model does not learn one concrete: the
+  // texture's contrast around its local tone scaled by `texture_gain`, a grain of random
+  // scale and strength, and the cracks' contrast scaled by `crack_gain`.
+  const double texture_gain = rng.LogUniform(1.0, o.max_texture_gain);
+  const double crack_gain = rng.Uniform(0.6, 1.3);
+  const double grain_sigma = rng.Uniform(0.6, 2.0);
+  const double grain_amount = rng.Uniform(0.0, o.max_grain);
+  std::vector<float> tone = base;
+  Blur(&tone, w, h, 12.0);
+  std::vector<float> grain(n);
+  SynthRandom grain_rng(DeriveSeed(o.seed, kPatchTag ^ 2, static_cast<uint64_t>(index)));
+  for (float& g : grain) g = static_cast<float>(grain_rng.Normal());
+  Blur(&grain, w, h, grain_sigma);
+  // A blurred unit normal field has a standard deviation of about 1 / (2 sigma sqrt(pi)).
+  const float grain_scale = static_cast<float>(grain_amount * 2 * grain_sigma * std::sqrt(M_PI));
+  std::vector<float> grey(n);
+  patch.mask.pixels.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    float t = tone[i] + static_cast<float>(texture_gain) * (base[i] - tone[i]);
+    t *= 1.f + grain_scale * grain[i];
+    const float d = std::min(0.97f, static_cast<float>(crack_gain) * dark[i]);
+    const float l = std::clamp(t * (1.f - d), 0.f, 1.f);
+    grey[i] = 255.f * std::pow(l, 1.f / 2.2f);
+    patch.mask.pixels[i] = d >= o.mask_darkening ? 255 : d >= o.faint_darkening ? 128 : 0;
   }
   // The camera: blur, exposure, gamma, noise.
   Blur(&grey, w, h, rng.Uniform(0, o.max_blur_px));
@@ -116,20 +147,11 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
   SynthRandom noise_rng(DeriveSeed(o.seed, kPatchTag ^ 1, static_cast<uint64_t>(index)));
   patch.grey.width = patch.mask.width = w;
   patch.grey.height = patch.mask.height = h;
-  patch.grey.pixels.resize(grey.size());
-  for (size_t i = 0; i < grey.size(); ++i) {
+  patch.grey.pixels.resize(n);
+  for (size_t i = 0; i < n; ++i) {
     double v = 255.0 * std::pow(std::clamp(grey[i] / 255.0, 0.0, 1.0), gamma);
     v = gain * v + offset + noise * noise_rng.Normal();
     patch.grey.pixels[i] = static_cast<uint8_t>(std::clamp(v + 0.5, 0.0, 255.0));
-  }
-  patch.mask.pixels.resize(grey.size());
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
-      const Eigen::Vector2d uv = canvas.UvFromCanvas(
-          Eigen::Vector2d(static_cast<double>(rect.x0 + x), static_cast<double>(rect.y0 + y)));
-      const CrackSample s = surface.SampleCracks(uv.x(), uv.y(), canvas.gsd_m);
-      patch.mask.pixels[y * w + x] = s.darkening >= o.mask_darkening ? 255 : 0;
-    }
   }
   return patch;
 }

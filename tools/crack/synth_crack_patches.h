@@ -10,12 +10,16 @@
 //   - view: a ground sample distance log-uniform in [gsd_min_mm, gsd_max_mm] (crack widths in
 //     pixels vary with it), centred with probability `on_crack` on a random crack vertex and
 //     otherwise anywhere on the plane;
-//   - pixels: the true texture (RenderTrueTexture) as grey, then a camera's imperfections —
-//     an exposure gain and offset, a gamma, a Gaussian blur of up to `max_blur_px` and sensor
-//     noise — drawn per patch;
-//   - mask: pixels where the cracks take away at least `mask_darkening` of the light (a crack
-//     that faint is hard to see; fainter ones are neither crack nor background samples but
-//     fall in the ambiguous band of the block labels).
+//   - pixels: the true reflectance (RenderTrueAlbedo) as grey with the cracks divided out,
+//     randomised (the texture's contrast around its local tone scaled by up to
+//     `max_texture_gain`, a grain of random scale and strength up to `max_grain`, the cracks'
+//     contrast scaled by 0.6-1.3, cracks put back), sRGB-encoded, then a camera's
+//     imperfections — a Gaussian blur of up to `max_blur_px`, an exposure gain and offset, a
+//     gamma and sensor noise — all drawn per patch;
+//   - mask: 255 where the (scaled) cracks take away at least `mask_darkening` of the light,
+//     128 ("uncertain", crack_detector.h LabelBlocks) where they take away at least
+//     `faint_darkening` (a crack that faint is hard to see, so blocks on it are neither crack
+//     nor background samples), 0 elsewhere.
 //
 // Thread safety: free functions; CollectSynthSamples renders patches in parallel.
 // Memory: one scene per worker (the crack network, kilobytes) and a patch per worker.
@@ -40,14 +44,17 @@ struct SynthPatchOptions {
   double gsd_min_mm = 0.3;
   double gsd_max_mm = 1.0;
   double on_crack = 0.75;
-  double mask_darkening = 0.06;
+  double mask_darkening = 0.10;  // crack (255) from this darkening up
+  double faint_darkening = 0.02;  // uncertain (128) from this up to mask_darkening
   double max_blur_px = 1.0;
+  double max_texture_gain = 3.0;  // texture contrast scaled by a log-uniform factor in [1, this]
+  double max_grain = 0.12;        // relative strength of the added grain, uniform in [0, this]
   std::string save_dir;  // non-empty: write NNNN.png and NNNN_mask.png there
 };
 
 struct SynthPatch {
   GreyImage8 grey;
-  GreyImage8 mask;  // 0 / 255
+  GreyImage8 mask;  // 0 background, 128 uncertain, 255 crack
   double gsd_mm = 0;
 };
 
