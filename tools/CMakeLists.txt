@@ -10,3 +10,6 @@ target_link_libraries(soffit PRIVATE soffit_tools CLI11::CLI11)
 
 # The viewer copies OpenSeadragon from the npm package installed in the source tree.
 target_compile_definitions(soffit_tools PRIVATE SOFFIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The shipped default crack model (docs/cracks.md) is found in the source tree when soffit
+# runs from its build folder.
+target_compile_definitions(soffit_tools PRIVATE SOFFIT_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -38,6 +38,8 @@ int RunCli(int argc, char** argv, const char* version) {
   AddEvaluateCommand(app, &exit_code);
   AddViewerCommand(app, &exit_code);
   AddBlendCommand(app, &exit_code);
+  AddCrackTrainCommand(app, &exit_code);
+  AddCrackEvalCommand(app, &exit_code);
 
   try {
     app.parse(argc, argv);

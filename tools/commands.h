@@ -15,5 +15,8 @@ void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
 void AddViewerCommand(CLI::App& app, int* exit_code);
 void AddBlendCommand(CLI::App& app, int* exit_code);
+void AddCracksCommand(CLI::App& app, int* exit_code);
+void AddCrackTrainCommand(CLI::App& app, int* exit_code);
+void AddCrackEvalCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit
