@@ -6,7 +6,10 @@
 // PNG, scanline TIFF) are cut into virtual tiles of full-width bands `autotile` rows high
 // (autoscanline), so reading them top to bottom decodes each row once; reading such a file
 // bottom-up makes OpenImageIO restart the decoder, which is slow but correct.
-// Thread safety: every method may be called from any number of threads at once.
+// Thread safety: every method may be called from any number of threads at once. Each reader
+// owns OpenImageIO's per-thread state for its cache (one small record per thread that used
+// it, freed with the reader), so readers may be created and destroyed one after another in
+// a process whose threads outlive them (TBB workers, tests).
 // Errors are values: a missing or unreadable file gives a Status naming it; the first
 // failure of a file is remembered and returned again without retrying it.
 #pragma once
@@ -32,6 +35,10 @@ struct ImageInfo {
 struct ImageReaderOptions {
   int64_t cache_bytes = 256ll << 20;
   int autotile = 256;  // virtual tile height for untiled files
+  // Whether files without MIP levels (JPEG, PNG, flat TIFF) get them made on demand, each
+  // level a 2x2 reduction of the one above computed tile by tile through the cache (OIIO's
+  // automip), so ReadLevel works on any input. Tiled, MIP-mapped files use their own levels.
+  bool automip = false;
 };
 
 class ImageReader {
@@ -50,7 +57,17 @@ class ImageReader {
               int channel_begin, int channel_end, SampleType sample, void* out,
               int64_t row_stride = 0) const;
 
-  // Bytes of decoded pixels the ImageCache holds now, and at most so far.
+  // Level `level` of the file's MIP chain (0 = full resolution, as Info): its size, or an
+  // error when the file has no such level (without automip, an unmipped file has level 0
+  // only). Each level is max(1, floor(size / 2)) of the one above.
+  Result<ImageInfo> LevelInfo(const std::filesystem::path& file, int level) const;
+  // As Read, from MIP level `level`; coordinates are that level's pixels.
+  Status ReadLevel(const std::filesystem::path& file, int level, int64_t x, int64_t y, int64_t w,
+                   int64_t h, int channel_begin, int channel_end, SampleType sample, void* out,
+                   int64_t row_stride = 0) const;
+
+  // Bytes of decoded pixels the ImageCache holds now (OpenImageIO keeps no peak; callers
+  // that need one sample this after their reads).
   int64_t cache_bytes_used() const;
 
  private:

@@ -36,6 +36,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddPyramidCommand(app, &exit_code);
   AddAlignCommand(app, &exit_code);
   AddEvaluateCommand(app, &exit_code);
+  AddRenderCommand(app, &exit_code);
 
   try {
     app.parse(argc, argv);

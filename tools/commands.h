@@ -13,5 +13,6 @@ void AddMatchCommand(CLI::App& app, int* exit_code);
 void AddPyramidCommand(CLI::App& app, int* exit_code);
 void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
+void AddRenderCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit

@@ -1,0 +1,60 @@
+// ImageMapping: the inverse of a placed image's mapping, canvas pixel -> recorded (distorted)
+// image pixel, as every render stage samples an image.
+//
+//   canvas (x, y) --image_from_canvas--> undistorted pixel --Camera::DistortPixel--> recorded
+//
+// image_from_canvas is the inverse of the alignment's canvas_from_image, scaled so that w > 0
+// on the canvas side the image sees. The Brown-Conrady polynomial folds back far outside the
+// frame (with k1 < 0 a distant point maps into the image again), so a point is only mapped
+// when its undistorted radius lies within the frame's corners (plus 5%) and inside the range
+// where the radial term is monotonic.
+//
+// Thread safety: immutable; ToImage is const and reentrant.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "io/camera.h"
+
+namespace soffit {
+
+class ImageMapping {
+ public:
+  ImageMapping() = default;
+  ImageMapping(const Camera& camera, const Eigen::Matrix3d& canvas_from_image);
+
+  // The recorded pixel that sees canvas point (x, y); false when the lens model does not map
+  // it (behind the camera, or outside the radius where the model holds). A true result may
+  // still lie outside the frame: see InFrame.
+  bool ToImage(double x, double y, double* px, double* py) const {
+    const double qx = h_(0, 0) * x + h_(0, 1) * y + h_(0, 2);
+    const double qy = h_(1, 0) * x + h_(1, 1) * y + h_(1, 2);
+    const double qz = h_(2, 0) * x + h_(2, 1) * y + h_(2, 2);
+    if (!(qz > 0)) return false;
+    const double nx = (qx / qz - camera_.cx) / camera_.fx;
+    const double ny = (qy / qz - camera_.cy) / camera_.fy;
+    const double r2 = nx * nx + ny * ny;
+    if (!(r2 <= max_r2_)) return false;
+    const double radial = 1 + camera_.k1 * r2 + camera_.k2 * r2 * r2;
+    const double dx = nx * radial + 2 * camera_.p1 * nx * ny + camera_.p2 * (r2 + 2 * nx * nx);
+    const double dy = ny * radial + camera_.p1 * (r2 + 2 * ny * ny) + 2 * camera_.p2 * nx * ny;
+    *px = camera_.fx * dx + camera_.cx;
+    *py = camera_.fy * dy + camera_.cy;
+    return true;
+  }
+  // Whether a recorded pixel lies in the pixel-centre rectangle [0, w-1] x [0, h-1], the
+  // domain every interpolation can serve without leaving the frame.
+  bool InFrame(double px, double py) const {
+    return px >= 0 && py >= 0 && px <= camera_.width - 1 && py <= camera_.height - 1;
+  }
+
+  const Camera& camera() const { return camera_; }
+  const Eigen::Matrix3d& image_from_canvas() const { return h_; }
+
+ private:
+  Camera camera_;
+  Eigen::Matrix3d h_ = Eigen::Matrix3d::Identity();
+  double max_r2_ = 0;  // squared normalised undistorted radius beyond which nothing maps
+};
+
+}  // namespace soffit

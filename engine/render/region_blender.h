@@ -1,0 +1,48 @@
+// RegionBlender: how the renderer blends the layers of one canvas region, so that the
+// reference blender (engine/render/reference_blend.h) and the multi-band blender
+// (engine/blend/multiband_blender.h) are interchangeable.
+//
+// Contract (the multi-band blender's, engine/blend/multiband_blender.h): Blend() receives
+// layers over the region [origin_x, origin_x + width) x [origin_y, origin_y + height), each
+// with 3 floats of linear RGB, a seam weight (1 where the layer owns the pixel) and a validity
+// mask per pixel; it writes 3 floats per pixel and the coverage (1 where some layer is valid).
+// The region's origin must be a multiple of origin_multiple(), and a result pixel may depend
+// on inputs up to halo() pixels away; the renderer therefore blends each tile grown by halo()
+// with its origin moved down to a multiple of origin_multiple(), and keeps the tile's pixels.
+//
+// MakeRegionBlender(bands, overlap_px) is the one place that picks the implementation.
+//
+// Thread safety: Blend() is const and reentrant (per-call scratch only); one blender serves
+// every thread.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/blend/multiband_blender.h"
+
+namespace soffit {
+
+class RegionBlender {
+ public:
+  virtual ~RegionBlender() = default;
+  virtual int halo() const = 0;
+  virtual int64_t origin_multiple() const = 0;
+  // Bands below full resolution (0: a plain weighted average).
+  virtual int bands() const = 0;
+  virtual std::string name() const = 0;
+  // Scratch bytes one call needs for a region of `pixels` pixels and `layers` layers.
+  virtual int64_t ScratchBytes(int64_t pixels, int layers) const = 0;
+  virtual void Blend(int64_t origin_x, int64_t origin_y, int width, int height,
+                     const std::vector<BlendLayer>& layers, float* out_rgb,
+                     float* out_alpha) const = 0;
+};
+
+// `bands` < 0: automatic, from the overlap width `overlap_px` between neighbouring footprints.
+// Today this is the reference blender whatever `bands` says (the multi-band blender's
+// implementation lands separately); see docs/rendering.md for the switch.
+std::unique_ptr<RegionBlender> MakeRegionBlender(int bands, double overlap_px);
+
+}  // namespace soffit

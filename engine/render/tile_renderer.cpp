@@ -1,0 +1,137 @@
+#include "engine/render/tile_renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "engine/check.h"
+#include "engine/render/srgb_transfer.h"
+
+namespace soffit {
+
+TileRenderer::TileRenderer(const FootprintIndex* footprints, const TileWarper* warper,
+                           const RegionBlender* blender)
+    : footprints_(footprints), warper_(warper), blender_(blender), seams_(footprints) {}
+
+PixelRect TileRenderer::BlendRegion(const RegionBlender& blender, const PixelRect& tile) {
+  return tile.Grown(blender.halo()).WithAlignedOrigin(blender.origin_multiple());
+}
+
+int64_t TileRenderer::ScratchBytes(const RegionBlender& blender, int64_t tile_size, int layers,
+                                   int64_t source_pixels) {
+  const int64_t side = tile_size + 2 * blender.halo() + blender.origin_multiple();
+  const int64_t px = side * side;
+  // Per layer: warped RGB (12) + validity (1) + seam weight (4); per pixel: the warper's
+  // positions and flat field (12), the owner (4), the blend output (16).
+  const int64_t per_pixel = int64_t{layers} * 17 + 12 + 4 + 16;
+  // The source region of one warp: the region at up to 2x the canvas scale (the MIP level
+  // leaves at most a 2x reduction), plus the kernel, but never more than the image.
+  const int64_t source = std::min(source_pixels, (2 * side + 8) * (2 * side + 8)) * 6;
+  return px * per_pixel + source + blender.ScratchBytes(px, layers);
+}
+
+Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* region_out,
+                               TileRenderStats* stats) const {
+  TileRenderStats st;
+  const PixelRect region = BlendRegion(tile);
+  *region_out = region;
+  st.region_pixels = region.pixel_count();
+  footprints_->Query(tile, &s->tile_images);
+  s->images.clear();
+  if (!s->tile_images.empty()) {
+    footprints_->Query(region, &s->region_images);
+    if (s->layers.size() < s->region_images.size()) s->layers.resize(s->region_images.size());
+    size_t used = 0;
+    for (int image : s->region_images) {
+      WarpedLayer& layer = s->layers[used];
+      SOFFIT_RETURN_IF_ERROR(warper_->Warp(image, region, &s->warp, &layer));
+      if (layer.valid_count == 0) continue;
+      s->images.push_back(image);
+      ++used;
+    }
+  }
+  const size_t layers = s->images.size();
+  st.layers = static_cast<int>(layers);
+  const int64_t n = region.pixel_count();
+  s->rgb.assign(static_cast<size_t>(n) * 3, 0.0f);
+  s->alpha.assign(static_cast<size_t>(n), 0.0f);
+  if (layers == 0) {
+    if (stats != nullptr) *stats = st;
+    return Status::Ok();
+  }
+
+  std::vector<const uint8_t*> valid(layers);
+  for (size_t l = 0; l < layers; ++l) valid[l] = s->layers[l].valid.data();
+  s->owner.resize(static_cast<size_t>(n));
+  seams_.Assign(region, s->images, valid, &s->seams, s->owner.data());
+
+  if (s->weights.size() < layers) s->weights.resize(layers);
+  std::vector<BlendLayer> blend(layers);
+  for (size_t l = 0; l < layers; ++l) {
+    std::vector<float>& w = s->weights[l];
+    w.resize(static_cast<size_t>(n));
+    for (int64_t k = 0; k < n; ++k) {
+      w[static_cast<size_t>(k)] =
+          s->owner[static_cast<size_t>(k)] == static_cast<int32_t>(l) ? 1.0f : 0.0f;
+    }
+    blend[l] = BlendLayer{s->layers[l].rgb.data(), w.data(), s->layers[l].valid.data()};
+  }
+  SOFFIT_CHECK(region.width <= (int64_t{1} << 30) && region.height <= (int64_t{1} << 30),
+               "blend region too large");
+  blender_->Blend(region.x, region.y, static_cast<int>(region.width),
+                  static_cast<int>(region.height), blend, s->rgb.data(), s->alpha.data());
+  // The owners are reported by image index, not layer position.
+  for (int64_t k = 0; k < n; ++k) {
+    int32_t& o = s->owner[static_cast<size_t>(k)];
+    if (o >= 0) o = s->images[static_cast<size_t>(o)];
+  }
+  if (stats != nullptr) *stats = st;
+  return Status::Ok();
+}
+
+Status TileRenderer::RenderLinear(const PixelRect& tile, Scratch* s, float* rgb, float* alpha,
+                                  int32_t* owner, TileRenderStats* stats) const {
+  PixelRect region;
+  SOFFIT_RETURN_IF_ERROR(BlendTile(tile, s, &region, stats));
+  const bool have_owner = !s->images.empty();
+  for (int64_t j = 0; j < tile.height; ++j) {
+    const int64_t src = (tile.y + j - region.y) * region.width + (tile.x - region.x);
+    const int64_t dst = j * tile.width;
+    std::memcpy(rgb + 3 * dst, s->rgb.data() + 3 * src, static_cast<size_t>(tile.width) * 3 * 4);
+    std::memcpy(alpha + dst, s->alpha.data() + src, static_cast<size_t>(tile.width) * 4);
+    if (owner != nullptr) {
+      for (int64_t i = 0; i < tile.width; ++i) {
+        owner[dst + i] = have_owner ? s->owner[static_cast<size_t>(src + i)] : -1;
+      }
+    }
+  }
+  return Status::Ok();
+}
+
+Status TileRenderer::RenderRgba8(const PixelRect& tile, Scratch* s, uint8_t* out, int64_t stride,
+                                 TileRenderStats* stats) const {
+  if (stride == 0) stride = tile.width * 4;
+  PixelRect region;
+  SOFFIT_RETURN_IF_ERROR(BlendTile(tile, s, &region, stats));
+  for (int64_t j = 0; j < tile.height; ++j) {
+    uint8_t* row = out + j * stride;
+    const int64_t src = (tile.y + j - region.y) * region.width + (tile.x - region.x);
+    const float* c = s->rgb.data() + 3 * src;
+    const float* a = s->alpha.data() + src;
+    for (int64_t i = 0; i < tile.width; ++i) {
+      const float alpha = std::clamp(a[i], 0.0f, 1.0f);
+      uint8_t* p = row + 4 * i;
+      if (alpha <= 0.0f) {
+        p[0] = p[1] = p[2] = p[3] = 0;
+        continue;
+      }
+      p[0] = LinearToSrgb8(c[3 * i]);
+      p[1] = LinearToSrgb8(c[3 * i + 1]);
+      p[2] = LinearToSrgb8(c[3 * i + 2]);
+      p[3] = static_cast<uint8_t>(std::lround(alpha * 255.0f));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace soffit
