@@ -40,6 +40,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddBlendCommand(app, &exit_code);
   AddCrackTrainCommand(app, &exit_code);
   AddCrackEvalCommand(app, &exit_code);
+  AddRenderCommand(app, &exit_code);
 
   try {
     app.parse(argc, argv);

@@ -18,5 +18,6 @@ void AddBlendCommand(CLI::App& app, int* exit_code);
 void AddCracksCommand(CLI::App& app, int* exit_code);
 void AddCrackTrainCommand(CLI::App& app, int* exit_code);
 void AddCrackEvalCommand(CLI::App& app, int* exit_code);
+void AddRenderCommand(CLI::App& app, int* exit_code);
 
 }  // namespace soffit
