@@ -37,6 +37,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddAlignCommand(app, &exit_code);
   AddEvaluateCommand(app, &exit_code);
   AddViewerCommand(app, &exit_code);
+  AddMosaicCommand(app, &exit_code);
   AddBlendCommand(app, &exit_code);
   AddCrackTrainCommand(app, &exit_code);
   AddCrackEvalCommand(app, &exit_code);

@@ -14,6 +14,7 @@ void AddPyramidCommand(CLI::App& app, int* exit_code);
 void AddAlignCommand(CLI::App& app, int* exit_code);
 void AddEvaluateCommand(CLI::App& app, int* exit_code);
 void AddViewerCommand(CLI::App& app, int* exit_code);
+void AddMosaicCommand(CLI::App& app, int* exit_code);
 void AddBlendCommand(CLI::App& app, int* exit_code);
 void AddCracksCommand(CLI::App& app, int* exit_code);
 void AddCrackTrainCommand(CLI::App& app, int* exit_code);

@@ -205,7 +205,10 @@ Status MultiBandOptions::Check() const {
 
 int BandsForOverlap(double overlap_px) {
   if (!(overlap_px >= 4.0)) return 1;  // also NaN
-  const int b = static_cast<int>(std::floor(std::log2(overlap_px)));
+  // The coarsest band's weight is smoothed over about 4 x 2^bands pixels (a 5-tap kernel at
+  // level `bands`), so 2^bands = overlap / 4 makes the widest transition about fill the
+  // overlap; more bands only widen the halo (4 x 2^bands) every tile must read.
+  const int b = static_cast<int>(std::floor(std::log2(overlap_px))) - 2;
   return std::clamp(b, 1, kMaxBands);
 }
 

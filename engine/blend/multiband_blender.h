@@ -50,7 +50,7 @@ struct MultiBandOptions {
 };
 
 // Bands for an overlap of `overlap_px` pixels: the coarsest band's transition (about
-// 2^bands pixels) should fit in the overlap. At least 1, at most 10.
+// 4 x 2^bands pixels) should fit in the overlap. At least 1, at most 10.
 int BandsForOverlap(double overlap_px);
 
 // Pixels of context a result pixel depends on, for `bands` bands.

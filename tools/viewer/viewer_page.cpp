@@ -23,7 +23,7 @@ constexpr const char* kPageHead = R"HTML(<!doctype html>
                font: 13px/1.4 system-ui, sans-serif; }
   #viewer { position: absolute; inset: 0 0 0 0; }
   #overlay { position: absolute; inset: 0; pointer-events: none; }
-  #panel { position: absolute; top: 8px; left: 8px; background: rgba(20, 22, 24, 0.85);
+  #panel { position: absolute; top: 48px; left: 8px; background: rgba(20, 22, 24, 0.85);
            padding: 8px 10px; border-radius: 4px; z-index: 10; }
   #panel h1 { font-size: 14px; margin: 0 0 6px; }
   #panel label { display: block; cursor: pointer; }

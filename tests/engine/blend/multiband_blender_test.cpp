@@ -336,7 +336,7 @@ TEST(MultiBandBlenderTest, BandsForOverlapIsMonotoneAndBounded) {
   }
   EXPECT_EQ(BandsForOverlap(std::nan("")), 1);
   EXPECT_EQ(BandsForOverlap(1e9), 10);
-  EXPECT_EQ(BandsForOverlap(256), 8);
+  EXPECT_EQ(BandsForOverlap(256), 6);
 }
 
 TEST(MultiBandBlenderTest, RejectsBadOptionsAndUnanchoredOrigins) {
