@@ -1,0 +1,82 @@
+// `soffit mosaic` end to end on the tiny synthetic survey: every output exists and opens, the
+// report scores the alignment against the truth under a pixel, and a rerun reuses the
+// checkpointed stages and leaves identical pixels.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "io/atomic_file.h"
+#include "tests/support/cli.h"
+
+namespace soffit {
+namespace {
+
+namespace fs = std::filesystem;
+using soffit::testing::RunSoffit;
+using ::testing::HasSubstr;
+
+std::string Quoted(const fs::path& p) { return "'" + p.string() + "'"; }
+
+std::string Bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(MosaicCommandTest, TinySurveyEndToEndAndResume) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("soffit_mosaic_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  auto r = RunSoffit("--quiet synth --preset tiny -o " + Quoted(dir / "survey"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const fs::path out = dir / "out";
+  r = RunSoffit("--quiet mosaic " + Quoted(dir / "survey" / "survey.json") + " -o " + Quoted(out) +
+                " --memory 512MiB --compression deflate");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* f : {"alignment.json", "mosaic.tif", "mosaic.dzi", "report.json", "report.html",
+                        "checkpoints.json"}) {
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  }
+  EXPECT_TRUE(fs::is_directory(out / "mosaic_files"));
+  const nlohmann::json report = nlohmann::json::parse(ReadSmallFile(out / "report.json").value());
+  EXPECT_EQ(report["images"]["placed"], 14);
+  ASSERT_TRUE(report.contains("truth"));
+  EXPECT_LT(report["truth"]["registration_max_px"].get<double>(), 1.0);
+  EXPECT_LT(report["truth"]["absolute_median_px"].get<double>(), 1.0);
+  ASSERT_EQ(report["stages"].size(), 2u);
+
+  // The TIFF is there and not empty.
+  const std::string tiff_before = Bytes(out / "mosaic.tif");
+  EXPECT_GT(tiff_before.size(), 1000u);
+
+  // A rerun reuses both stages and changes no pixel.
+  r = RunSoffit("mosaic " + Quoted(dir / "survey" / "survey.json") + " -o " + Quoted(out) +
+                " --memory 512MiB --compression deflate");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("align reused"));
+  EXPECT_THAT(r.err, HasSubstr("render reused"));
+  EXPECT_EQ(Bytes(out / "mosaic.tif"), tiff_before);
+
+  // Losing the mosaic (a crash before its rename) redoes only the render, identically.
+  fs::remove(out / "mosaic.tif");
+  r = RunSoffit("mosaic " + Quoted(dir / "survey" / "survey.json") + " -o " + Quoted(out) +
+                " --memory 512MiB --compression deflate");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("align reused"));
+  EXPECT_THAT(r.err, HasSubstr("render done"));
+  EXPECT_EQ(Bytes(out / "mosaic.tif"), tiff_before);
+
+  // An unwritable output folder is one clear line.
+  r = RunSoffit("mosaic " + Quoted(dir / "survey" / "survey.json") + " -o /proc/soffit-out");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_THAT(r.err, HasSubstr("/proc/soffit-out"));
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace soffit
