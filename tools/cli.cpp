@@ -36,6 +36,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddPyramidCommand(app, &exit_code);
   AddAlignCommand(app, &exit_code);
   AddEvaluateCommand(app, &exit_code);
+  AddCracksCommand(app, &exit_code);
   AddCrackTrainCommand(app, &exit_code);
   AddCrackEvalCommand(app, &exit_code);
 

@@ -38,6 +38,7 @@ struct CrackTrainArgs {
   std::string exclude_fold;
   double negative_ratio = 1.0;
   int trees = 0;
+  int max_depth = 0;
   int threads = 0;
   bool json = false;
   std::string command_line;
@@ -76,6 +77,7 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   copts.features = ValueOrThrow(ParseFeatureSet(a.features));
   copts.seed = a.seed;
   if (a.trees > 0) copts.rf_trees = a.trees;
+  if (a.max_depth > 0) copts.rf_max_depth = copts.boost_max_depth = a.max_depth;
   ThrowIfError(copts.Check());
   const std::vector<ClassifierKind> cv_kinds = ParseKinds(a.cv_classifiers);
 
@@ -206,7 +208,9 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--negative-ratio", a->negative_ratio,
                   "Background samples per crack sample after balancing")
       ->capture_default_str();
-  cmd->add_option("--trees", a->trees, "Random forest trees (0: default)");
+  cmd->add_option("--trees", a->trees, "Random forest trees (0: default, 60)");
+  cmd->add_option("--max-depth", a->max_depth,
+                  "Tree depth of the forest and of AdaBoost's weak trees (0: defaults 14 and 2)");
   cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)");
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->callback([a, exit_code, cmd] {

@@ -21,6 +21,8 @@ namespace {
 
 constexpr uint64_t kSceneTag = 0x5343454e45ull;  // "SCENE"
 constexpr uint64_t kPatchTag = 0x5041544348ull;  // "PATCH"
+// The demo preset's formwork board width (joints every board, from the plane's v_min).
+constexpr double kBoardWidthM = 0.15;
 
 Result<SynthScene> SceneFor(const SynthPatchOptions& o, int scene) {
   Result<SynthParams> p = SynthPreset("demo");
@@ -29,6 +31,7 @@ Result<SynthScene> SceneFor(const SynthPatchOptions& o, int scene) {
   p->frames = 12;
   p->crack_density = o.crack_density;
   p->min_cracks = 10;
+  p->board_width_m = kBoardWidthM;
   return BuildSynthScene(*p);
 }
 
@@ -76,10 +79,13 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
     return Status::Internal("synthetic crack patch: plane smaller than a patch");
   }
 
-  // Centre: a random crack vertex inside the plane, or anywhere.
+  // Centre: a random crack vertex inside the plane; or a structure that is not a crack but
+  // has a crack's dark edges (a marker, a chamfer's edge), so the model learns to tell them
+  // apart; or anywhere.
   Eigen::Vector2d centre(rng.Uniform(0, canvas.width), rng.Uniform(0, canvas.height));
   const auto& lines = surface.cracks().polylines();
-  if (!lines.empty() && rng.Chance(o.on_crack)) {
+  const double pick = rng.Uniform();
+  if (!lines.empty() && pick < o.on_crack) {
     for (int attempt = 0; attempt < 20; ++attempt) {
       const CrackPolyline& line = lines[rng.Index(static_cast<int>(lines.size()))];
       const Eigen::Vector2d c =
@@ -88,6 +94,22 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
         centre = c;
         break;
       }
+    }
+  } else if (pick < o.on_crack + o.on_structure) {
+    const auto& markers = surface.markers();
+    const auto& bevels = surface.bevels();
+    const double kind = rng.Uniform();
+    if (kind < 0.4) {  // a formwork board joint
+      const double v_extent = canvas.plane.v_max - canvas.plane.v_min;
+      const int joints = std::max(1, static_cast<int>(v_extent / kBoardWidthM));
+      const double v = canvas.plane.v_min + (1 + rng.Index(joints)) * kBoardWidthM;
+      centre.y() = canvas.CanvasFromUv(Eigen::Vector2d(canvas.plane.u_min, v)).y();
+    } else if (!bevels.empty() && (markers.empty() || kind < 0.7)) {
+      const SynthBevel& bv = bevels[rng.Index(static_cast<int>(bevels.size()))];
+      const double v = bv.v_m + (rng.Chance(0.5) ? 0.0 : bv.width_m);
+      centre.y() = canvas.CanvasFromUv(Eigen::Vector2d(canvas.plane.u_min, v)).y();
+    } else if (!markers.empty()) {
+      centre = canvas.CanvasFromUv(markers[rng.Index(static_cast<int>(markers.size()))].uv);
     }
   }
   CanvasRect rect;

@@ -8,8 +8,10 @@
 //     `crack_density` networks per square metre (more cracks than a real soffit, so patches
 //     are not mostly empty);
 //   - view: a ground sample distance log-uniform in [gsd_min_mm, gsd_max_mm] (crack widths in
-//     pixels vary with it), centred with probability `on_crack` on a random crack vertex and
-//     otherwise anywhere on the plane;
+//     pixels vary with it), centred with probability `on_crack` on a random crack vertex, with
+//     probability `on_structure` on a formwork board joint, a survey marker or a chamfer edge
+//     (dark lines and dark-edged structures
+//     that are not cracks), and otherwise anywhere on the plane;
 //   - pixels: the true reflectance (RenderTrueAlbedo) as grey with the cracks divided out,
 //     randomised (the texture's contrast around its local tone scaled by up to
 //     `max_texture_gain`, a grain of random scale and strength up to `max_grain`, the cracks'
@@ -43,7 +45,8 @@ struct SynthPatchOptions {
   double crack_density = 3.0;
   double gsd_min_mm = 0.3;
   double gsd_max_mm = 1.0;
-  double on_crack = 0.75;
+  double on_crack = 0.6;
+  double on_structure = 0.2;  // centred on a board joint, a marker or a chamfer edge (hard non-cracks)
   double mask_darkening = 0.10;  // crack (255) from this darkening up
   double faint_darkening = 0.02;  // uncertain (128) from this up to mask_darkening
   double max_blur_px = 1.0;
