@@ -83,10 +83,24 @@ CrackPolylineSet CrackPolylineCollector::Finish(double simplify_px, double min_l
     ends[PixelKey(f[0], f[1])].push_back({static_cast<int64_t>(i), 0});
     ends[PixelKey(b[0], b[1])].push_back({static_cast<int64_t>(i), 1});
   }
+  // Cracks: pieces whose pixels touch (8-adjacent or shared). The skeleton is the same
+  // whatever the tiling, so this grouping is too, however the pieces were cut.
   UnionFind cracks(n);
-  // Shared end pixels: pieces meeting at a node of one tile.
-  for (const auto& [key, list] : ends) {
-    for (size_t k = 1; k < list.size(); ++k) cracks.Union(list[0].first, list[k].first);
+  {
+    std::unordered_map<uint64_t, int64_t> owner;
+    for (size_t i = 0; i < n; ++i) {
+      for (const auto& q : pieces_[i].pixels) owner.emplace(PixelKey(q[0], q[1]), static_cast<int64_t>(i));
+    }
+    for (size_t i = 0; i < n; ++i) {
+      for (const auto& q : pieces_[i].pixels) {
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = owner.find(PixelKey(q[0] + dx, q[1] + dy));
+            if (it != owner.end()) cracks.Union(static_cast<int64_t>(i), it->second);
+          }
+        }
+      }
+    }
   }
   // Open ends across tile borders: 8-adjacent open ends of other pieces.
   std::vector<std::array<int64_t, 2>> link(2 * n, {-1, -1});  // (piece, end) per (piece, end)
@@ -108,7 +122,6 @@ CrackPolylineSet CrackPolylineCollector::Finish(double simplify_px, double min_l
           }
         }
       }
-      for (const auto& c : candidates) cracks.Union(static_cast<int64_t>(i), c.first);
       if (candidates.size() == 1) link[2 * i + e] = {candidates[0].first, candidates[0].second};
     }
   }

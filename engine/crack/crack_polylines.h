@@ -6,7 +6,8 @@
 // Joining: a piece's open end (crack_skeleton.h) is joined to the open end of a piece of a
 // neighbouring tile on an 8-adjacent pixel when that pairing is unique; where several pieces
 // meet at a tile border (a junction on the border) they stay separate polylines of the same
-// crack. A crack is a set of pieces connected through shared or adjacent end pixels.
+// crack. A crack is a connected set of skeleton pixels (8-adjacency): the same set whatever
+// the tiling, since the skeleton is.
 //
 // Thread safety: Add() may be called from any number of threads at once (a mutex); Finish()
 // once, after every Add(). Memory: the pieces' pixels (about 16 bytes per skeleton pixel)

@@ -87,21 +87,24 @@ std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* sk, const float* width, 
     piece->pixels.push_back({win_x + x, win_y + y});
     if (width != nullptr) piece->width_sum += width[y * w + x];
   };
-  // The next pixel from (x, y), coming from (px, py): a node first (not the one we started
-  // from on the first step), then unvisited line pixels, 4-neighbours before diagonals.
-  auto next = [&](int x, int y, int px, int py, int sx, int sy, bool first, int* nx, int* ny) {
-    for (int pass = 0; pass < 2; ++pass) {
+  // The next pixel from (x, y), coming from (px, py), on a piece that started at node
+  // (sx, sy) and has `length` pixels so far: another node first (a junction or an end
+  // reached), then an unvisited line pixel (4-neighbours before diagonals, which walks the
+  // staircases thinning leaves), and only then back to the start node, closing a loop — never
+  // within the first steps, where a staircase next to the start would make a tiny false loop.
+  auto next = [&](int x, int y, int px, int py, int sx, int sy, size_t length, int* nx,
+                  int* ny) {
+    for (int pass = 0; pass < 3; ++pass) {
       for (int order = 0; order < 2; ++order) {
         for (int k = order; k < 8; k += 2) {  // even k: 4-neighbours; odd: diagonals
           const int qx = x + kDx[k], qy = y + kDy[k];
           if (!in_core(qx, qy) || kind[idx(qx, qy)] == 0 || (qx == px && qy == py)) continue;
           const bool node = kind[idx(qx, qy)] == 2;
-          if (pass == 0 && node && !(first && qx == sx && qy == sy)) {
-            *nx = qx;
-            *ny = qy;
-            return true;
-          }
-          if (pass == 1 && !node && !visited[idx(qx, qy)]) {
+          const bool start = qx == sx && qy == sy;
+          const bool take = pass == 0   ? node && !start
+                            : pass == 1 ? !node && !visited[idx(qx, qy)]
+                                        : start && length >= 4;
+          if (take) {
             *nx = qx;
             *ny = qy;
             return true;
@@ -138,7 +141,6 @@ std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* sk, const float* width, 
         push(&piece, x, y);
         piece.open_front = open[n];
         int px = x, py = y, cx = qx, cy = qy;
-        bool first = true;
         while (true) {
           push(&piece, cx, cy);
           const int c = idx(cx, cy);
@@ -148,8 +150,7 @@ std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* sk, const float* width, 
           }
           visited[c] = 1;
           int nx, ny;
-          if (!next(cx, cy, px, py, x, y, first, &nx, &ny)) break;
-          first = false;
+          if (!next(cx, cy, px, py, x, y, piece.pixels.size(), &nx, &ny)) break;
           px = cx;
           py = cy;
           cx = nx;
@@ -176,7 +177,7 @@ std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* sk, const float* width, 
         push(&piece, cx, cy);
         visited[idx(cx, cy)] = 1;
         int nx, ny;
-        if (!next(cx, cy, px, py, -1, -1, false, &nx, &ny)) break;
+        if (!next(cx, cy, px, py, -1, -1, piece.pixels.size(), &nx, &ny)) break;
         px = cx;
         py = cy;
         cx = nx;
