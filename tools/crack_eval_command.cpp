@@ -29,6 +29,7 @@ struct CrackEvalArgs {
   std::string images, masks;
   std::string fold;
   double threshold = -1;
+  double low_threshold = -1;
   double tolerance = 2;
   int closing = -1;
   int min_extent = -1;
@@ -57,6 +58,7 @@ void RunCrackEval(const CrackEvalArgs& a) {
   o.features.block_size = model->info().block_size;
   o.features.percentile = model->info().percentile;
   o.threshold = a.threshold;
+  o.low_threshold = a.low_threshold;
   if (a.closing >= 0) o.mask.closing_radius_px = a.closing;
   if (a.min_extent >= 0) o.mask.min_component_px = a.min_extent;
   ThrowIfError(o.features.Check());
@@ -108,7 +110,8 @@ void RunCrackEval(const CrackEvalArgs& a) {
   j["provenance"] = model->info().provenance;
   j["images"] = images.size();
   j["fold"] = a.fold;
-  j["threshold"] = a.threshold >= 0 ? a.threshold : model->threshold();
+  j["threshold"] = o.high(*model);
+  j["low_threshold"] = o.low(*model);
   j["blocks"] = total.blocks.ToJson();
   j["blocks"]["ambiguous_left_out"] = total.ambiguous_blocks;
   j["pixels"]["strict"] = total.strict.ToJson();
@@ -118,8 +121,9 @@ void RunCrackEval(const CrackEvalArgs& a) {
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
-  std::printf("crack-eval  %s (%s), %zu images%s\n", model_path.string().c_str(),
-              ClassifierName(model->kind()), images.size(),
+  std::printf("crack-eval  %s (%s, thresholds %.2f/%.2f), %zu images%s\n",
+              model_path.string().c_str(), ClassifierName(model->kind()), o.high(*model),
+              o.low(*model), images.size(),
               fold.index >= 0 ? (" (fold " + a.fold + ")").c_str() : "");
   const BlockConfusion& b = total.blocks;
   std::printf("blocks      %lld crack, %lld background (%lld ambiguous left out)\n",
@@ -147,6 +151,9 @@ void AddCrackEvalCommand(CLI::App& app, int* exit_code) {
       ->required();
   cmd->add_option("--fold", a->fold, "i/N: only the images of fold i of N (name order)");
   cmd->add_option("--threshold", a->threshold, "Crack score threshold (default: the model's)");
+  cmd->add_option("--low-threshold", a->low_threshold,
+                  "Hysteresis: blocks this sure next to crack blocks are cracks too (default: "
+                  "the model's)");
   cmd->add_option("--tolerance", a->tolerance, "Pixel tolerance of the tolerant score")
       ->capture_default_str();
   cmd->add_option("--closing", a->closing, "Closing radius of the mask clean-up, px (default 2)");

@@ -39,6 +39,8 @@ struct CrackTrainArgs {
   double negative_ratio = 1.0;
   int trees = 0;
   int max_depth = 0;
+  double threshold = 0.5;
+  double low_threshold = -1;
   int threads = 0;
   bool json = false;
   std::string command_line;
@@ -78,6 +80,8 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   copts.seed = a.seed;
   if (a.trees > 0) copts.rf_trees = a.trees;
   if (a.max_depth > 0) copts.rf_max_depth = copts.boost_max_depth = a.max_depth;
+  copts.threshold = a.threshold;
+  copts.low_threshold = a.low_threshold;
   ThrowIfError(copts.Check());
   const std::vector<ClassifierKind> cv_kinds = ParseKinds(a.cv_classifiers);
 
@@ -211,6 +215,11 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--trees", a->trees, "Random forest trees (0: default, 60)");
   cmd->add_option("--max-depth", a->max_depth,
                   "Tree depth of the forest and of AdaBoost's weak trees (0: defaults 14 and 2)");
+  cmd->add_option("--threshold", a->threshold,
+                  "Decision threshold stored in the model (cross-validation uses it too)")
+      ->capture_default_str();
+  cmd->add_option("--low-threshold", a->low_threshold,
+                  "Hysteresis threshold stored in the model (default: none)");
   cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)");
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->callback([a, exit_code, cmd] {
@@ -218,7 +227,10 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
     for (const CLI::Option* opt : cmd->get_options()) {
       if (opt->count() == 0 || opt->get_lnames().empty() || opt->get_lnames()[0] == "help") continue;
       a->command_line += " --" + opt->get_lnames()[0];
-      if (opt->get_items_expected_max() > 0) a->command_line += " " + opt->as<std::string>();
+      if (opt->get_items_expected_max() > 0) {
+        const std::string v = opt->as<std::string>();
+        a->command_line += v.empty() ? " \"\"" : " " + v;
+      }
     }
     RunCrackTrain(*a);
     *exit_code = 0;

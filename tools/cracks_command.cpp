@@ -48,6 +48,7 @@ struct CracksArgs {
   double mm_per_pixel = 0;
   double origin_u = 0, origin_v = 0;
   double threshold = -1;
+  double low_threshold = -1;
   int closing = -1;
   int min_extent = -1;
   double window_mm = 300;
@@ -122,6 +123,7 @@ void RunCracks(const CracksArgs& a) {
   o.detect.features.block_size = model->info().block_size;
   o.detect.features.percentile = model->info().percentile;
   o.detect.threshold = a.threshold;
+  o.detect.low_threshold = a.low_threshold;
   if (a.closing >= 0) o.detect.mask.closing_radius_px = a.closing;
   if (a.min_extent >= 0) o.detect.mask.min_component_px = a.min_extent;
   o.density_window_mm = a.window_mm;
@@ -266,6 +268,9 @@ void AddCracksCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--origin-u", a->origin_u, "Surface u of canvas pixel (0, 0), metres");
   cmd->add_option("--origin-v", a->origin_v, "Surface v of canvas pixel (0, 0), metres");
   cmd->add_option("--threshold", a->threshold, "Crack score threshold (default: the model's)");
+  cmd->add_option("--low-threshold", a->low_threshold,
+                  "Hysteresis: blocks this sure next to crack blocks are cracks too (default: "
+                  "the model's)");
   cmd->add_option("--closing", a->closing, "Closing radius of the mask clean-up, px (default 2)");
   cmd->add_option("--min-extent", a->min_extent,
                   "Drop mask components shorter than this, px (default 24)");

@@ -107,8 +107,9 @@ class CrackClassifier::Impl {
     }
     // Boost needs PREDICT_SUM as well, or RAW_OUTPUT returns the class label.
     const int flags = kind == ClassifierKind::kBoost
-                          ? cv::ml::StatModel::RAW_OUTPUT | cv::ml::DTrees::PREDICT_SUM
-                          : cv::ml::StatModel::RAW_OUTPUT;
+                          ? static_cast<int>(cv::ml::StatModel::RAW_OUTPUT) |
+                                static_cast<int>(cv::ml::DTrees::PREDICT_SUM)
+                          : static_cast<int>(cv::ml::StatModel::RAW_OUTPUT);
     cv::Mat raw;
     model->predict(x, raw, flags);
     for (int i = 0; i < x.rows; ++i) out[i] = raw.at<float>(i);
@@ -158,6 +159,9 @@ Status ClassifierOptions::Check() const {
   if (!(threshold > 0 && threshold < 1)) {
     return Status::Invalid("threshold: must lie in (0, 1)");
   }
+  if (low_threshold >= 0 && !(low_threshold > 0 && low_threshold <= threshold)) {
+    return Status::Invalid("low threshold: must lie in (0, threshold]");
+  }
   return Status::Ok();
 }
 
@@ -180,6 +184,7 @@ Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Train(const CrackSampl
   c->info_.training_samples = static_cast<int64_t>(samples.size());
   c->info_.training_positives = static_cast<int64_t>(pos);
   c->threshold_ = options.threshold;
+  c->low_threshold_ = options.low_threshold;
   Impl& m = *c->impl_;
   m.feature_index = FeatureIndices(options.features);
   const int dims = static_cast<int>(m.feature_index.size());
@@ -263,6 +268,7 @@ Status CrackClassifier::Save(const std::filesystem::path& path) const {
     fs << "block_size" << info_.block_size;
     fs << "percentile" << info_.percentile;
     fs << "threshold" << threshold_;
+    fs << "low_threshold" << low_threshold();
     fs << "raw_sign" << impl_->raw_sign;
     fs << "feature_mean" << impl_->mean;
     fs << "feature_inv_scale" << impl_->inv_scale;
@@ -316,6 +322,8 @@ Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Load(
     c->info_.percentile = static_cast<double>(fs["percentile"]);
     c->threshold_ = static_cast<double>(fs["threshold"]);
     c->options_.threshold = c->threshold_;
+    c->low_threshold_ = fs["low_threshold"].empty() ? -1.0 : static_cast<double>(fs["low_threshold"]);
+    c->options_.low_threshold = c->low_threshold_;
     m.raw_sign = static_cast<float>(fs["raw_sign"]);
     fs["feature_mean"] >> m.mean;
     fs["feature_inv_scale"] >> m.inv_scale;

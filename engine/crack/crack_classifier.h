@@ -11,7 +11,9 @@
 //
 // Scores are in [0, 1]: the forest's vote fraction for "crack"; for AdaBoost and the SVM the
 // logistic of the raw decision value (oriented so that larger means crack). A block is a
-// crack when score >= threshold (0.5 unless the model or the caller says otherwise).
+// crack when score >= threshold (0.5 unless the model or the caller says otherwise), or when
+// score >= low_threshold and it is linked to such a block through blocks that are (hysteresis,
+// crack_detector.h ApplyHysteresis); the model file stores both thresholds.
 //
 // Training is deterministic for a given seed (OpenCV's global RNG is seeded first; training
 // must therefore not run concurrently with other OpenCV-RNG users). Thread safety: a trained
@@ -66,6 +68,7 @@ struct ClassifierOptions {
   double svm_c = 2.0;
   double svm_gamma = 0;
   double threshold = 0.5;
+  double low_threshold = -1;  // hysteresis; < 0: none (the same as threshold)
 
   Status Check() const;
 };
@@ -96,7 +99,7 @@ class CrackClassifier {
   ClassifierKind kind() const { return options_.kind; }
   FeatureSet feature_set() const { return options_.features; }
   double threshold() const { return threshold_; }
-  void set_threshold(double t) { threshold_ = t; }
+  double low_threshold() const { return low_threshold_ >= 0 ? low_threshold_ : threshold_; }
   const CrackModelInfo& info() const { return info_; }
   const ClassifierOptions& options() const { return options_; }
 
@@ -107,6 +110,7 @@ class CrackClassifier {
   ClassifierOptions options_;
   CrackModelInfo info_;
   double threshold_ = 0.5;
+  double low_threshold_ = -1;
 };
 
 // k-fold cross-validation with folds made of whole groups (groups shuffled by options.seed,

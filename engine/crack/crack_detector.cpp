@@ -88,6 +88,54 @@ void ClassifyBlocks(const CrackClassifier& classifier, double threshold,
   }
 }
 
+void ApplyHysteresis(const float* score, const uint8_t* valid, int w, int h, double high,
+                     double low, int steps, uint8_t* crack) {
+  const size_t n = static_cast<size_t>(w) * h;
+  for (size_t i = 0; i < n; ++i) crack[i] = valid[i] && score[i] >= high ? 1 : 0;
+  if (low >= high) return;
+  std::vector<uint8_t> next(crack, crack + n);
+  for (int step = 0; step < steps; ++step) {
+    bool grew = false;
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        const size_t i = static_cast<size_t>(y) * w + x;
+        if (crack[i] || !valid[i] || score[i] < low) continue;
+        bool linked = false;
+        for (int dy = -1; dy <= 1 && !linked; ++dy) {
+          for (int dx = -1; dx <= 1 && !linked; ++dx) {
+            const int xx = x + dx, yy = y + dy;
+            linked = xx >= 0 && yy >= 0 && xx < w && yy < h && crack[yy * w + xx];
+          }
+        }
+        if (linked) {
+          next[i] = 1;
+          grew = true;
+        }
+      }
+    }
+    if (!grew) break;
+    std::copy(next.begin(), next.end(), crack);
+  }
+}
+
+void ClassifyImageBlocks(const CrackClassifier& classifier, double high, double low, int steps,
+                         int64_t width, int64_t height, int block_size,
+                         std::vector<CrackBlock>* blocks) {
+  ClassifyBlocks(classifier, high, blocks);
+  const BlockGrid g = BlockGrid::For(width, height, block_size);
+  SOFFIT_CHECK(static_cast<int64_t>(blocks->size()) == g.blocks_x * g.blocks_y,
+               "ClassifyImageBlocks needs every block of the image");
+  std::vector<float> score(blocks->size());
+  std::vector<uint8_t> valid(blocks->size()), crack(blocks->size());
+  for (size_t i = 0; i < blocks->size(); ++i) {
+    score[i] = (*blocks)[i].score;
+    valid[i] = (*blocks)[i].features.valid ? 1 : 0;
+  }
+  ApplyHysteresis(score.data(), valid.data(), static_cast<int>(g.blocks_x),
+                  static_cast<int>(g.blocks_y), high, low, steps, crack.data());
+  for (size_t i = 0; i < blocks->size(); ++i) (*blocks)[i].crack = crack[i] != 0;
+}
+
 std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height,
                                  int64_t stride, const PlaneRegion& r) {
   std::vector<float> out(static_cast<size_t>(r.w) * r.h);

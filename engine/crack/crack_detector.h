@@ -58,6 +58,14 @@ std::vector<CrackBlock> AnalyzeBlocks(const CrackPlanes& planes, const PlaneRegi
 void ClassifyBlocks(const CrackClassifier& classifier, double threshold,
                     std::vector<CrackBlock>* blocks);
 
+// Hysteresis on a window of the block grid (w x h blocks, row-major): a block is a crack when
+// its score reaches `high`, or when it reaches `low` and is 8-adjacent to a crack block, grown
+// `steps` times. Invalid blocks are never cracks. The result for a block depends on the blocks
+// within `steps` of it only, so a window of the grid with a margin of `steps` blocks is exact
+// in its interior.
+void ApplyHysteresis(const float* score, const uint8_t* valid, int w, int h, double high,
+                     double low, int steps, uint8_t* crack);
+
 // Copies [region] of a grey image (uint8, rows `stride` bytes apart) into floats, clamping
 // outside the image.
 std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height,
@@ -66,6 +74,11 @@ std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t hei
 // Every block of a whole grey image (the image is the canvas).
 std::vector<CrackBlock> AnalyzeImage(const uint8_t* grey, int width, int height, int64_t stride,
                                      const CrackFeatureOptions& options);
+
+// Classifies the blocks of a whole image (AnalyzeImage's grid) with hysteresis.
+void ClassifyImageBlocks(const CrackClassifier& classifier, double high, double low, int steps,
+                         int64_t width, int64_t height, int block_size,
+                         std::vector<CrackBlock>* blocks);
 
 enum class BlockLabel : uint8_t { kBackground = 0, kCrack = 1, kAmbiguous = 2 };
 

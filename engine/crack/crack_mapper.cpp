@@ -1,5 +1,6 @@
 #include "engine/crack/crack_mapper.h"
 
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
@@ -110,6 +111,11 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
     spec.name = "crack block attributes";
     std::unique_ptr<TiledCanvas> attr_canvas = ValueOr(TiledCanvas::Create(cache, spec));
 
+    spec.channels = 1;
+    spec.name = "crack blocks";
+    std::unique_ptr<TiledCanvas> crack_canvas = ValueOr(TiledCanvas::Create(cache, spec));
+    const double high = o.detect.high(classifier), low = o.detect.low(classifier);
+
     // Pass 1: blocks.
     auto start = std::chrono::steady_clock::now();
     {
@@ -150,7 +156,7 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                 pixels = {};
                 std::vector<CrackBlock> blocks =
                     AnalyzeBlocks(planes, region, W, H, bx0, by0, bx1, by1, o.detect.features);
-                ClassifyBlocks(classifier, o.detect.threshold, &blocks);
+                ClassifyBlocks(classifier, high, &blocks);
                 const int64_t nbx = bx1 - bx0, nby = by1 - by0;
                 std::vector<float> seg(static_cast<size_t>(nbx * nby) * 4, 0.f);
                 std::vector<float> attr(seg.size(), 0.f);
@@ -180,22 +186,52 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
               }));
       progress.Finish();
     }
+
+    // Pass 1b: hysteresis on the block grid, per block tile with a margin of `steps` blocks.
+    {
+      const int m = o.detect.hysteresis_steps, bt = o.block_tile;
+      const int64_t btx = crack_canvas->tiles_x(), bty = crack_canvas->tiles_y();
+      tbb::parallel_for(int64_t{0}, btx * bty, [&](int64_t index) {
+        const int64_t tx = index % btx, ty = index / btx;
+        const int64_t cx0 = tx * bt, cy0 = ty * bt;
+        const int64_t cx1 = std::min(grid.blocks_x, cx0 + bt), cy1 = std::min(grid.blocks_y, cy0 + bt);
+        const int64_t x0 = std::max<int64_t>(0, cx0 - m), y0 = std::max<int64_t>(0, cy0 - m);
+        const int64_t x1 = std::min(grid.blocks_x, cx1 + m), y1 = std::min(grid.blocks_y, cy1 + m);
+        const int w = static_cast<int>(x1 - x0), h = static_cast<int>(y1 - y0);
+        std::vector<float> attr(static_cast<size_t>(w) * h * 4), score(static_cast<size_t>(w) * h);
+        std::vector<uint8_t> valid(score.size()), crack(score.size());
+        ThrowIf(attr_canvas->Read(x0, y0, w, h, attr.data()));
+        for (size_t i = 0; i < score.size(); ++i) {
+          score[i] = attr[i * 4 + kAttrScore];
+          valid[i] = attr[i * 4 + kAttrValid] > 0.5f;
+        }
+        ApplyHysteresis(score.data(), valid.data(), w, h, high, low, m, crack.data());
+        const int cw = static_cast<int>(cx1 - cx0), ch = static_cast<int>(cy1 - cy0);
+        std::vector<float> out(static_cast<size_t>(cw) * ch);
+        for (int j = 0; j < ch; ++j) {
+          for (int i = 0; i < cw; ++i) {
+            out[j * cw + i] = crack[(cy0 - y0 + j) * w + (cx0 - x0 + i)] ? 1.f : 0.f;
+          }
+        }
+        ThrowIf(crack_canvas->Write(cx0, cy0, cw, ch, out.data()));
+      });
+    }
     summary.seconds_blocks = Seconds(start);
 
     // Pass 2: summed-area tables of crack blocks and valid blocks.
     start = std::chrono::steady_clock::now();
-    auto reader = [&](int channel) {
-      return [&attr_canvas, channel](int64_t x, int64_t y, int w, int h, double* out) {
-        std::vector<float> a(static_cast<size_t>(w) * h * 4);
-        SOFFIT_RETURN_IF_ERROR(attr_canvas->Read(x, y, w, h, a.data()));
-        for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) out[i] = a[i * 4 + channel];
+    auto reader = [&](const TiledCanvas* canvas, int channels, int channel) {
+      return [canvas, channels, channel](int64_t x, int64_t y, int w, int h, double* out) {
+        std::vector<float> a(static_cast<size_t>(w) * h * channels);
+        SOFFIT_RETURN_IF_ERROR(canvas->Read(x, y, w, h, a.data()));
+        for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) out[i] = a[i * channels + channel];
         return Status::Ok();
       };
     };
     std::unique_ptr<TiledSummedAreaTable> crack_table = ValueOr(TiledSummedAreaTable::Build(
-        cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(kAttrCrack)));
+        cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(crack_canvas.get(), 1, 0)));
     std::unique_ptr<TiledSummedAreaTable> valid_table = ValueOr(TiledSummedAreaTable::Build(
-        cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(kAttrValid)));
+        cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(attr_canvas.get(), 4, kAttrValid)));
     summary.crack_blocks =
         std::llround(ValueOr(crack_table->PrefixSum(grid.blocks_x, grid.blocks_y)));
     summary.valid_blocks =
@@ -272,13 +308,14 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
               const int64_t byb = std::min(grid.blocks_y, (wy1 + reach + b - 1) / b);
               const int64_t nbx = bxb - bxa, nby = byb - bya;
               std::vector<float> seg(static_cast<size_t>(nbx * nby) * 4);
-              std::vector<float> attr(seg.size());
+              std::vector<float> attr(seg.size()), crack(static_cast<size_t>(nbx * nby));
               ThrowIf(seg_canvas->Read(bxa, bya, nbx, nby, seg.data()));
               ThrowIf(attr_canvas->Read(bxa, bya, nbx, nby, attr.data()));
+              ThrowIf(crack_canvas->Read(bxa, bya, nbx, nby, crack.data()));
 
               std::vector<uint8_t> win(static_cast<size_t>(ww) * wh, 0);
               for (int64_t k = 0; k < nbx * nby; ++k) {
-                if (attr[k * 4 + kAttrCrack] < 0.5f) continue;
+                if (crack[k] < 0.5f) continue;
                 const float* s = &seg[k * 4];
                 DrawCrackSegment(CrackSegment{s[0], s[1], s[2], s[3]}, attr[k * 4 + kAttrWidth],
                                  (bxa + k % nbx) * b, (bya + k / nbx) * b, wx0, wy0, win.data(),

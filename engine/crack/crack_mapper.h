@@ -7,7 +7,8 @@
 //      (crack_planes.h) are read from the source, the planes computed, every block's features
 //      computed and classified; a block with any no-data pixel is not valid (and not a crack).
 //      Results go to two block-grid canvases in the tile cache (segment; score, width, crack,
-//      valid).
+//      valid). Then the crack blocks are grown by hysteresis (crack_detector.h ApplyHysteresis)
+//      per block tile with a margin, into a third block canvas.
 //   2. tables: the summed-area tables of crack blocks and of valid blocks
 //      (tiled_summed_area_table.h), built from those canvases in raster order of their tiles.
 //   3. maps: per output tile of tile_size pixels, the crack mask of the tile plus the clean-up
@@ -22,7 +23,7 @@
 // count or the threads: blocks depend only on their neighbourhood (crack_detector.h), the mask
 // clean-up of a window is exact in its core, densities come from exact integer sums.
 //
-// Memory: pixels live in the tile cache (block canvases: 32 bytes per block; tables: 16 bytes
+// Memory: pixels live in the tile cache (block canvases: 36 bytes per block; tables: 16 bytes
 // per block; the three pyramids as PyramidBuilder documents), plus per token the scratch of
 // one tile, ScratchBytesPerToken(). Thread safety: one call at a time per cache layer set;
 // the source's Read must be thread safe. The classifier is shared read-only.

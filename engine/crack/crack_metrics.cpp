@@ -88,11 +88,16 @@ PixelScore ScorePixels(const uint8_t* detected, const uint8_t* truth, int width,
                        double tolerance, int64_t stride) {
   const size_t step = stride > 0 ? static_cast<size_t>(stride) : static_cast<size_t>(width);
   const cv::Mat d = cv::Mat(height, width, CV_8U, const_cast<uint8_t*>(detected), step) != 0;
-  const cv::Mat t = cv::Mat(height, width, CV_8U, const_cast<uint8_t*>(truth), step) != 0;
+  const cv::Mat raw(height, width, CV_8U, const_cast<uint8_t*>(truth), step);
+  const cv::Mat t = raw == 255;   // crack
+  const cv::Mat any = raw != 0;   // crack or uncertain
+  const cv::Mat uncertain = any & ~t;
   PixelScore s;
-  s.detected = cv::countNonZero(d);
+  // Detections on uncertain pixels count neither way.
+  const cv::Mat scored = d & ~uncertain;
+  s.detected = cv::countNonZero(scored);
   s.truth = cv::countNonZero(t);
-  s.detected_correct = s.detected > 0 && s.truth > 0 ? CountNear(d, t, tolerance) : 0;
+  s.detected_correct = s.detected > 0 && s.truth > 0 ? CountNear(scored, any, tolerance) : 0;
   s.truth_found = s.detected > 0 && s.truth > 0 ? CountNear(t, d, tolerance) : 0;
   return s;
 }

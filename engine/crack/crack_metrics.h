@@ -45,8 +45,10 @@ struct PixelScore {
   nlohmann::json ToJson() const;
 };
 
-// Scores `detected` against `truth` (both width x height, non-zero = crack, rows `stride`
-// bytes apart, 0 = packed). Tolerance in pixels (0 = strict).
+// Scores `detected` against `truth` (both width x height, rows `stride` bytes apart, 0 =
+// packed). Tolerance in pixels (0 = strict). Truth 255 is crack; any other non-zero value is
+// "uncertain" (a crack too faint to call): a detection there is not a false alarm, and
+// missing it is not a miss. A 0/255 mask is scored plainly.
 PixelScore ScorePixels(const uint8_t* detected, const uint8_t* truth, int width, int height,
                        double tolerance, int64_t stride = 0);
 

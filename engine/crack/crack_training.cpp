@@ -21,7 +21,8 @@ ImageCrackScore EvaluateImage(const uint8_t* grey, const uint8_t* truth, int wid
                               const BlockLabelOptions& label_options, double tolerance_px,
                               std::vector<uint8_t>* mask_out) {
   std::vector<CrackBlock> blocks = AnalyzeImage(grey, width, height, width, o.features);
-  ClassifyBlocks(classifier, o.threshold, &blocks);
+  ClassifyImageBlocks(classifier, o.high(classifier), o.low(classifier), o.hysteresis_steps, width,
+                      height, o.features.block_size, &blocks);
   const std::vector<BlockLabel> labels =
       LabelBlocks(blocks, o.features.block_size, truth, width, height, width, label_options);
   ImageCrackScore s;

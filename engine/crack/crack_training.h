@@ -4,6 +4,7 @@
 // Thread safety: pure functions (they run blocks in parallel on the caller's TBB arena).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -27,7 +28,14 @@ CrackSamples SamplesFromImage(const uint8_t* grey, const uint8_t* truth, int wid
 struct CrackDetectOptions {
   CrackFeatureOptions features;
   CrackMaskOptions mask;
-  double threshold = -1;  // < 0: the model's
+  double threshold = -1;      // < 0: the model's
+  double low_threshold = -1;  // < 0: the model's (hysteresis; see ApplyHysteresis)
+  int hysteresis_steps = 3;   // blocks a crack may grow through low-score blocks
+
+  double high(const CrackClassifier& c) const { return threshold >= 0 ? threshold : c.threshold(); }
+  double low(const CrackClassifier& c) const {
+    return std::min(high(c), low_threshold >= 0 ? low_threshold : c.low_threshold());
+  }
 };
 
 struct ImageCrackScore {

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/crack/crack_metrics.h"
+#include "tools/synth/crack_network.h"
 #include "tests/support/cli.h"
 #include "tools/synth/image_file_writer.h"
 #include "tools/synth/synth_canvas_render.h"
@@ -85,8 +86,58 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   std::printf("synthetic truth mask: strict P %.3f R %.3f F1 %.3f; 2 px P %.3f R %.3f F1 %.3f\n",
               strict.precision(), strict.recall(), strict.f1(), tol.precision(), tol.recall(),
               tol.f1());
-  EXPECT_GT(tol.precision(), 0.5);
-  EXPECT_GT(tol.recall(), 0.3);
+  EXPECT_GT(tol.precision(), 0.7);
+  EXPECT_GT(tol.recall(), 0.6);
+
+  // Every truth crack polyline, sampled every pixel inside the canvas: found where the
+  // detected mask has a pixel within 3 px.
+  auto near_detection = [&](double x, double y) {
+    for (int dy = -3; dy <= 3; ++dy) {
+      for (int dx = -3; dx <= 3; ++dx) {
+        const int64_t px = std::llround(x) + dx, py = std::llround(y) + dy;
+        if (px >= 0 && py >= 0 && px < detected.width && py < detected.height &&
+            dx * dx + dy * dy <= 9 && detected.at(px, py) != 0) {
+          return true;
+        }
+      }
+    }
+    return false;
+  };
+  int resolvable = 0;
+  for (const CrackPolyline& line : c.scene.surface->cracks().polylines()) {
+    double inside = 0, found = 0, width = 0, contrast = 0, run = 0, longest_miss = 0;
+    Eigen::Vector2d miss_at(0, 0);
+    for (size_t i = 1; i < line.uv.size(); ++i) {
+      const Eigen::Vector2d a = c.canvas.CanvasFromUv(line.uv[i - 1]);
+      const Eigen::Vector2d b = c.canvas.CanvasFromUv(line.uv[i]);
+      const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm())));
+      for (int k = 0; k < n; ++k) {
+        const Eigen::Vector2d p = a + (b - a) * ((k + 0.5) / n);
+        if (p.x() < 0 || p.y() < 0 || p.x() >= c.canvas.width || p.y() >= c.canvas.height) continue;
+        const double step = (b - a).norm() / n;
+        inside += step;
+        const bool hit = near_detection(p.x(), p.y());
+        found += hit ? step : 0;
+        run = hit ? 0 : run + step;
+        if (run > longest_miss) { longest_miss = run; miss_at = p; }
+        width += line.width_m[i] * step;
+        contrast += line.contrast[i] * step;
+      }
+    }
+    if (inside <= 0) continue;
+    const double mean_width_mm = width / inside * 1e3;
+    std::printf("truth crack %.0f mm inside, %.0f%% found, longest miss %.0f mm at (%.0f, %.0f), "
+                "mean width %.2f mm, contrast %.2f\n",
+                inside * 0.5, 100 * found / inside, longest_miss * 0.5, miss_at.x(), miss_at.y(),
+                mean_width_mm, contrast / inside);
+    // A crack the canvas resolves (at least a pixel wide on average) and longer than 5 cm
+    // must be found over most of its length. Thinner ones (sub-pixel branches) are reported.
+    if (inside * 0.5 > 50 && mean_width_mm >= 0.5) {
+      ++resolvable;
+      EXPECT_GE(found / inside, 0.6) << "a crack of " << inside * 0.5 << " mm was missed";
+    }
+  }
+  EXPECT_GE(resolvable, 1) << "the test canvas should hold a known crack";
 
   const nlohmann::json geo = ReadJson(out / "cracks_canvas.geojson");
   EXPECT_EQ(geo["type"], "FeatureCollection");

@@ -117,9 +117,15 @@ Result<GreyImage8> ReadMaskImage(const fs::path& path, int width, int height) {
   g.width = width;
   g.height = height;
   g.pixels.resize(static_cast<size_t>(width) * height);
+  uint8_t max_value = 0;
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) max_value = std::max(max_value, r->at(x, y, 0));
+  }
   for (int y = 0; y < height; ++y) {
     for (int x = 0; x < width; ++x) {
-      g.pixels[static_cast<size_t>(y) * width + x] = r->at(x, y, 0) != 0 ? 255 : 0;
+      const uint8_t v = r->at(x, y, 0);
+      g.pixels[static_cast<size_t>(y) * width + x] =
+          v == 0 ? 0 : (max_value < 255 || v == 255) ? 255 : 128;
     }
   }
   return g;

@@ -1,6 +1,6 @@
 // Folders of labelled crack images for `soffit crack-train` and `soffit crack-eval`: an
 // image folder and a mask folder whose files pair up by name stem (image/001.jpg with
-// masks/001.png); a non-zero mask pixel is crack. Images without a mask are skipped (and
+// masks/001.png); a non-zero mask pixel is crack (see ReadMaskImage for "uncertain"). Images without a mask are skipped (and
 // counted), so a folder with extra unlabelled images works as it is.
 //
 // Selection by fold: "i/N" keeps the images whose position in name order is i modulo N, so
@@ -51,7 +51,10 @@ struct GreyImage8 {
 
 // An image as 8-bit grey (Rec. 601 luma of RGB; the first channel of anything else).
 Result<GreyImage8> ReadGreyImage(const std::filesystem::path& path);
-// A mask as 0 / 255, which must be `width` x `height`.
+// A mask, which must be `width` x `height`, as 0 background / 255 crack; in a mask that uses
+// 255, other non-zero values are kept as 128, "uncertain" (crack_detector.h LabelBlocks; the
+// synthetic patches mark faint cracks so), while in a mask without 255 every non-zero value
+// is crack (0/1 masks).
 Result<GreyImage8> ReadMaskImage(const std::filesystem::path& path, int width, int height);
 // Writes 8-bit grey pixels as PNG (or JPEG by extension).
 Status WriteGreyImage(const std::filesystem::path& path, const GreyImage8& image);
