@@ -39,6 +39,7 @@ int RunCli(int argc, char** argv, const char* version) {
   AddViewerCommand(app, &exit_code);
   AddMosaicCommand(app, &exit_code);
   AddBlendCommand(app, &exit_code);
+  AddCracksCommand(app, &exit_code);
   AddCrackTrainCommand(app, &exit_code);
   AddCrackEvalCommand(app, &exit_code);
   AddRenderCommand(app, &exit_code);
