@@ -16,6 +16,7 @@
 #include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -134,16 +135,20 @@ Status ComputeDistanceField(const ImageReader& reader, Layer* layer, int scale) 
   df.cells_x = static_cast<int>((w + scale - 1) / scale) + 2;
   df.cells_y = static_cast<int>((h + scale - 1) / scale) + 2;
   std::vector<float> covered(static_cast<size_t>(df.cells_x) * df.cells_y, 0.0f);
-  std::vector<uint8_t> band(static_cast<size_t>(w) * scale);
+  // Bands of 256 rows (a multiple of every scale): few calls into the ImageCache, which
+  // decodes untiled files in bands of that height anyway.
+  const int64_t band_rows = std::max(256, scale);
+  std::vector<uint8_t> band(static_cast<size_t>(w * band_rows));
   const int a = layer->place.alpha_channel;
-  for (int64_t y = 0; y < h; y += scale) {
-    const int64_t rows = std::min<int64_t>(scale, h - y);
+  const int shift = std::countr_zero(static_cast<unsigned>(scale));  // scale is a power of 2
+  for (int64_t y = 0; y < h; y += band_rows) {
+    const int64_t rows = std::min<int64_t>(band_rows, h - y);
     SOFFIT_RETURN_IF_ERROR(
         reader.Read(layer->path, 0, y, w, rows, a, a + 1, SampleType::kUint8, band.data()));
-    float* cells = &covered[static_cast<size_t>(y / scale + 1) * df.cells_x + 1];
     for (int64_t r = 0; r < rows; ++r) {
+      float* cells = &covered[static_cast<size_t>((y + r) / scale + 1) * df.cells_x + 1];
       const uint8_t* px = &band[static_cast<size_t>(r * w)];
-      for (int64_t x = 0; x < w; ++x) cells[x / scale] += px[x] > 127 ? 1.0f : 0.0f;
+      for (int64_t x = 0; x < w; ++x) cells[x >> shift] += px[x] > 127 ? 1.0f : 0.0f;
     }
   }
   constexpr float kInf = std::numeric_limits<float>::infinity();
@@ -175,9 +180,15 @@ Status ComputeDistanceField(const ImageReader& reader, Layer* layer, int scale) 
 // Per-thread buffers of one blend tile; sized on first use, reused after.
 struct TileWork {
   BlendScratch scratch;
-  std::vector<std::vector<uint8_t>> valid;  // per candidate layer, region-sized
+  struct Candidate {
+    std::vector<uint8_t> samples;  // colour + alpha as stored, over [ix0, ix1) x [iy0, iy1)
+    std::vector<uint8_t> valid;    // region-sized
+    int64_t ix0 = 0, iy0 = 0, ix1 = 0, iy1 = 0;
+  };
+  std::vector<Candidate> cand;                // per candidate layer
   std::vector<uint16_t> owner;               // candidate index per region pixel
   std::vector<float> best;                   // one region row of distances
+  std::vector<uint8_t> count;                // one region row: valid layers, capped at 2
   std::vector<float> dist_row;               // one layer's cells, interpolated vertically
   std::vector<int> cell_x;                   // per region column, for the current layer
   std::vector<float> frac_x;
@@ -234,15 +245,20 @@ class Blender {
     const int64_t px = r * r;
     return MultiBandBlender::ScratchBytes(static_cast<int>(r), static_cast<int>(r), tile, tile,
                                           bands) +
-           candidates * px + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
+           candidates * px * 9 + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
            int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r;
   }
 
  private:
-  Status ReadAlpha(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
-                   std::vector<uint8_t>* valid) const;
-  Status ReadColour(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
-                    float* rgb) const;
+  // Reads the candidate's samples (colour and alpha, in the file's own type: no conversion in
+  // OpenImageIO) over the part of the region its rectangle covers, and its validity (alpha
+  // at least half) over the whole region.
+  Status ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                   TileWork::Candidate* out) const;
+  // Colour as floats in [0, 1] over the candidate's rectangle; the rest of `rgb` is left as it
+  // is (the blender reads colour only where the layer is valid).
+  void ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0, int64_t rw,
+               float* rgb) const;
 
   const std::vector<Layer>& layers_;
   const ImageReader& reader_;
@@ -254,45 +270,57 @@ class Blender {
   SampleType sample_;
 };
 
-Status Blender::ReadAlpha(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
-                          std::vector<uint8_t>* valid) const {
-  valid->assign(static_cast<size_t>(rw * rh), 0);
-  const int64_t ix0 = std::max(x0, l.x0()), iy0 = std::max(y0, l.y0());
-  const int64_t ix1 = std::min(x0 + rw, l.x1()), iy1 = std::min(y0 + rh, l.y1());
-  if (ix0 >= ix1 || iy0 >= iy1) return Status::Ok();
-  uint8_t* dst = valid->data() + (iy0 - y0) * rw + (ix0 - x0);
+Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                          TileWork::Candidate* out) const {
+  out->valid.assign(static_cast<size_t>(rw * rh), 0);
+  out->ix0 = std::max(x0, l.x0()), out->iy0 = std::max(y0, l.y0());
+  out->ix1 = std::min(x0 + rw, l.x1()), out->iy1 = std::min(y0 + rh, l.y1());
+  const int64_t iw = out->ix1 - out->ix0, ih = out->iy1 - out->iy0;
+  if (iw <= 0 || ih <= 0) return Status::Ok();
+  const int channels = l.place.alpha_channel + 1;
+  const bool sixteen = l.place.bits_per_sample == 16;
+  const int64_t pixel_bytes = channels * (sixteen ? 2 : 1);
+  out->samples.resize(static_cast<size_t>(iw * ih * pixel_bytes));
+  SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, out->ix0 - l.x0(), out->iy0 - l.y0(), iw, ih, 0,
+                                      channels, sixteen ? SampleType::kUint16 : SampleType::kUint8,
+                                      out->samples.data()));
   const int a = l.place.alpha_channel;
-  SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, ix0 - l.x0(), iy0 - l.y0(), ix1 - ix0, iy1 - iy0,
-                                      a, a + 1, SampleType::kUint8, dst, rw));
-  for (int64_t y = iy0; y < iy1; ++y) {
-    uint8_t* row = valid->data() + (y - y0) * rw + (ix0 - x0);
-    for (int64_t x = 0; x < ix1 - ix0; ++x) row[x] = row[x] > 127 ? 1 : 0;
+  for (int64_t y = 0; y < ih; ++y) {
+    uint8_t* v = out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0);
+    if (sixteen) {
+      const auto* px = reinterpret_cast<const uint16_t*>(out->samples.data()) + y * iw * channels;
+      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 32768 ? 1 : 0;
+    } else {
+      const uint8_t* px = out->samples.data() + y * iw * channels;
+      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 128 ? 1 : 0;
+    }
   }
   return Status::Ok();
 }
 
-// Colour over the part of the region the layer covers; the rest is left as it is (the blender
-// reads colour only where the layer is valid).
-Status Blender::ReadColour(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
-                           float* rgb) const {
-  const int64_t ix0 = std::max(x0, l.x0()), iy0 = std::max(y0, l.y0());
-  const int64_t ix1 = std::min(x0 + rw, l.x1()), iy1 = std::min(y0 + rh, l.y1());
-  if (ix0 >= ix1 || iy0 >= iy1) return Status::Ok();
-  float* dst = rgb + ((iy0 - y0) * rw + (ix0 - x0)) * 3;
-  const int64_t stride = rw * 3 * static_cast<int64_t>(sizeof(float));
-  if (l.colour_channels == 3) {
-    return reader_.Read(l.path, ix0 - l.x0(), iy0 - l.y0(), ix1 - ix0, iy1 - iy0, 0, 3,
-                        SampleType::kFloat32, dst, stride);
+void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0,
+                      int64_t rw, float* rgb) const {
+  const int64_t iw = in.ix1 - in.ix0, ih = in.iy1 - in.iy0;
+  const int channels = l.place.alpha_channel + 1;
+  const bool grey = l.colour_channels == 1;
+  const bool sixteen = l.place.bits_per_sample == 16;
+  const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+  for (int64_t y = 0; y < ih; ++y) {
+    float* o = rgb + ((in.iy0 - y0 + y) * rw + (in.ix0 - x0)) * 3;
+    const auto convert = [&](const auto* px) {
+      for (int64_t x = 0; x < iw; ++x) {
+        const auto* p = px + x * channels;
+        o[3 * x] = p[0] * scale;
+        o[3 * x + 1] = p[grey ? 0 : 1] * scale;
+        o[3 * x + 2] = p[grey ? 0 : 2] * scale;
+      }
+    };
+    if (sixteen) {
+      convert(reinterpret_cast<const uint16_t*>(in.samples.data()) + y * iw * channels);
+    } else {
+      convert(in.samples.data() + y * iw * channels);
+    }
   }
-  // Grey layers: read the grey into the red slot, then copy it to green and blue.
-  for (int64_t y = iy0; y < iy1; ++y) {
-    float* row = rgb + ((y - y0) * rw + (ix0 - x0)) * 3;
-    SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, ix0 - l.x0(), y - l.y0(), ix1 - ix0, 1, 0, 1,
-                                        SampleType::kFloat32, row, 0));
-    for (int64_t x = ix1 - ix0 - 1; x >= 0; --x) row[3 * x] = row[x];
-    for (int64_t x = 0; x < ix1 - ix0; ++x) row[3 * x + 1] = row[3 * x + 2] = row[3 * x];
-  }
-  return Status::Ok();
 }
 
 Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
@@ -312,24 +340,40 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
 
   // Validity of every candidate, then each pixel's owner: the valid layer deepest inside its
   // own footprint (ties to the earlier layer on the command line).
-  if (work.valid.size() < cand.size()) work.valid.resize(cand.size());
+  if (work.cand.size() < cand.size()) work.cand.resize(cand.size());
   for (size_t c = 0; c < cand.size(); ++c) {
-    SOFFIT_RETURN_IF_ERROR(ReadAlpha(layers_[cand[c]], x0, y0, rw, rh, &work.valid[c]));
+    SOFFIT_RETURN_IF_ERROR(ReadLayer(layers_[cand[c]], x0, y0, rw, rh, &work.cand[c]));
   }
   work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
   work.best.resize(static_cast<size_t>(rw));
   work.cell_x.resize(static_cast<size_t>(rw));
   work.frac_x.resize(static_cast<size_t>(rw));
   std::vector<int64_t> owned(cand.size(), 0);
+  work.count.resize(static_cast<size_t>(rw));
   for (int64_t y = 0; y < rh; ++y) {
     std::fill(work.best.begin(), work.best.end(), -1.0f);
     uint16_t* own = &work.owner[static_cast<size_t>(y * rw)];
+    // How many layers are valid at each pixel: where only one is, it owns the pixel without
+    // any distance (most of a mosaic), so distances are interpolated only in overlaps.
+    uint8_t* __restrict count = work.count.data();
+    std::fill_n(count, rw, uint8_t{0});
+    for (size_t c = 0; c < cand.size(); ++c) {
+      const uint8_t* __restrict valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
+      for (int64_t x = 0; x < rw; ++x) count[x] = static_cast<uint8_t>(std::min(count[x] + valid[x], 2));
+    }
     for (size_t c = 0; c < cand.size(); ++c) {
       const Layer& l = layers_[cand[c]];
       const int64_t v = y0 + y - l.y0();
       if (v < 0 || v >= l.place.height) continue;
       const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
-      const uint8_t* valid = &work.valid[c][static_cast<size_t>(y * rw)];
+      const uint8_t* valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
+      bool shared = false;
+      for (int64_t x = lx0; x < lx1; ++x) shared |= (valid[x] & (count[x] >> 1)) != 0;
+      if (!shared) {
+        const uint16_t me = static_cast<uint16_t>(c);
+        for (int64_t x = lx0; x < lx1; ++x) own[x] = valid[x] ? me : own[x];
+        continue;
+      }
       // Bilinear in the cell grid: cell centres sit at layer pixel (i + 0.5) * scale - 0.5,
       // the grid's index i + 1 (one border cell).
       const DistanceField& df = l.dist;
@@ -344,6 +388,10 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const float* drow = work.dist_row.data();
       for (int64_t x = lx0; x < lx1; ++x) {
         if (!valid[x]) continue;
+        if (count[x] == 1) {
+          own[x] = static_cast<uint16_t>(c);
+          continue;
+        }
         const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
         const int cx = std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
         const float fx = std::clamp(gx - cx, 0.0f, 1.0f);
@@ -354,8 +402,13 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         }
       }
     }
-    for (int64_t x = 0; x < rw; ++x) {
-      if (own[x] != kNoOwner) ++owned[own[x]];
+    // Which candidates own something: runs of one owner are the rule, so test per run.
+    for (int64_t x = 0; x < rw;) {
+      const uint16_t o = own[x];
+      int64_t e = x + 1;
+      while (e < rw && own[e] == o) ++e;
+      if (o != kNoOwner) owned[o] += e - x;
+      x = e;
     }
   }
   int owners = 0, only = -1;
@@ -373,7 +426,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     // One owner over the whole region: the pyramids would telescope to its pixels, so copy
     // them (what the blend gives, to float rounding) and skip the work.
     work.rgb.resize(static_cast<size_t>(rw * rh * 3));
-    SOFFIT_RETURN_IF_ERROR(ReadColour(layers_[cand[only]], x0, y0, rw, rh, work.rgb.data()));
+    ToFloat(layers_[cand[only]], work.cand[only], x0, y0, rw, work.rgb.data());
     for (int64_t y = 0; y < th; ++y) {
       for (int64_t x = 0; x < tw; ++x) {
         const size_t r = static_cast<size_t>((oy + y) * rw + ox + x);
@@ -395,11 +448,13 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       // A layer that owns nothing here adds nothing: where it is valid some owner is too, so
       // even the coverage is complete without it.
       if (owned[c] == 0) continue;
-      for (size_t i = 0; i < work.owner.size(); ++i) {
-        work.weight[i] = work.owner[i] == c ? 1.0f : 0.0f;
-      }
-      SOFFIT_RETURN_IF_ERROR(ReadColour(layers_[cand[c]], x0, y0, rw, rh, work.rgb.data()));
-      session.Add(BlendLayer{work.rgb.data(), work.weight.data(), work.valid[c].data()});
+      const uint16_t me = static_cast<uint16_t>(c);
+      const uint16_t* __restrict own = work.owner.data();
+      float* __restrict wt = work.weight.data();
+      const size_t n = work.owner.size();
+      for (size_t i = 0; i < n; ++i) wt[i] = own[i] == me ? 1.0f : 0.0f;
+      ToFloat(layers_[cand[c]], work.cand[c], x0, y0, rw, work.rgb.data());
+      session.Add(BlendLayer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()});
     }
     session.Finish(work.out_rgb.data(), work.out_alpha.data());
   }

@@ -1,0 +1,85 @@
+#!/usr/bin/python3
+"""Quality of blended results against the truth texture the layers were cut from.
+
+    metrics.py LAYER_DIR NAME=OUT.tif ...
+
+PSNR (dB, 8-bit) over the pixels every result covers. Seam visibility: the mean gradient
+magnitude of the error image (result - truth) on seam pixels over its mean elsewhere. The
+layers differ by brightness gains, so a hard cut puts a step into the error image at every
+seam (ratio well above 1) and a smooth blend spreads it (ratio near 1). Seam pixels are the
+borders of the nearest-feature owner map (the seams soffit and the OpenCV peer use; Enblend
+starts from the same rule and then optimises its seam lines). A hard cut along those seams
+is scored too, as the scale. Pixels within 16 px of the union's edge are left out.
+"""
+import json
+import os
+import sys
+
+import cv2
+import numpy as np
+
+
+def load_rgba(path, cw, ch):
+    im = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if im is None:
+        raise SystemExit('cannot read ' + path)
+    if im.shape[2] == 3:
+        im = np.dstack([im, np.full(im.shape[:2], 255, np.uint8)])
+    if im.dtype == np.uint16:
+        im = (im / 257.0 + 0.5).astype(np.uint8)
+    if im.shape[0] != ch or im.shape[1] != cw:
+        raise SystemExit('%s is %dx%d, not the %dx%d canvas' % (path, im.shape[1], im.shape[0], cw, ch))
+    return im
+
+
+def main():
+    layer_dir = sys.argv[1]
+    with open(os.path.join(layer_dir, 'layers.json')) as f:
+        meta = json.load(f)
+    cw, ch = meta['canvas']
+    truth = cv2.imread(os.path.join(layer_dir, 'truth.tif'), cv2.IMREAD_UNCHANGED)[:, :, ::-1]
+    truth = truth.astype(np.float32)  # RGB
+    best = np.full((ch, cw), -1.0, np.float32)
+    owner = np.full((ch, cw), -1, np.int16)
+    hard = np.zeros((ch, cw, 3), np.uint8)
+    for k, l in enumerate(meta['layers']):
+        img = cv2.imread(os.path.join(layer_dir, l['file']), cv2.IMREAD_UNCHANGED)
+        valid = (img[:, :, 3] >= 128).astype(np.uint8)
+        dist = cv2.distanceTransform(valid, cv2.DIST_L2, 3)
+        dist[valid == 0] = -1
+        h, w = dist.shape
+        sl = (slice(l['y'], l['y'] + h), slice(l['x'], l['x'] + w))
+        take = dist > best[sl]
+        best[sl][take] = dist[take]
+        owner[sl][take] = k
+        hard[sl][take] = img[:, :, 2::-1][take]
+    covered = owner >= 0
+    seam = np.zeros((ch, cw), bool)
+    seam[:, 1:] |= (owner[:, 1:] != owner[:, :-1]) & covered[:, 1:] & covered[:, :-1]
+    seam[1:, :] |= (owner[1:, :] != owner[:-1, :]) & covered[1:, :] & covered[:-1, :]
+    seam = cv2.dilate(seam.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    inner = cv2.erode(covered.astype(np.uint8), np.ones((33, 33), np.uint8)) > 0
+    results = [('hard cut', hard, covered)]
+    for arg in sys.argv[2:]:
+        name, path = arg.split('=', 1)
+        im = load_rgba(path, cw, ch)
+        results.append((name, im[:, :, 2::-1].copy(), im[:, :, 3] > 0))
+    common = inner.copy()
+    for _, _, cov in results:
+        common &= cov
+    print('%-12s %9s %12s' % ('result', 'PSNR dB', 'seam ratio'))
+    for name, rgb, _ in results:
+        err = rgb.astype(np.float32) - truth
+        mse = float(np.mean(err[common] ** 2))
+        psnr = 10 * np.log10(255.0 ** 2 / max(mse, 1e-12))
+        e = err.mean(axis=2)
+        gx = cv2.Sobel(e, cv2.CV_32F, 1, 0, ksize=3) / 8
+        gy = cv2.Sobel(e, cv2.CV_32F, 0, 1, ksize=3) / 8
+        g = np.sqrt(gx * gx + gy * gy)
+        on = g[seam & common].mean()
+        off = g[~seam & common].mean()
+        print('%-12s %9.2f %12.3f' % (name, psnr, on / off))
+
+
+if __name__ == '__main__':
+    main()

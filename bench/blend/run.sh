@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# bench/blend: soffit blend against Enblend and OpenCV's MultiBandBlender on the same
+# nona-style layers, cut from a known texture with per-layer brightness and tint changes.
+# Reports wall time, CPU time, peak RSS (/usr/bin/time -v), output megapixels per second and
+# the ratios, then PSNR against the truth and a seam-visibility figure (metrics.py).
+#
+#   bench/blend/run.sh [--sets small,large] [--bands N] [--threads T] [--memory M]
+#                      [--enblend-timeout S] [--work DIR]
+#
+#   small: 16 layers of 2000 x 1500 on a 6980 x 5235 canvas (36.5 MP)
+#   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
+#   --bands N           soffit's and OpenCV's bands (default 5, OpenCV's own default);
+#                       Enblend picks its own level count
+#   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
+#   --enblend-timeout S give up on Enblend after S seconds (default 1800)
+#
+# Needs a build (soffit), /usr/bin/time, enblend (installed with apt-get if missing) and
+# Debian's python3-opencv at /usr/bin/python3 (likewise).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+HERE="$ROOT/bench/blend"
+SETS=small,large BANDS=5 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --sets) SETS="$2"; shift 2 ;;
+    --bands) BANDS="$2"; shift 2 ;;
+    --threads) THREADS="$2"; shift 2 ;;
+    --memory) MEMORY="$2"; shift 2 ;;
+    --enblend-timeout) ENBLEND_TIMEOUT="$2"; shift 2 ;;
+    --work) WORK="$2"; shift 2 ;;
+    *) echo "unknown option $1" >&2; exit 2 ;;
+  esac
+done
+SOFFIT="$ROOT/build/tools/soffit"
+PY=/usr/bin/python3
+[ -x "$SOFFIT" ] || { echo "bench/blend: missing $SOFFIT (build first)" >&2; exit 1; }
+[ -x /usr/bin/time ] || { echo "bench/blend: /usr/bin/time missing (apt-get install time)" >&2; exit 1; }
+if ! command -v enblend >/dev/null; then apt-get install -y enblend >/dev/null; fi
+if ! "$PY" -c 'import cv2' 2>/dev/null; then apt-get install -y python3-opencv >/dev/null; fi
+mkdir -p "$WORK"
+RESULTS="$WORK/results.tsv"
+printf 'set\tpeer\tpixels\twall_s\tcpu_s\trss_mib\tstatus\n' > "$RESULTS"
+
+# run SET PEER PIXELS TIMEOUT COMMAND...: times the command and appends a row.
+run() {
+  local set="$1" peer="$2" pixels="$3" limit="$4"; shift 4
+  local log="$WORK/time.log" status=ok
+  sync
+  /usr/bin/time -v timeout "$limit" "$@" > "$WORK/run.log" 2> "$log" || status="failed($?)"
+  awk -v set="$set" -v peer="$peer" -v px="$pixels" -v st="$status" -F': ' '
+    /Elapsed \(wall clock\)/ { n = split($2, t, ":"); wall = (n == 3) ? t[1]*3600 + t[2]*60 + t[3] : t[1]*60 + t[2] }
+    /User time/ { user = $2 } /System time/ { sys = $2 }
+    /Maximum resident set size/ { rss = $2 / 1024 }
+    END { printf "%s\t%s\t%.0f\t%.2f\t%.2f\t%.1f\t%s\n", set, peer, px, wall, user + sys, rss, st }' "$log" >> "$RESULTS"
+  tail -1 "$RESULTS" >&2
+}
+
+for set in ${SETS//,/ }; do
+  case "$set" in
+    small) geometry="--cols 4 --rows 4 --layer-w 2000 --layer-h 1500 --overlap 0.17" ;;
+    large) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2" ;;
+    *) echo "unknown set $set" >&2; exit 2 ;;
+  esac
+  dir="$WORK/$set"
+  if [ ! -f "$dir/layers.json" ]; then
+    echo "making the $set layers in $dir" >&2
+    # shellcheck disable=SC2086
+    "$PY" "$HERE/make_layers.py" "$dir" $geometry >&2
+  fi
+  pixels=$("$PY" -c "import json; c = json.load(open('$dir/layers.json'))['canvas']; print(c[0] * c[1])")
+  rm -f "$dir"/out_*.tif
+  run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
+    --flat --compression none --bands "$BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+  run "$set" opencv "$pixels" 3600 "$PY" "$HERE/opencv_blend.py" "$dir" "$dir/out_opencv.tif" --bands "$BANDS"
+  OMP_NUM_THREADS="$THREADS" run "$set" enblend "$pixels" "$ENBLEND_TIMEOUT" \
+    enblend -o "$dir/out_enblend.tif" --compression=none "$dir"/layer_*.tif
+  outs=("soffit=$dir/out_soffit.tif" "opencv=$dir/out_opencv.tif")
+  if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("enblend=$dir/out_enblend.tif"); fi
+  echo "quality, $set set:" | tee -a "$WORK/quality.txt"
+  "$PY" "$HERE/metrics.py" "$dir" "${outs[@]}" | tee -a "$WORK/quality.txt"
+done
+
+# Means per set and peer, megapixels per second of output, and the ratios against soffit.
+awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" '
+  NR == 1 { next }
+  { key = $1 "\t" $2; px[key] = $3; wall[key] = $4; cpu[key] = $5; rss[key] = $6; st[key] = $7
+    if (!($1 in seen)) { seen[$1] = 1; sets[++ns] = $1 } }
+  END {
+    printf "\n%-6s %-8s %10s %9s %9s %10s %9s %12s %12s  %s\n", "set", "peer", "megapixels", "wall s", "cpu s", "peak MiB", "MP/s", "soffit x wall", "soffit x cpu", "status"
+    for (i = 1; i <= ns; i++) {
+      s = sets[i]; base = s "\tsoffit"
+      for (j = 1; j <= 3; j++) {
+        p = (j == 1) ? "soffit" : (j == 2) ? "opencv" : "enblend"; k = s "\t" p
+        if (!(k in px)) continue
+        printf "%-6s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %12.1f %12.1f  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], wall[k] / wall[base], cpu[k] / cpu[base], st[k]
+      }
+    }
+    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", bands, threads, bands
+  }' "$RESULTS" | tee "$WORK/table.txt"
+echo "raw rows: $RESULTS; quality: $WORK/quality.txt"
