@@ -6,9 +6,9 @@
 // border is farthest from it. Each layer's distance to its border is computed once, on a grid
 // of cells a few pixels wide (a distance transform of its coverage), and read back by bilinear
 // interpolation, so a pixel's owner is a pointwise function of the canvas position and every
-// tile agrees on it. Each blend tile is blended with BlendHalo(bands) of context and only its
-// own pixels are kept (engine/blend/multiband_blender.h), so the output does not depend on the
-// tile size or the thread count.
+// tile agrees on it. Each blend tile is blended with BlendHaloAligned(bands) of context and
+// only its own pixels are kept (engine/blend/multiband_blender.h), so the output does not
+// depend on the tile size or the thread count.
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -230,7 +230,7 @@ class Blender {
         reader_(reader),
         blender_(MultiBandOptions{bands}),
         bands_(bands),
-        halo_(BlendHalo(bands)),
+        halo_(BlendHaloAligned(bands)),
         tile_(tile),
         canvas_w_(canvas_w),
         canvas_h_(canvas_h),
@@ -448,11 +448,15 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       // A layer that owns nothing here adds nothing: where it is valid some owner is too, so
       // even the coverage is complete without it.
       if (owned[c] == 0) continue;
+      // Weights only over the layer's rectangle: the blender reads them only where the layer
+      // is valid, so what an earlier layer left outside it is never looked at.
+      const TileWork::Candidate& cd = work.cand[c];
       const uint16_t me = static_cast<uint16_t>(c);
-      const uint16_t* __restrict own = work.owner.data();
-      float* __restrict wt = work.weight.data();
-      const size_t n = work.owner.size();
-      for (size_t i = 0; i < n; ++i) wt[i] = own[i] == me ? 1.0f : 0.0f;
+      for (int64_t y = cd.iy0 - y0; y < cd.iy1 - y0; ++y) {
+        const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
+        float* __restrict wt = &work.weight[static_cast<size_t>(y * rw)];
+        for (int64_t x = cd.ix0 - x0; x < cd.ix1 - x0; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
+      }
       ToFloat(layers_[cand[c]], work.cand[c], x0, y0, rw, work.rgb.data());
       session.Add(BlendLayer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()});
     }
@@ -533,7 +537,9 @@ void RunBlend(const BlendArgs& a) {
   const int bands =
       a.bands >= 0 ? a.bands
                    : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
-  const int halo = BlendHalo(bands);
+  // Tiles sit on the 2^bands grid, and a tile's far edge is either on it or at the canvas
+  // edge, so the aligned halo is enough.
+  const int halo = BlendHaloAligned(bands);
   // The tile's origin and its halo's must stay on the 2^bands grid.
   const int tile = std::max(a.blend_tile, 1 << bands) / std::max(64, 1 << bands) *
                    std::max(64, 1 << bands);

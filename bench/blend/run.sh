@@ -4,8 +4,8 @@
 # Reports wall time, CPU time, peak RSS (/usr/bin/time -v), output megapixels per second and
 # the ratios, then PSNR against the truth and a seam-visibility figure (metrics.py).
 #
-#   bench/blend/run.sh [--sets small,large] [--bands N] [--threads T] [--memory M]
-#                      [--enblend-timeout S] [--work DIR]
+#   bench/blend/run.sh [--sets small,large] [--peers soffit,opencv,enblend] [--bands N]
+#                      [--threads T] [--memory M] [--enblend-timeout S] [--work DIR]
 #
 #   small: 16 layers of 2000 x 1500 on a 6980 x 5235 canvas (36.5 MP)
 #   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
@@ -19,10 +19,11 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
-SETS=small,large BANDS=5 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
 while [ $# -gt 0 ]; do
   case "$1" in
     --sets) SETS="$2"; shift 2 ;;
+    --peers) PEERS="$2"; shift 2 ;;
     --bands) BANDS="$2"; shift 2 ;;
     --threads) THREADS="$2"; shift 2 ;;
     --memory) MEMORY="$2"; shift 2 ;;
@@ -39,6 +40,7 @@ if ! command -v enblend >/dev/null; then apt-get install -y enblend >/dev/null; 
 if ! "$PY" -c 'import cv2' 2>/dev/null; then apt-get install -y python3-opencv >/dev/null; fi
 mkdir -p "$WORK"
 RESULTS="$WORK/results.tsv"
+rm -f "$WORK/quality.txt"
 printf 'set\tpeer\tpixels\twall_s\tcpu_s\trss_mib\tstatus\n' > "$RESULTS"
 
 # run SET PEER PIXELS TIMEOUT COMMAND...: times the command and appends a row.
@@ -69,13 +71,21 @@ for set in ${SETS//,/ }; do
   fi
   pixels=$("$PY" -c "import json; c = json.load(open('$dir/layers.json'))['canvas']; print(c[0] * c[1])")
   rm -f "$dir"/out_*.tif
-  run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
-    --flat --compression none --bands "$BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
-  run "$set" opencv "$pixels" 3600 "$PY" "$HERE/opencv_blend.py" "$dir" "$dir/out_opencv.tif" --bands "$BANDS"
-  OMP_NUM_THREADS="$THREADS" run "$set" enblend "$pixels" "$ENBLEND_TIMEOUT" \
-    enblend -o "$dir/out_enblend.tif" --compression=none "$dir"/layer_*.tif
-  outs=("soffit=$dir/out_soffit.tif" "opencv=$dir/out_opencv.tif")
-  if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("enblend=$dir/out_enblend.tif"); fi
+  outs=()
+  if [[ ",$PEERS," == *,soffit,* ]]; then
+    run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
+      --flat --compression none --bands "$BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+    if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("soffit=$dir/out_soffit.tif"); fi
+  fi
+  if [[ ",$PEERS," == *,opencv,* ]]; then
+    run "$set" opencv "$pixels" 3600 "$PY" "$HERE/opencv_blend.py" "$dir" "$dir/out_opencv.tif" --bands "$BANDS"
+    if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("opencv=$dir/out_opencv.tif"); fi
+  fi
+  if [[ ",$PEERS," == *,enblend,* ]]; then
+    OMP_NUM_THREADS="$THREADS" run "$set" enblend "$pixels" "$ENBLEND_TIMEOUT" \
+      enblend -o "$dir/out_enblend.tif" --compression=none "$dir"/layer_*.tif
+    if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("enblend=$dir/out_enblend.tif"); fi
+  fi
   echo "quality, $set set:" | tee -a "$WORK/quality.txt"
   "$PY" "$HERE/metrics.py" "$dir" "${outs[@]}" | tee -a "$WORK/quality.txt"
 done
@@ -92,7 +102,9 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" '
       for (j = 1; j <= 3; j++) {
         p = (j == 1) ? "soffit" : (j == 2) ? "opencv" : "enblend"; k = s "\t" p
         if (!(k in px)) continue
-        printf "%-6s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %12.1f %12.1f  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], wall[k] / wall[base], cpu[k] / cpu[base], st[k]
+        rw = (base in wall && wall[base] > 0) ? sprintf("%12.1f", wall[k] / wall[base]) : sprintf("%12s", "-")
+        rc = (base in cpu && cpu[base] > 0) ? sprintf("%12.1f", cpu[k] / cpu[base]) : sprintf("%12s", "-")
+        printf "%-6s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
       }
     }
     printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", bands, threads, bands

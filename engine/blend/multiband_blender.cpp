@@ -209,11 +209,16 @@ int BandsForOverlap(double overlap_px) {
   return std::clamp(b, 1, kMaxBands);
 }
 
-// The reductions reach 2 (2^l - 1) pixels down to level l, an EXPAND adds 2^(l+1) per level on
-// the way back up, so a result pixel depends on inputs within 3 * 2^bands - 2 of it (the spans
-// in MakeGeometry reach at most that far); 4 * 2^bands rounds it up to a multiple of 2^bands,
-// which keeps a tile's halo-extended origin on the anchored grid.
+// The reductions reach 2 (2^l - 1) pixels down to level l and an EXPAND adds 2^(l+1) per level
+// on the way back up; with the collapse's spans starting anywhere on the grid, the spans in
+// MakeGeometry reach at most 4 * 2^bands - 4 pixels from a result pixel, and 4 * 2^bands is
+// a multiple of 2^bands, which keeps a tile's halo-extended origin on the anchored grid.
 int BlendHalo(int bands) { return bands <= 0 ? 0 : 4 << bands; }
+
+// From an aligned rectangle the reductions' spans grow by 3 * 2^(bands - l) - 2 nodes below
+// and 3 * 2^(bands - l) - 1 above at level l (MakeGeometry's recursions), so level 0 reaches
+// at most 3 * 2^bands - 1 pixels out.
+int BlendHaloAligned(int bands) { return bands <= 0 ? 0 : 3 << bands; }
 
 MultiBandBlender::MultiBandBlender(const MultiBandOptions& options) : options_(options) {
   const Status s = options.Check();

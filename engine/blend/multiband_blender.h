@@ -55,6 +55,10 @@ int BandsForOverlap(double overlap_px);
 
 // Pixels of context a result pixel depends on, for `bands` bands.
 int BlendHalo(int bands);
+// The same for a whole output rectangle whose corners lie on the 2^bands grid (a canvas tile
+// whose origin and size are multiples of 2^bands; a far edge at the region's edge may be
+// anywhere): the collapse's spans then start aligned, and 3 x 2^bands is enough.
+int BlendHaloAligned(int bands);
 
 // A rectangle in region-local pixels (0,0 = the region's origin).
 struct BlendRect {

@@ -224,6 +224,14 @@ TEST(MultiBandBlenderTest, TilesWithBlendHaloMatchTheWholeRegion) {
   EXPECT_LE(WorstTileDifference(BlendHalo(bands), bands, true), 1e-4);
 }
 
+TEST(MultiBandBlenderTest, GridAlignedTilesNeedOnlyTheAlignedHalo) {
+  // 256-pixel tiles at multiples of 256 lie on the 2^5 grid: 3 x 2^5 of context is enough
+  // for the Session form (which computes only the tile), and a little less is not.
+  const int bands = 5;
+  EXPECT_LE(WorstTileDifference(BlendHaloAligned(bands), bands, true), 1e-4);
+  EXPECT_GT(WorstTileDifference(BlendHaloAligned(bands) - 32, bands, true), 1e-4);
+}
+
 TEST(MultiBandBlenderTest, TilesWithTooLittleHaloDiffer) {
   // The property above is not vacuous: with a quarter of the halo tiles see their borders.
   const int bands = 5;
