@@ -90,21 +90,17 @@ cmd_demo() {
   log "generating the demo survey in $DEMO_DIR"
   "$soffit" synth --preset demo --seed 1 -o "$DEMO_DIR"
   "$soffit" info "$DEMO_DIR/survey.json"
-  log "aligning the demo survey"
-  "$soffit" align "$DEMO_DIR/survey.json" --select -o "$DEMO_DIR/alignment.json"
-  "$soffit" evaluate --truth "$DEMO_DIR" "$DEMO_DIR/alignment.json" | tail -n 1
+  log "running the whole mosaic job on it"
+  "$soffit" mosaic "$DEMO_DIR/survey.json" --select --memory 1GiB -o "$DEMO_DIR/mosaic"
   cat <<MSG
 
-Demo survey:    $DEMO_DIR/survey.json
-Ground truth:   $DEMO_DIR/truth/truth.json
-Alignment:      $DEMO_DIR/alignment.json  (error against the truth printed above)
+Demo survey:    $DEMO_DIR/survey.json  (ground truth in $DEMO_DIR/truth/)
+Pyramidal TIFF: $DEMO_DIR/mosaic/mosaic.tif
+Deep Zoom:      $DEMO_DIR/mosaic/mosaic.dzi
+Report:         $DEMO_DIR/mosaic/report.html  (alignment error against the truth included)
+Viewer:         $DEMO_DIR/mosaic/viewer/index.html  (open it in a browser, from disk)
 
-Not built yet: rendering and blending, crack detection, and the whole-job mosaic
-(soffit render / cracks / mosaic), so there is no panorama, report or viewer yet.
-What exists besides:
-  soffit match A.jpg B.jpg      the pair matcher on any two overlapping images
-  soffit pyramid IN -o OUT      any large image to a pyramidal TIFF and Deep Zoom
-  soffit viewer OUT.dzi -o DIR  the viewer page for any Deep Zoom pyramid
+Not in the demo yet: the crack and density layers (soffit cracks runs on the TIFF on its own).
 MSG
 }
 
