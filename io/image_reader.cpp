@@ -137,10 +137,15 @@ Status ImageReader::ReadLevel(const std::filesystem::path& file, int level, int6
   const std::string key = file.string();
   SOFFIT_RETURN_IF_ERROR(impl_->Remembered(key));
   const OIIO::ustring name(key);
+  // The reader's own per-thread state and a handle: OIIO's implicit per-thread state is keyed
+  // by the cache's address and goes stale when a reader is recreated at the same address.
+  OIIO::ImageCache::Perthread* thread = impl_->Thread();
+  OIIO::ImageCache::ImageHandle* handle = impl_->cache_->get_image_handle(name, thread);
   // OpenImageIO addresses pixels in the data window, whose origin is not 0 for files that
   // carry one (a nona layer's TIFF XPOSITION, an EXR data window); we address the image
   // from its own top-left corner. imagespec() returns the cached spec without copying it.
-  const OIIO::ImageSpec* spec = impl_->cache_->imagespec(name, 0, level);
+  const OIIO::ImageSpec* spec =
+      handle != nullptr ? impl_->cache_->imagespec(handle, thread, 0, level) : nullptr;
   if (spec == nullptr) {
     return impl_->Remember(key, Status::Invalid(key + ": cannot read image: " +
                                                 LastError(impl_->cache_)));
@@ -149,10 +154,7 @@ Status ImageReader::ReadLevel(const std::filesystem::path& file, int level, int6
   y += spec->y;
   const OIIO::stride_t pixel_bytes = (channel_end - channel_begin) * BytesPerSample(sample);
   const OIIO::stride_t ystride = row_stride > 0 ? row_stride : pixel_bytes * w;
-  OIIO::ImageCache::Perthread* thread = impl_->Thread();
-  OIIO::ImageCache::ImageHandle* handle =
-      impl_->cache_->get_image_handle(name, thread);
-  const bool ok = handle != nullptr && impl_->cache_->get_pixels(
+  const bool ok = impl_->cache_->get_pixels(
       handle, thread, 0, level, static_cast<int>(x), static_cast<int>(x + w), static_cast<int>(y),
       static_cast<int>(y + h), 0, 1, channel_begin, channel_end, ToTypeDesc(sample), out,
       pixel_bytes, ystride);

@@ -210,7 +210,8 @@ void PoseGraph::ApplyPlaneMotion(const Rigid2d& motion, RigState* state) const {
   *state = RigState::From(moved);
 }
 
-SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>* state) const {
+SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>* state,
+                                   bool robust) const {
   const auto start = std::chrono::steady_clock::now();
   std::vector<char> in_problem(instants_.size(), 0);
   for (int i : spec.instants) in_problem[i] = 1;
@@ -219,6 +220,7 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
   problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
   auto make_loss = [&](double scale) -> ceres::LossFunction* {
+    if (!robust) return nullptr;
     switch (options_.loss) {
       case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
       case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
@@ -342,10 +344,18 @@ SolverSummary PoseGraph::Solve(const SolveSpec& spec, std::vector<RigState>* sta
   if (local.pair_allowed.empty()) local.pair_allowed.assign(pairs_.size(), 1);
   std::vector<char> in_problem(instants_.size(), 0);
   for (int i : spec.instants) in_problem[i] = 1;
+  // From rough poses (decimetres, hundreds of pixels off) a robust loss converges slowly and
+  // a pair judged before convergence would be dropped for the solver's slowness, so the
+  // first solve is plain least squares: nearly linear in the positions, it lands close in a
+  // few iterations. The robust solves and the drops start from there.
+  const SolverSummary plain = SolveOnce(local, state, /*robust=*/false);
   for (int round = 0;; ++round) {
-    const SolverSummary s = SolveOnce(local, state);
+    const SolverSummary s = SolveOnce(local, state, /*robust=*/true);
     if (round == 0) {
       total = s;
+      total.initial_cost = plain.initial_cost;
+      total.iterations += plain.iterations;
+      total.seconds += plain.seconds;
     } else {
       total.iterations += s.iterations;
       total.final_cost = s.final_cost;

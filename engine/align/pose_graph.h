@@ -118,7 +118,7 @@ class PoseGraph {
   void MarkDropped(const std::vector<DroppedPair>& dropped);
 
  private:
-  SolverSummary SolveOnce(const SolveSpec& spec, std::vector<RigState>* state) const;
+  SolverSummary SolveOnce(const SolveSpec& spec, std::vector<RigState>* state, bool robust) const;
 
   const Survey* survey_;
   AlignOptions options_;
