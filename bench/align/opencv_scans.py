@@ -20,8 +20,9 @@ mapping, not a re-derivation.
 
 The result is written as a soffit alignment.json (docs/alignment-format.md): posed false, a
 nominal canvas at the survey's GSD, canvas_from_image = the 3x3 affine from recorded pixels,
-every survey image listed in survey order, the ones outside the subset (or dropped by
-leaveBiggestComponent) unplaced with the reason. `soffit evaluate` scores it. OpenCV knows no
+every survey image listed in survey order, the ones outside the subset, dropped by
+leaveBiggestComponent or shrunk to a point by the bundle adjuster (a singular transform)
+unplaced with the reason. `soffit evaluate` scores it. OpenCV knows no
 lens model: it registers the recorded (distorted) pixels, while evaluate feeds undistorted
 pixels through canvas_from_image; on a distortion-free survey the two are the same.
 

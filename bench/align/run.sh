@@ -11,8 +11,9 @@
 #   --work DIR     surveys (kept between runs, regenerated when their synth flags change),
 #                  the match store and outputs (default /tmp/soffit-bench-align)
 #   --large        also align `soffit synth --preset large` (1,060 images) with the default
-#                  configuration: generating it takes ~10 min, aligning it much longer
-#   --large-only   only that
+#                  configuration: generating it took 34 min on 2 busy cores, aligning it
+#                  much longer
+#   --large-only   only that (outputs in WORK/runs-large, so WORK/runs is kept)
 #   --skip-opencv  leave out OpenCV (needs Debian's python3-opencv)
 #   --no-select    leave out the --select variants
 #   --keep-store   reuse the match store of an earlier invocation; by default it is emptied,
@@ -55,6 +56,7 @@ fi
 mkdir -p "$WORK"
 WORK="$(cd "$WORK" && pwd)"
 RUNS="$WORK/runs"
+[ "$DEMO_RUNS" = 1 ] || RUNS="$WORK/runs-large"  # keep the demo invocation's outputs
 rm -rf "$RUNS" && mkdir -p "$RUNS"
 ABLATION="$RUNS/ablation.tsv" POSELESS="$RUNS/poseless.tsv" SUBSET="$RUNS/subset.tsv"
 STITCH="$RUNS/stitcher.tsv" LARGE_TSV="$RUNS/large.tsv"
