@@ -79,7 +79,7 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   copts.features = ValueOrThrow(ParseFeatureSet(a.features));
   copts.seed = a.seed;
   if (a.trees > 0) copts.rf_trees = a.trees;
-  if (a.max_depth > 0) copts.rf_max_depth = copts.boost_max_depth = a.max_depth;
+  if (a.max_depth > 0) copts.rf_max_depth = a.max_depth;
   copts.threshold = a.threshold;
   copts.low_threshold = a.low_threshold;
   ThrowIfError(copts.Check());
@@ -214,7 +214,7 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_option("--trees", a->trees, "Random forest trees (0: default, 60)");
   cmd->add_option("--max-depth", a->max_depth,
-                  "Tree depth of the forest and of AdaBoost's weak trees (0: defaults 14 and 2)");
+                  "Tree depth of the random forest (0: default, 14)");
   cmd->add_option("--threshold", a->threshold,
                   "Decision threshold stored in the model (cross-validation uses it too)")
       ->capture_default_str();

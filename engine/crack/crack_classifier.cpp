@@ -40,7 +40,7 @@ cv::Ptr<cv::ml::StatModel> MakeModel(const ClassifierOptions& o, int dims) {
       b->setWeakCount(o.boost_weak_count);
       b->setMaxDepth(o.boost_max_depth);
       b->setUseSurrogates(false);
-      b->setWeightTrimRate(0.95);
+      b->setWeightTrimRate(0);  // trimming can empty a node on small sets (tree.cpp sumw)
       return b;
     }
     case ClassifierKind::kSvm: {
@@ -213,15 +213,14 @@ Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Train(const CrackSampl
     cv::Ptr<cv::ml::TrainData> data = cv::ml::TrainData::create(x, cv::ml::ROW_SAMPLE, y);
     if (!m.model->train(data)) return Status::Internal("training: OpenCV ml refused the data");
     if (options.kind != ClassifierKind::kRandomForest) {
-      // Orient the raw output so that larger means crack: compare with predicted labels.
-      cv::Mat labels;
-      m.model->predict(x, labels);
+      // Orient the raw output so that larger means crack: its mean over the crack samples
+      // against its mean over the others.
       std::vector<float> raw(x.rows);
       m.Raw(options.kind, x, raw);
       double sum_crack = 0, sum_other = 0;
       int n_crack = 0, n_other = 0;
       for (int i = 0; i < x.rows; ++i) {
-        if (labels.at<float>(i) > 0.5f) {
+        if (samples.labels[i]) {
           sum_crack += raw[i];
           ++n_crack;
         } else {

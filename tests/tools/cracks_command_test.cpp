@@ -3,6 +3,7 @@
 // synthetic truth mask are printed; every crack longer than 5 cm is found).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -145,6 +146,52 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const nlohmann::json stats = ReadJson(out / "crack_stats.json");
   EXPECT_GT(stats["total"]["crack_length_m"].get<double>(), 0.05);
   EXPECT_GE(stats["segments"].size(), 1u);
+}
+
+TEST(CrackTrainEvalCommandTest, TrainOnSyntheticPatchesThenEvaluate) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "crack_train_test";
+  fs::remove_all(dir);
+  const std::string model = (dir / "model.yml.gz").string();
+  const auto train = RunSoffit("-q crack-train --synth 12 --seed 5 --folds 3 --trees 10 --save-patches " +
+                               (dir / "patches").string() + " -o " + model + " --json");
+  ASSERT_EQ(train.exit_code, 0) << train.err;
+  const nlohmann::json t = nlohmann::json::parse(train.out);
+  for (const char* kind : {"rf", "boost", "svm"}) {
+    ASSERT_TRUE(t["cross_validation"].contains(kind)) << kind;
+  }
+  // Twelve patches are little (the SVM needs more); the forest already learns something.
+  EXPECT_GT(t["cross_validation"]["rf"]["accuracy"].get<double>(), 0.65);
+  EXPECT_GT(t["samples"]["crack"].get<int>(), 20);
+  EXPECT_TRUE(fs::exists(dir / "patches" / "images" / "00011.png"));
+
+  const auto eval = RunSoffit("-q crack-eval --model " + model + " --images " +
+                              (dir / "patches" / "images").string() + " --masks " +
+                              (dir / "patches" / "masks").string() + " --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.err;
+  const nlohmann::json e = nlohmann::json::parse(eval.out);
+  EXPECT_EQ(e["images"], 12);
+  EXPECT_GT(e["blocks"]["accuracy"].get<double>(), 0.7);
+  EXPECT_TRUE(e["pixels"]["strict"].contains("f1"));
+  EXPECT_GE(e["pixels"]["tolerant"]["f1"].get<double>(), e["pixels"]["strict"]["f1"].get<double>());
+
+  // The shipped default model, found without --model.
+  const auto def = RunSoffit("-q crack-eval --images " + (dir / "patches" / "images").string() +
+                             " --masks " + (dir / "patches" / "masks").string() + " --fold 0/3");
+  ASSERT_EQ(def.exit_code, 0) << def.err;
+  EXPECT_NE(def.out.find("crack_default.yml.gz"), std::string::npos) << def.out;
+}
+
+TEST(CrackTrainEvalCommandTest, BadInputIsOneLineAndExitCodeTwo) {
+  const auto none = RunSoffit("crack-train -o x.yml");
+  EXPECT_EQ(none.exit_code, 2);
+  EXPECT_NE(none.err.find("--synth"), std::string::npos) << none.err;
+  const auto missing = RunSoffit("crack-eval --model /nonexistent.yml --images . --masks .");
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 1) << missing.err;
+  const auto no_gsd = RunSoffit("cracks " + Canvas().image.string() + " -o " +
+                                (fs::path(::testing::TempDir()) / "x").string());
+  EXPECT_EQ(no_gsd.exit_code, 2);
+  EXPECT_NE(no_gsd.err.find("--mm-per-pixel"), std::string::npos) << no_gsd.err;
 }
 
 }  // namespace
