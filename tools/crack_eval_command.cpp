@@ -8,10 +8,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "engine/crack/crack_classifier.h"
 #include "engine/crack/crack_training.h"
@@ -80,8 +79,8 @@ void RunCrackEval(const CrackEvalArgs& a) {
     Status s = mask.status();
     if (s.ok()) {
       std::vector<uint8_t> detected;
-      scores[i] = EvaluateImage(grey->pixels.data(), mask->pixels.data(), grey->width,
-                                grey->height, *model, o, BlockLabelOptions{}, a.tolerance,
+      scores[i] = EvaluateImage(grey->pixels.data(), mask->pixels.data(), grey->width, grey->height,
+                                *model, o, BlockLabelOptions{}, a.tolerance,
                                 a.save_masks.empty() ? nullptr : &detected);
       if (!a.save_masks.empty()) {
         GreyImage8 out{grey->width, grey->height, std::move(detected)};
@@ -129,10 +128,11 @@ void RunCrackEval(const CrackEvalArgs& a) {
   std::printf("blocks      %lld crack, %lld background (%lld ambiguous left out)\n",
               static_cast<long long>(b.tp + b.fn), static_cast<long long>(b.tn + b.fp),
               static_cast<long long>(total.ambiguous_blocks));
-  std::printf("  accuracy %.1f%%  sensitivity %.3f  precision %.3f  specificity %.3f  "
-              "balanced accuracy %.1f%%\n",
-              100 * b.accuracy(), b.sensitivity(), b.precision(), b.specificity(),
-              100 * b.balanced_accuracy());
+  std::printf(
+      "  accuracy %.1f%%  sensitivity %.3f  precision %.3f  specificity %.3f  "
+      "balanced accuracy %.1f%%\n",
+      100 * b.accuracy(), b.sensitivity(), b.precision(), b.specificity(),
+      100 * b.balanced_accuracy());
   std::printf("pixels\n");
   PrintPixels("strict", total.strict);
   const std::string tol = std::to_string(static_cast<int>(a.tolerance)) + " px";

@@ -8,11 +8,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "engine/crack/crack_classifier.h"
 #include "io/progress.h"
@@ -68,8 +67,8 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
   const bool from_folder = !a.images.empty() || !a.masks.empty();
   if (from_folder == (a.synth > 0)) {
-    throw StatusError(Status::Invalid(
-        "crack-train: give either --images and --masks, or --synth N (not both)"));
+    throw StatusError(
+        Status::Invalid("crack-train: give either --images and --masks, or --synth N (not both)"));
   }
   if (from_folder && (a.images.empty() || a.masks.empty())) {
     throw StatusError(Status::Invalid("crack-train: --images and --masks go together"));
@@ -164,9 +163,8 @@ void RunCrackTrain(const CrackTrainArgs& a) {
     ThrowIfError(model->Save(a.output));
     std::error_code ec;
     const auto bytes = std::filesystem::file_size(a.output, ec);
-    report["model"] = {{"path", a.output},
-                       {"classifier", ClassifierName(copts.kind)},
-                       {"bytes", ec ? 0 : bytes}};
+    report["model"] = {
+        {"path", a.output}, {"classifier", ClassifierName(copts.kind)}, {"bytes", ec ? 0 : bytes}};
     if (!a.json) {
       std::printf("model        %s -> %s (%s)\n", ClassifierName(copts.kind), a.output.c_str(),
                   FormatBytes(static_cast<double>(ec ? 0 : bytes)).c_str());
@@ -175,8 +173,10 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report["seconds"] = seconds;
-  if (a.json) std::printf("%s\n", report.dump(2).c_str());
-  else std::printf("done in %s\n", FormatDuration(seconds).c_str());
+  if (a.json)
+    std::printf("%s\n", report.dump(2).c_str());
+  else
+    std::printf("done in %s\n", FormatDuration(seconds).c_str());
 }
 
 }  // namespace
@@ -188,8 +188,7 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
       "tenfold cross-validation");
   auto a = std::make_shared<CrackTrainArgs>();
   cmd->add_option("--images", a->images, "Folder of images");
-  cmd->add_option("--masks", a->masks,
-                  "Folder of crack masks, same file names (non-zero = crack)");
+  cmd->add_option("--masks", a->masks, "Folder of crack masks, same file names (non-zero = crack)");
   cmd->add_option("--synth", a->synth,
                   "Train on N synthetic crack patches instead (soffit synth surfaces)")
       ->check(CLI::PositiveNumber);
@@ -213,8 +212,7 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
                   "Background samples per crack sample after balancing")
       ->capture_default_str();
   cmd->add_option("--trees", a->trees, "Random forest trees (0: default, 60)");
-  cmd->add_option("--max-depth", a->max_depth,
-                  "Tree depth of the random forest (0: default, 14)");
+  cmd->add_option("--max-depth", a->max_depth, "Tree depth of the random forest (0: default, 14)");
   cmd->add_option("--threshold", a->threshold,
                   "Decision threshold stored in the model (cross-validation uses it too)")
       ->capture_default_str();
@@ -225,7 +223,8 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
   cmd->callback([a, exit_code, cmd] {
     a->command_line = "soffit crack-train";
     for (const CLI::Option* opt : cmd->get_options()) {
-      if (opt->count() == 0 || opt->get_lnames().empty() || opt->get_lnames()[0] == "help") continue;
+      if (opt->count() == 0 || opt->get_lnames().empty() || opt->get_lnames()[0] == "help")
+        continue;
       a->command_line += " --" + opt->get_lnames()[0];
       if (opt->get_items_expected_max() > 0) {
         const std::string v = opt->as<std::string>();

@@ -8,10 +8,9 @@
 //   cracks_canvas.geojson     crack polylines in canvas pixels
 //   cracks_surface.geojson    the same in surface metres
 //   crack_stats.json/.csv     per span segment: area, crack blocks, cracks per m2, length...
+#include <OpenImageIO/imageio.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
-
-#include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -74,8 +73,8 @@ class ImageCrackSource final : public CrackCanvasSource {
   int64_t height() const override { return info_.height; }
   Status Read(int64_t x, int64_t y, int w, int h, uint8_t* grey, uint8_t* valid) const override {
     std::vector<uint8_t> buf(static_cast<size_t>(w) * h * read_channels_);
-    SOFFIT_RETURN_IF_ERROR(reader_.Read(path_, x, y, w, h, 0, read_channels_, SampleType::kUint8,
-                                        buf.data()));
+    SOFFIT_RETURN_IF_ERROR(
+        reader_.Read(path_, x, y, w, h, 0, read_channels_, SampleType::kUint8, buf.data()));
     const size_t n = static_cast<size_t>(w) * h;
     for (size_t i = 0; i < n; ++i) {
       const uint8_t* p = &buf[i * read_channels_];
@@ -143,12 +142,12 @@ void RunCracks(const CracksArgs& a) {
   const int64_t scratch = o.tokens * ScratchBytesPerToken(o);
   const int64_t tile_bytes = int64_t{o.tile_size} * o.tile_size * 4;
   const MemoryPlan plan = PlanMemory(budget - scratch, tile_bytes, threads);
-  const int64_t need = MinimumBudget(3 * PyramidBuilder::MinimumBudgetBytes(
-                                             PyramidInfo{1, 1, 4, SampleType::kUint8, 0},
-                                             o.tile_size, threads) +
-                                         (16 << 20),
-                                     tile_bytes, threads) +
-                       scratch;
+  const int64_t need =
+      MinimumBudget(3 * PyramidBuilder::MinimumBudgetBytes(
+                            PyramidInfo{1, 1, 4, SampleType::kUint8, 0}, o.tile_size, threads) +
+                        (16 << 20),
+                    tile_bytes, threads) +
+      scratch;
   if (budget < need) {
     throw StatusError(Status::Invalid("--memory: " + a.memory + " is too small for " +
                                       std::to_string(threads) + " threads; give at least " +
@@ -209,8 +208,7 @@ void RunCracks(const CracksArgs& a) {
                                  GeoJsonCoordinates::kCanvasPixels));
   ThrowIfError(WriteCrackGeoJson(out / "cracks_surface.geojson", s.polylines, frame,
                                  GeoJsonCoordinates::kSurfaceMetres));
-  ThrowIfError(WriteDensityLegend(out / "crack_legend.svg", out / "crack_legend.png",
-                                  o.density()));
+  ThrowIfError(WriteDensityLegend(out / "crack_legend.svg", out / "crack_legend.png", o.density()));
   nlohmann::json extra = {{"input", a.input},
                           {"model", model_path.string()},
                           {"classifier", ClassifierName(model->kind())},
@@ -225,14 +223,14 @@ void RunCracks(const CracksArgs& a) {
   ThrowIfError(WriteRegionStatsCsv(out / "crack_stats.csv", s.regions));
 
   const double seconds = s.seconds_blocks + s.seconds_tables + s.seconds_maps;
-  std::printf("cracks   %lld x %lld px at %.3g mm/px: %lld of %lld blocks crack (%.2f%%), "
-              "%lld cracks, %zu polylines, %.2f m of crack\n",
-              static_cast<long long>(s.width), static_cast<long long>(s.height),
-              frame.mm_per_pixel, static_cast<long long>(s.crack_blocks),
-              static_cast<long long>(s.valid_blocks),
-              s.valid_blocks ? 100.0 * s.crack_blocks / s.valid_blocks : 0.0,
-              static_cast<long long>(s.polylines.crack_count), s.polylines.polylines.size(),
-              s.regions.total.crack_length_m);
+  std::printf(
+      "cracks   %lld x %lld px at %.3g mm/px: %lld of %lld blocks crack (%.2f%%), "
+      "%lld cracks, %zu polylines, %.2f m of crack\n",
+      static_cast<long long>(s.width), static_cast<long long>(s.height), frame.mm_per_pixel,
+      static_cast<long long>(s.crack_blocks), static_cast<long long>(s.valid_blocks),
+      s.valid_blocks ? 100.0 * s.crack_blocks / s.valid_blocks : 0.0,
+      static_cast<long long>(s.polylines.crack_count), s.polylines.polylines.size(),
+      s.regions.total.crack_length_m);
   std::printf("time     %s (blocks %s, tables %s, maps %s), %.1f megapixels/s\n",
               FormatDuration(seconds).c_str(), FormatDuration(s.seconds_blocks).c_str(),
               FormatDuration(s.seconds_tables).c_str(), FormatDuration(s.seconds_maps).c_str(),
@@ -244,9 +242,10 @@ void RunCracks(const CracksArgs& a) {
               FormatBytes(static_cast<double>(st.bytes_spilled)).c_str(),
               FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
               FormatBytes(static_cast<double>(scratch)).c_str());
-  std::printf("wrote    %s/: cracks_mask, crack_density, crack_heatmap (.tif%s), legend, "
-              "cracks_canvas.geojson, cracks_surface.geojson, crack_stats.json/.csv\n",
-              a.output.c_str(), a.no_dzi ? "" : ", .dzi");
+  std::printf(
+      "wrote    %s/: cracks_mask, crack_density, crack_heatmap (.tif%s), legend, "
+      "cracks_canvas.geojson, cracks_surface.geojson, crack_stats.json/.csv\n",
+      a.output.c_str(), a.no_dzi ? "" : ", .dzi");
 }
 
 }  // namespace

@@ -16,8 +16,7 @@ float Sample(const FloatPlane& plane, int x0, int y0, float lx, float ly) {
   const float ax = lx - fx, ay = ly - fy;
   const int ix = x0 + static_cast<int>(fx), iy = y0 + static_cast<int>(fy);
   const int xa = std::clamp(ix, 0, plane.width - 1), xb = std::clamp(ix + 1, 0, plane.width - 1);
-  const int ya = std::clamp(iy, 0, plane.height - 1),
-            yb = std::clamp(iy + 1, 0, plane.height - 1);
+  const int ya = std::clamp(iy, 0, plane.height - 1), yb = std::clamp(iy + 1, 0, plane.height - 1);
   const float top = plane.at(xa, ya) + ax * (plane.at(xb, ya) - plane.at(xa, ya));
   const float bottom = plane.at(xa, yb) + ax * (plane.at(xb, yb) - plane.at(xa, yb));
   return top + ay * (bottom - top);
@@ -81,9 +80,8 @@ std::vector<Point2f> DarkestPixels(const FloatPlane& plane, int x0, int y0, int 
   return pts;
 }
 
-bool FitChord(const FloatPlane& plane, int x0, int y0, int bw, int bh,
-              const CrackFeatureOptions& o, uint64_t seed, std::vector<float>* scratch,
-              CrackSegment* seg) {
+bool FitChord(const FloatPlane& plane, int x0, int y0, int bw, int bh, const CrackFeatureOptions& o,
+              uint64_t seed, std::vector<float>* scratch, CrackSegment* seg) {
   const std::vector<Point2f> pts = DarkestPixels(plane, x0, y0, bw, bh, o.percentile, scratch);
   const RansacLine line = FitLineRansac(pts, o.ransac, seed);
   return line.valid && ClipToBlock(line, bw, bh, seg);
@@ -165,8 +163,7 @@ float CrackSegment::length() const { return std::hypot(x1 - x0, y1 - y0); }
 
 Status CrackFeatureOptions::Check() const {
   if (block_size < 4 || block_size > 256) {
-    return Status::Invalid("block size: " + std::to_string(block_size) +
-                           " px is outside [4, 256]");
+    return Status::Invalid("block size: " + std::to_string(block_size) + " px is outside [4, 256]");
   }
   if (!(percentile > 0 && percentile < 1)) {
     return Status::Invalid("percentile: must lie in (0, 1)");
@@ -191,10 +188,10 @@ uint64_t BlockSeed(int64_t bx, int64_t by) {
 BlockFeatures ComputeBlockFeatures(const CrackPlanes& planes, int x0, int y0, int bw, int bh,
                                    const CrackFeatureOptions& o, uint64_t seed) {
   BlockFeatures out;
-  SOFFIT_CHECK(bw >= 2 && bh >= 2 && x0 >= 0 && y0 >= 0 && x0 + bw <= planes.width() &&
-                   y0 + bh <= planes.height(),
-               "block " << bw << "x" << bh << " at (" << x0 << ", " << y0
-                        << ") outside the planes");
+  SOFFIT_CHECK(
+      bw >= 2 && bh >= 2 && x0 >= 0 && y0 >= 0 && x0 + bw <= planes.width() &&
+          y0 + bh <= planes.height(),
+      "block " << bw << "x" << bh << " at (" << x0 << ", " << y0 << ") outside the planes");
   std::vector<float> scratch;
   scratch.reserve(static_cast<size_t>(bw) * bh);
   if (!FitChord(planes.pyramid, x0, y0, bw, bh, o, seed, &scratch, &out.pyramid_line)) return out;

@@ -77,7 +77,7 @@ struct BlockFeatures {
 };
 
 struct CrackFeatureOptions {
-  int block_size = 15;     // px
+  int block_size = 15;  // px
   double percentile = 0.10;
   RansacLineOptions ransac;
   double max_width_px = 12;  // also the reach of the width profiles past the line

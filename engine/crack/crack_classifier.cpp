@@ -6,11 +6,10 @@
 #include <cmath>
 #include <map>
 #include <numeric>
-#include <random>
-#include <set>
-
 #include <opencv2/core.hpp>
 #include <opencv2/ml.hpp>
+#include <random>
+#include <set>
 
 #include "engine/check.h"
 
@@ -49,8 +48,8 @@ cv::Ptr<cv::ml::StatModel> MakeModel(const ClassifierOptions& o, int dims) {
       s->setKernel(cv::ml::SVM::RBF);
       s->setC(o.svm_c);
       s->setGamma(o.svm_gamma > 0 ? o.svm_gamma : 1.0 / dims);
-      s->setTermCriteria(cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS,
-                                          20000, 1e-4));
+      s->setTermCriteria(
+          cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 20000, 1e-4));
       return s;
     }
   }
@@ -59,9 +58,12 @@ cv::Ptr<cv::ml::StatModel> MakeModel(const ClassifierOptions& o, int dims) {
 
 cv::Ptr<cv::ml::StatModel> EmptyModel(ClassifierKind kind) {
   switch (kind) {
-    case ClassifierKind::kRandomForest: return cv::ml::RTrees::create();
-    case ClassifierKind::kBoost: return cv::ml::Boost::create();
-    case ClassifierKind::kSvm: return cv::ml::SVM::create();
+    case ClassifierKind::kRandomForest:
+      return cv::ml::RTrees::create();
+    case ClassifierKind::kBoost:
+      return cv::ml::Boost::create();
+    case ClassifierKind::kSvm:
+      return cv::ml::SVM::create();
   }
   return {};
 }
@@ -118,9 +120,12 @@ class CrackClassifier::Impl {
 
 const char* ClassifierName(ClassifierKind kind) {
   switch (kind) {
-    case ClassifierKind::kRandomForest: return "rf";
-    case ClassifierKind::kBoost: return "boost";
-    case ClassifierKind::kSvm: return "svm";
+    case ClassifierKind::kRandomForest:
+      return "rf";
+    case ClassifierKind::kBoost:
+      return "boost";
+    case ClassifierKind::kSvm:
+      return "svm";
   }
   return "?";
 }
@@ -261,7 +266,8 @@ Status CrackClassifier::Save(const std::filesystem::path& path) const {
     fs << "version" << kModelVersion;
     fs << "classifier" << ClassifierName(options_.kind);
     fs << "feature_set" << FeatureSetName(options_.features);
-    fs << "features" << "[";
+    fs << "features"
+       << "[";
     for (int f : impl_->feature_index) fs << CrackFeatureName(f);
     fs << "]";
     fs << "block_size" << info_.block_size;
@@ -274,7 +280,8 @@ Status CrackClassifier::Save(const std::filesystem::path& path) const {
     fs << "provenance" << info_.provenance;
     fs << "training_samples" << static_cast<double>(info_.training_samples);
     fs << "training_positives" << static_cast<double>(info_.training_positives);
-    fs << "model" << "{";
+    fs << "model"
+       << "{";
     impl_->model->write(fs);
     fs << "}";
     fs.release();
@@ -292,8 +299,7 @@ Status CrackClassifier::Save(const std::filesystem::path& path) const {
   return Status::Ok();
 }
 
-Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Load(
-    const std::filesystem::path& path) {
+Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Load(const std::filesystem::path& path) {
   const std::string where = path.string() + ": ";
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) {
@@ -321,7 +327,8 @@ Result<std::unique_ptr<CrackClassifier>> CrackClassifier::Load(
     c->info_.percentile = static_cast<double>(fs["percentile"]);
     c->threshold_ = static_cast<double>(fs["threshold"]);
     c->options_.threshold = c->threshold_;
-    c->low_threshold_ = fs["low_threshold"].empty() ? -1.0 : static_cast<double>(fs["low_threshold"]);
+    c->low_threshold_ =
+        fs["low_threshold"].empty() ? -1.0 : static_cast<double>(fs["low_threshold"]);
     c->options_.low_threshold = c->low_threshold_;
     m.raw_sign = static_cast<float>(fs["raw_sign"]);
     fs["feature_mean"] >> m.mean;

@@ -127,18 +127,19 @@ Status WriteDensityLegend(const std::filesystem::path& svg, const std::filesyste
   }
   s << "</linearGradient></defs>\n"
     << "<text x=\"24\" y=\"16\">Crack density: share of a " << o.window_mm
-    << " mm window in crack blocks (" << o.block_size << " px = "
-    << o.block_size * o.mm_per_pixel << " mm)</text>\n"
+    << " mm window in crack blocks (" << o.block_size << " px = " << o.block_size * o.mm_per_pixel
+    << " mm)</text>\n"
     << "<rect x=\"24\" y=\"26\" width=\"512\" height=\"32\" fill=\"url(#viridis)\"/>\n";
   for (int i = 0; i <= 4; ++i) {
     const double d = o.density_max * i / 4.0;
     const double x = 24 + 512.0 * i / 4.0;
     char tick[256];
-    std::snprintf(tick, sizeof tick,
-                  "<line x1=\"%.1f\" y1=\"58\" x2=\"%.1f\" y2=\"64\" stroke=\"black\"/>"
-                  "<text x=\"%.1f\" y=\"78\" text-anchor=\"middle\">%.1f%%%s</text>"
-                  "<text x=\"%.1f\" y=\"94\" text-anchor=\"middle\" fill=\"#555\">%.0f /m&#178;</text>\n",
-                  x, x, x, 100 * d, i == 4 ? "+" : "", x, d / (block_m * block_m));
+    std::snprintf(
+        tick, sizeof tick,
+        "<line x1=\"%.1f\" y1=\"58\" x2=\"%.1f\" y2=\"64\" stroke=\"black\"/>"
+        "<text x=\"%.1f\" y=\"78\" text-anchor=\"middle\">%.1f%%%s</text>"
+        "<text x=\"%.1f\" y=\"94\" text-anchor=\"middle\" fill=\"#555\">%.0f /m&#178;</text>\n",
+        x, x, x, 100 * d, i == 4 ? "+" : "", x, d / (block_m * block_m));
     s << tick;
   }
   s << "</svg>\n";

@@ -136,8 +136,8 @@ void ClassifyImageBlocks(const CrackClassifier& classifier, double high, double 
   for (size_t i = 0; i < blocks->size(); ++i) (*blocks)[i].crack = crack[i] != 0;
 }
 
-std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height,
-                                 int64_t stride, const PlaneRegion& r) {
+std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height, int64_t stride,
+                                 const PlaneRegion& r) {
   std::vector<float> out(static_cast<size_t>(r.w) * r.h);
   for (int y = 0; y < r.h; ++y) {
     const int64_t sy = std::clamp<int64_t>(r.y0 + y, 0, height - 1);

@@ -68,8 +68,8 @@ void ApplyHysteresis(const float* score, const uint8_t* valid, int w, int h, dou
 
 // Copies [region] of a grey image (uint8, rows `stride` bytes apart) into floats, clamping
 // outside the image.
-std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height,
-                                 int64_t stride, const PlaneRegion& region);
+std::vector<float> ExtractRegion(const uint8_t* grey, int64_t width, int64_t height, int64_t stride,
+                                 const PlaneRegion& region);
 
 // Every block of a whole grey image (the image is the canvas).
 std::vector<CrackBlock> AnalyzeImage(const uint8_t* grey, int width, int height, int64_t stride,

@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -164,8 +163,8 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                   const CrackBlock& blk = blocks[i];
                   bool all_valid = true;
                   for (int yy = 0; yy < blk.h && all_valid; ++yy) {
-                    const uint8_t* v = valid.data() + (blk.by * b + yy - iy0) * iw +
-                                       (blk.bx * b - ix0);
+                    const uint8_t* v =
+                        valid.data() + (blk.by * b + yy - iy0) * iw + (blk.bx * b - ix0);
                     for (int xx = 0; xx < blk.w; ++xx) all_valid &= v[xx] != 0;
                   }
                   const CrackSegment& s = blk.features.pyramid_line;
@@ -194,7 +193,8 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
       tbb::parallel_for(int64_t{0}, btx * bty, [&](int64_t index) {
         const int64_t tx = index % btx, ty = index / btx;
         const int64_t cx0 = tx * bt, cy0 = ty * bt;
-        const int64_t cx1 = std::min(grid.blocks_x, cx0 + bt), cy1 = std::min(grid.blocks_y, cy0 + bt);
+        const int64_t cx1 = std::min(grid.blocks_x, cx0 + bt),
+                      cy1 = std::min(grid.blocks_y, cy0 + bt);
         const int64_t x0 = std::max<int64_t>(0, cx0 - m), y0 = std::max<int64_t>(0, cy0 - m);
         const int64_t x1 = std::min(grid.blocks_x, cx1 + m), y1 = std::min(grid.blocks_y, cy1 + m);
         const int w = static_cast<int>(x1 - x0), h = static_cast<int>(y1 - y0);
@@ -230,8 +230,9 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
     };
     std::unique_ptr<TiledSummedAreaTable> crack_table = ValueOr(TiledSummedAreaTable::Build(
         cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(crack_canvas.get(), 1, 0)));
-    std::unique_ptr<TiledSummedAreaTable> valid_table = ValueOr(TiledSummedAreaTable::Build(
-        cache, grid.blocks_x, grid.blocks_y, o.table_tile, reader(attr_canvas.get(), 4, kAttrValid)));
+    std::unique_ptr<TiledSummedAreaTable> valid_table =
+        ValueOr(TiledSummedAreaTable::Build(cache, grid.blocks_x, grid.blocks_y, o.table_tile,
+                                            reader(attr_canvas.get(), 4, kAttrValid)));
     summary.crack_blocks =
         std::llround(ValueOr(crack_table->PrefixSum(grid.blocks_x, grid.blocks_y)));
     summary.valid_blocks =
@@ -255,7 +256,8 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
       bo.tile_size = T;
       return ValueOr(PyramidBuilder::Create(cache, info, sinks, bo));
     };
-    std::unique_ptr<PyramidBuilder> mask_builder = make_builder(outputs.mask, 1, SampleType::kUint8);
+    std::unique_ptr<PyramidBuilder> mask_builder =
+        make_builder(outputs.mask, 1, SampleType::kUint8);
     std::unique_ptr<PyramidBuilder> density_builder =
         make_builder(outputs.density, 1, SampleType::kFloat32);
     std::unique_ptr<PyramidBuilder> heatmap_builder =
@@ -265,8 +267,8 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
 
     CrackPolylineCollector collector;
     const int64_t first_segment = SegmentOf(0, o.frame, o.segment_m);
-    const int64_t segments = SegmentOf(static_cast<double>(W - 1), o.frame, o.segment_m) -
-                             first_segment + 1;
+    const int64_t segments =
+        SegmentOf(static_cast<double>(W - 1), o.frame, o.segment_m) - first_segment + 1;
     std::vector<double> max_density(static_cast<size_t>(segments), 0.0);
     std::mutex max_mutex;
 
@@ -277,21 +279,21 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
     int64_t next = 0;
     tbb::parallel_pipeline(
         static_cast<size_t>(o.tokens),
-        tbb::make_filter<void, int64_t>(
-            tbb::filter_mode::serial_in_order,
-            [&](tbb::flow_control& fc) -> int64_t {
-              if (next >= ttx * tty) {
-                fc.stop();
-                return 0;
-              }
-              if (next % ttx == 0) {
-                for (PyramidBuilder* pb :
-                     {mask_builder.get(), density_builder.get(), heatmap_builder.get()}) {
-                  if (pb != nullptr) ThrowIf(pb->WaitForSinks(pending));
-                }
-              }
-              return next++;
-            }) &
+        tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                        [&](tbb::flow_control& fc) -> int64_t {
+                                          if (next >= ttx * tty) {
+                                            fc.stop();
+                                            return 0;
+                                          }
+                                          if (next % ttx == 0) {
+                                            for (PyramidBuilder* pb :
+                                                 {mask_builder.get(), density_builder.get(),
+                                                  heatmap_builder.get()}) {
+                                              if (pb != nullptr) ThrowIf(pb->WaitForSinks(pending));
+                                            }
+                                          }
+                                          return next++;
+                                        }) &
             tbb::make_filter<int64_t, void>(tbb::filter_mode::parallel, [&](int64_t index) {
               const int64_t tx = index % ttx, ty = index / ttx;
               const int64_t x0 = tx * T, y0 = ty * T;
@@ -318,8 +320,8 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                 if (crack[k] < 0.5f) continue;
                 const float* s = &seg[k * 4];
                 DrawCrackSegment(CrackSegment{s[0], s[1], s[2], s[3]}, attr[k * 4 + kAttrWidth],
-                                 (bxa + k % nbx) * b, (bya + k / nbx) * b, wx0, wy0, win.data(),
-                                 ww, wh, ww);
+                                 (bxa + k % nbx) * b, (bya + k / nbx) * b, wx0, wy0, win.data(), ww,
+                                 wh, ww);
               }
               CleanCrackMask(win.data(), ww, wh, ww, o.detect.mask,
                              WindowEdges{wx0 == 0, wy0 == 0, wx1 == W, wy1 == H});
@@ -344,16 +346,14 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
 
               {
                 std::vector<float> dens(static_cast<size_t>(tw) * th);
-                ThrowIf(DensityTile(*crack_table, *valid_table, dopt, x0, y0, tw, th,
-                                    dens.data()));
+                ThrowIf(DensityTile(*crack_table, *valid_table, dopt, x0, y0, tw, th, dens.data()));
                 // No-data pixels: those whose own block is not valid.
                 std::vector<uint8_t> rgba(static_cast<size_t>(tw) * th * 4);
                 std::vector<double> local_max(static_cast<size_t>(segments), 0.0);
                 std::vector<int64_t> seg_of(tw);
                 for (int i = 0; i < tw; ++i) {
                   seg_of[i] = std::clamp<int64_t>(
-                      SegmentOf(static_cast<double>(x0 + i), o.frame, o.segment_m) -
-                          first_segment,
+                      SegmentOf(static_cast<double>(x0 + i), o.frame, o.segment_m) - first_segment,
                       0, segments - 1);
                 }
                 for (int j = 0; j < th; ++j) {
@@ -374,8 +374,10 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                     max_density[k] = std::max(max_density[k], local_max[k]);
                   }
                 }
-                if (density_builder != nullptr) ThrowIf(density_builder->AddTile(tx, ty, dens.data()));
-                if (heatmap_builder != nullptr) ThrowIf(heatmap_builder->AddTile(tx, ty, rgba.data()));
+                if (density_builder != nullptr)
+                  ThrowIf(density_builder->AddTile(tx, ty, dens.data()));
+                if (heatmap_builder != nullptr)
+                  ThrowIf(heatmap_builder->AddTile(tx, ty, rgba.data()));
               }
               progress.Advance();
             }));

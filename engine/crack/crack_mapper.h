@@ -51,22 +51,21 @@ class CrackCanvasSource {
   virtual int64_t height() const = 0;
   // Grey (0..255) and validity (0 = no data) of [x, x + w) x [y, y + h), which lies inside
   // the canvas, as packed rows. Called from many threads at once.
-  virtual Status Read(int64_t x, int64_t y, int w, int h, uint8_t* grey,
-                      uint8_t* valid) const = 0;
+  virtual Status Read(int64_t x, int64_t y, int w, int h, uint8_t* grey, uint8_t* valid) const = 0;
 };
 
 struct CrackMapOptions {
-  CrackDetectOptions detect;   // block size, percentile, mask clean-up, threshold
-  SurfaceFrame frame;          // mm per pixel and the surface origin
-  int work_tile_blocks = 24;   // pass 1 tile side, in blocks
-  int tile_size = 256;         // pass 3 tile side (and the pyramids' cache tiles), even
-  int table_tile = 64;         // summed-area table tile side, in blocks
-  int block_tile = 64;         // block canvas tile side, in blocks (even)
+  CrackDetectOptions detect;  // block size, percentile, mask clean-up, threshold
+  SurfaceFrame frame;         // mm per pixel and the surface origin
+  int work_tile_blocks = 24;  // pass 1 tile side, in blocks
+  int tile_size = 256;        // pass 3 tile side (and the pyramids' cache tiles), even
+  int table_tile = 64;        // summed-area table tile side, in blocks
+  int block_tile = 64;        // block canvas tile side, in blocks (even)
   double density_window_mm = 300;
-  double density_max = 0.10;   // top of the heatmap's colour scale
-  double segment_m = 1.0;      // span segments of the region statistics
-  double min_polyline_px = 3;  // shorter skeleton spurs are dropped
-  int tokens = 4;              // tiles in flight per pass
+  double density_max = 0.10;     // top of the heatmap's colour scale
+  double segment_m = 1.0;        // span segments of the region statistics
+  double min_polyline_px = 3;    // shorter skeleton spurs are dropped
+  int tokens = 4;                // tiles in flight per pass
   int64_t max_pending_rows = 0;  // writer backlog before a tile row waits (0: 4 tile rows)
 
   Status Check() const;
@@ -94,8 +93,7 @@ struct CrackMapSummary {
 int64_t ScratchBytesPerToken(const CrackMapOptions& options);
 
 Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
-                                  const CrackClassifier& classifier,
-                                  const CrackMapOptions& options, TileCache* cache,
-                                  const CrackMapOutputs& outputs);
+                                  const CrackClassifier& classifier, const CrackMapOptions& options,
+                                  TileCache* cache, const CrackMapOutputs& outputs);
 
 }  // namespace soffit

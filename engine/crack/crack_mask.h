@@ -20,8 +20,8 @@
 namespace soffit {
 
 struct CrackMaskOptions {
-  int closing_radius_px = 2;      // disc radius of the closing; 0 = none
-  int min_component_px = 24;      // extent below which a component is dropped; 0 = keep all
+  int closing_radius_px = 2;  // disc radius of the closing; 0 = none
+  int min_component_px = 24;  // extent below which a component is dropped; 0 = keep all
 
   Status Check() const;
   // Pixels of context a window needs each side for exact results in its interior.
@@ -31,9 +31,9 @@ struct CrackMaskOptions {
 // Draws `segment` (block-local coordinates of the block whose top-left canvas pixel is
 // (block_x, block_y)) into the window whose top-left canvas pixel is (win_x, win_y): every
 // pixel whose centre lies within max(0.5, width / 2) of the segment becomes 255.
-void DrawCrackSegment(const CrackSegment& segment, float width_px, int64_t block_x,
-                      int64_t block_y, int64_t win_x, int64_t win_y, uint8_t* window, int win_w,
-                      int win_h, int64_t stride);
+void DrawCrackSegment(const CrackSegment& segment, float width_px, int64_t block_x, int64_t block_y,
+                      int64_t win_x, int64_t win_y, uint8_t* window, int win_w, int win_h,
+                      int64_t stride);
 
 // How far past its block a drawn segment may reach.
 inline int SegmentReach(float max_width_px) { return static_cast<int>(max_width_px / 2) + 2; }

@@ -89,8 +89,8 @@ PixelScore ScorePixels(const uint8_t* detected, const uint8_t* truth, int width,
   const size_t step = stride > 0 ? static_cast<size_t>(stride) : static_cast<size_t>(width);
   const cv::Mat d = cv::Mat(height, width, CV_8U, const_cast<uint8_t*>(detected), step) != 0;
   const cv::Mat raw(height, width, CV_8U, const_cast<uint8_t*>(truth), step);
-  const cv::Mat t = raw == 255;   // crack
-  const cv::Mat any = raw != 0;   // crack or uncertain
+  const cv::Mat t = raw == 255;  // crack
+  const cv::Mat any = raw != 0;  // crack or uncertain
   const cv::Mat uncertain = any & ~t;
   PixelScore s;
   // Detections on uncertain pixels count neither way.

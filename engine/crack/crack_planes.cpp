@@ -79,7 +79,7 @@ CrackPlanes ComputeCrackPlanes(const float* grey, int width, int height, int64_t
   SOFFIT_CHECK(width > 0 && height > 0 && width % kCrackPyramidAlign == 0 &&
                    height % kCrackPyramidAlign == 0,
                "crack planes need a region of multiples of " << kCrackPyramidAlign << " px, got "
-                                                            << width << "x" << height);
+                                                             << width << "x" << height);
   CrackPlanes p;
   p.intensity = FloatPlane(width, height);
   for (int y = 0; y < height; ++y) {

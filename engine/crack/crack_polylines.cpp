@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <unordered_map>
-
-#include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
 
@@ -89,7 +88,8 @@ CrackPolylineSet CrackPolylineCollector::Finish(double simplify_px, double min_l
   {
     std::unordered_map<uint64_t, int64_t> owner;
     for (size_t i = 0; i < n; ++i) {
-      for (const auto& q : pieces_[i].pixels) owner.emplace(PixelKey(q[0], q[1]), static_cast<int64_t>(i));
+      for (const auto& q : pieces_[i].pixels)
+        owner.emplace(PixelKey(q[0], q[1]), static_cast<int64_t>(i));
     }
     for (size_t i = 0; i < n; ++i) {
       for (const auto& q : pieces_[i].pixels) {
@@ -185,8 +185,10 @@ CrackPolylineSet CrackPolylineCollector::Finish(double simplify_px, double min_l
   };
   for (size_t i = 0; i < n; ++i) {
     if (used[i]) continue;
-    if (link[2 * i][0] < 0) walk(static_cast<int64_t>(i), 0);
-    else if (link[2 * i + 1][0] < 0) walk(static_cast<int64_t>(i), 1);
+    if (link[2 * i][0] < 0)
+      walk(static_cast<int64_t>(i), 0);
+    else if (link[2 * i + 1][0] < 0)
+      walk(static_cast<int64_t>(i), 1);
   }
   for (size_t i = 0; i < n; ++i) {  // chains closed into rings across tiles
     if (!used[i]) walk(static_cast<int64_t>(i), 0);
@@ -219,16 +221,15 @@ Status WriteCrackGeoJson(const std::filesystem::path& path, const CrackPolylineS
            {"length_mm", std::round(pl.length_px * frame.mm_per_pixel * 100) / 100},
            {"mean_width_mm", std::round(pl.mean_width_px * frame.mm_per_pixel * 100) / 100}}}});
   }
-  nlohmann::json doc = {
-      {"type", "FeatureCollection"},
-      {"soffit",
-       {{"coordinates", metres ? "surface_m" : "canvas_px"},
-        {"description", metres ? "(u, v) on the surface plane, metres"
-                               : "(x, y) canvas pixel centres, y down"},
-        {"mm_per_pixel", frame.mm_per_pixel},
-        {"origin_m", {frame.origin_u_m, frame.origin_v_m}},
-        {"cracks", set.crack_count}}},
-      {"features", features}};
+  nlohmann::json doc = {{"type", "FeatureCollection"},
+                        {"soffit",
+                         {{"coordinates", metres ? "surface_m" : "canvas_px"},
+                          {"description", metres ? "(u, v) on the surface plane, metres"
+                                                 : "(x, y) canvas pixel centres, y down"},
+                          {"mm_per_pixel", frame.mm_per_pixel},
+                          {"origin_m", {frame.origin_u_m, frame.origin_v_m}},
+                          {"cracks", set.crack_count}}},
+                        {"features", features}};
   return WriteFileAtomically(path, doc.dump() + "\n");
 }
 

@@ -15,13 +15,12 @@
 // not to the canvas.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
 #include <mutex>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "engine/crack/crack_skeleton.h"
 #include "io/status.h"
@@ -30,11 +29,11 @@ namespace soffit {
 
 struct CrackPolyline {
   int64_t id = 0;
-  int64_t crack = 0;                   // cracks are numbered 0..crack_count-1
+  int64_t crack = 0;                    // cracks are numbered 0..crack_count-1
   std::vector<Eigen::Vector2d> points;  // canvas pixel centres
   double length_px = 0;
   double mean_width_px = 0;
-  int64_t pixels = 0;                  // skeleton pixels behind it
+  int64_t pixels = 0;  // skeleton pixels behind it
 };
 
 struct CrackPolylineSet {

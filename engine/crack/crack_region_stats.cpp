@@ -72,10 +72,10 @@ CrackRegionStats ComputeRegionStats(int64_t canvas_w, int block_size, const Surf
     if (bx == bx_count || seg_here != seg_run) {
       CrackRegion& r = s.segments[std::clamp<int64_t>(seg_run - first, 0,
                                                       static_cast<int64_t>(s.segments.size()) - 1)];
-      r.valid_blocks += std::llround(
-          valid_blocks.WindowSum(run_start, 0, bx, valid_blocks.height()).value());
-      r.crack_blocks += std::llround(
-          crack_blocks.WindowSum(run_start, 0, bx, crack_blocks.height()).value());
+      r.valid_blocks +=
+          std::llround(valid_blocks.WindowSum(run_start, 0, bx, valid_blocks.height()).value());
+      r.crack_blocks +=
+          std::llround(crack_blocks.WindowSum(run_start, 0, bx, crack_blocks.height()).value());
       run_start = bx;
     }
   }
@@ -98,8 +98,8 @@ CrackRegionStats ComputeRegionStats(int64_t canvas_w, int block_size, const Surf
         double t1 = 1;
         if (b.x() > boundary_x && b.x() != a.x()) t1 = (boundary_x - a.x()) / (b.x() - a.x());
         t1 = std::clamp(t1, t0, 1.0);
-        CrackRegion& r = s.segments[std::clamp<int64_t>(k - first, 0,
-                                                        static_cast<int64_t>(s.segments.size()) - 1)];
+        CrackRegion& r = s.segments[std::clamp<int64_t>(
+            k - first, 0, static_cast<int64_t>(s.segments.size()) - 1)];
         r.crack_length_m += (t1 - t0) * len;
         r.width_length_mm_m += (t1 - t0) * len * pl.mean_width_px * frame.mm_per_pixel;
         if (t1 <= t0) break;
@@ -147,11 +147,12 @@ Status WriteRegionStatsCsv(const std::filesystem::path& path, const CrackRegionS
        "cracks,cracks_per_m2,crack_length_m,crack_length_m_per_m2,mean_width_mm,max_density\n";
   auto row = [&](const std::string& name, const CrackRegion& r) {
     char buf[512];
-    std::snprintf(buf, sizeof buf, "%s,%.4f,%.4f,%.6f,%lld,%lld,%.6f,%lld,%.4f,%.4f,%.4f,%.3f,%.6f\n",
-                  name.c_str(), r.u_begin_m, r.u_end_m, r.area_m2,
-                  static_cast<long long>(r.valid_blocks), static_cast<long long>(r.crack_blocks),
-                  r.crack_block_fraction(), static_cast<long long>(r.cracks), r.cracks_per_m2(),
-                  r.crack_length_m, r.length_per_m2(), r.mean_width_mm(), r.max_density);
+    std::snprintf(buf, sizeof buf,
+                  "%s,%.4f,%.4f,%.6f,%lld,%lld,%.6f,%lld,%.4f,%.4f,%.4f,%.3f,%.6f\n", name.c_str(),
+                  r.u_begin_m, r.u_end_m, r.area_m2, static_cast<long long>(r.valid_blocks),
+                  static_cast<long long>(r.crack_blocks), r.crack_block_fraction(),
+                  static_cast<long long>(r.cracks), r.cracks_per_m2(), r.crack_length_m,
+                  r.length_per_m2(), r.mean_width_mm(), r.max_density);
     s << buf;
   };
   for (const CrackRegion& r : stats.segments) row(std::to_string(r.index), r);

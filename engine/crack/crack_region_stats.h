@@ -13,9 +13,8 @@
 
 #include <cstdint>
 #include <filesystem>
-#include <vector>
-
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "engine/crack/crack_polylines.h"
 #include "engine/crack/tiled_summed_area_table.h"
@@ -24,7 +23,7 @@
 namespace soffit {
 
 struct CrackRegion {
-  int64_t index = 0;       // floor(u / segment_m); -1 for the whole canvas
+  int64_t index = 0;  // floor(u / segment_m); -1 for the whole canvas
   double u_begin_m = 0, u_end_m = 0;
   double area_m2 = 0;
   int64_t valid_blocks = 0;

@@ -92,8 +92,7 @@ std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* sk, const float* width, 
   // reached), then an unvisited line pixel (4-neighbours before diagonals, which walks the
   // staircases thinning leaves), and only then back to the start node, closing a loop — never
   // within the first steps, where a staircase next to the start would make a tiny false loop.
-  auto next = [&](int x, int y, int px, int py, int sx, int sy, size_t length, int* nx,
-                  int* ny) {
+  auto next = [&](int x, int y, int px, int py, int sx, int sy, size_t length, int* nx, int* ny) {
     for (int pass = 0; pass < 3; ++pass) {
       for (int order = 0; order < 2; ++order) {
         for (int k = order; k < 8; k += 2) {  // even k: 4-neighbours; odd: diagonals

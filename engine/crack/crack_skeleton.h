@@ -27,17 +27,17 @@ void ThinZhangSuen(uint8_t* image, int w, int h, int64_t stride);
 
 struct SkeletonPiece {
   std::vector<std::array<int64_t, 2>> pixels;  // canvas pixels, in order along the piece
-  double width_sum = 0;                         // sum of the width estimates at its pixels, px
-  bool open_front = false;                      // pixels.front() continues into another tile
-  bool open_back = false;                       // pixels.back() continues into another tile
-  bool closed = false;                          // a loop: back() neighbours front()
+  double width_sum = 0;                        // sum of the width estimates at its pixels, px
+  bool open_front = false;                     // pixels.front() continues into another tile
+  bool open_back = false;                      // pixels.back() continues into another tile
+  bool closed = false;                         // a loop: back() neighbours front()
 };
 
 // Traces the skeleton pixels inside the core [cx0, cx1) x [cy0, cy1) (window coordinates) of
 // a skeleton window whose top-left pixel is canvas (win_x, win_y). `width` (optional, window
 // sized, row stride `w`) gives a crack width estimate per pixel.
-std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* skeleton, const float* width, int w,
-                                         int h, int64_t stride, int64_t win_x, int64_t win_y,
-                                         int cx0, int cy0, int cx1, int cy1);
+std::vector<SkeletonPiece> TraceSkeleton(const uint8_t* skeleton, const float* width, int w, int h,
+                                         int64_t stride, int64_t win_x, int64_t win_y, int cx0,
+                                         int cy0, int cx1, int cy1);
 
 }  // namespace soffit

@@ -33,8 +33,7 @@ ImageCrackScore EvaluateImage(const uint8_t* grey, const uint8_t* truth, int wid
     }
     s.blocks.Add(labels[i] == BlockLabel::kCrack, blocks[i].crack);
   }
-  std::vector<uint8_t> mask =
-      RenderImageMask(blocks, o.features.block_size, width, height, o.mask);
+  std::vector<uint8_t> mask = RenderImageMask(blocks, o.features.block_size, width, height, o.mask);
   s.strict = ScorePixels(mask.data(), truth, width, height, 0);
   s.tolerant = ScorePixels(mask.data(), truth, width, height, tolerance_px);
   if (mask_out != nullptr) *mask_out = std::move(mask);

@@ -41,8 +41,8 @@ struct CrackDetectOptions {
 struct ImageCrackScore {
   BlockConfusion blocks;  // on the crack and background blocks (ambiguous left out)
   int64_t ambiguous_blocks = 0;
-  PixelScore strict;      // tolerance 0
-  PixelScore tolerant;    // tolerance `tolerance_px`
+  PixelScore strict;    // tolerance 0
+  PixelScore tolerant;  // tolerance `tolerance_px`
 };
 
 // Detects cracks in a labelled image and scores blocks and pixels. `mask_out`, if given,

@@ -71,8 +71,8 @@ Status TiledSummedAreaTable::BuildTile(int64_t tx, int64_t ty, const CellReader&
                                        std::vector<double>* values) {
   const TileLayout L{tile_};
   const int64_t w = TileW(tx), h = TileH(ty);
-  SOFFIT_RETURN_IF_ERROR(cells(tx * tile_, ty * tile_, static_cast<int>(w), static_cast<int>(h),
-                               values->data()));
+  SOFFIT_RETURN_IF_ERROR(
+      cells(tx * tile_, ty * tile_, static_cast<int>(w), static_cast<int>(h), values->data()));
   Result<TileHandle> out = cache_->Acquire(Key(tx, ty), TileAccess::kOverwrite);
   if (!out.ok()) return out.status();
   double* d = reinterpret_cast<double*>(out->mutable_data());

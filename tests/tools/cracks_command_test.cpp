@@ -8,14 +8,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "engine/crack/crack_metrics.h"
-#include "tools/synth/crack_network.h"
 #include "tests/support/cli.h"
+#include "tools/synth/crack_network.h"
 #include "tools/synth/image_file_writer.h"
 #include "tools/synth/synth_canvas_render.h"
 #include "tools/synth/synth_params.h"
@@ -67,10 +66,10 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const auto r = RunSoffit("-q cracks " + c.image.string() + " --mm-per-pixel 0.5 --threads 2 -o " +
                            out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* f : {"cracks_mask.tif", "cracks_mask.dzi", "crack_density.tif",
-                        "crack_heatmap.tif", "crack_heatmap.dzi", "crack_legend.svg",
-                        "crack_legend.png", "cracks_canvas.geojson", "cracks_surface.geojson",
-                        "crack_stats.json", "crack_stats.csv"}) {
+  for (const char* f :
+       {"cracks_mask.tif", "cracks_mask.dzi", "crack_density.tif", "crack_heatmap.tif",
+        "crack_heatmap.dzi", "crack_legend.svg", "crack_legend.png", "cracks_canvas.geojson",
+        "cracks_surface.geojson", "crack_stats.json", "crack_stats.csv"}) {
     EXPECT_TRUE(fs::exists(out / f)) << f;
   }
   std::printf("%s", r.out.c_str());
@@ -82,8 +81,8 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const Raster8 truth = RenderCrackMask(*c.scene.surface, c.canvas, rect);
   const PixelScore tol = ScorePixels(detected.pixels.data(), truth.pixels.data(), detected.width,
                                      detected.height, 2.0);
-  const PixelScore strict = ScorePixels(detected.pixels.data(), truth.pixels.data(),
-                                        detected.width, detected.height, 0.0);
+  const PixelScore strict = ScorePixels(detected.pixels.data(), truth.pixels.data(), detected.width,
+                                        detected.height, 0.0);
   std::printf("synthetic truth mask: strict P %.3f R %.3f F1 %.3f; 2 px P %.3f R %.3f F1 %.3f\n",
               strict.precision(), strict.recall(), strict.f1(), tol.precision(), tol.recall(),
               tol.f1());
@@ -120,17 +119,21 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
         const bool hit = near_detection(p.x(), p.y());
         found += hit ? step : 0;
         run = hit ? 0 : run + step;
-        if (run > longest_miss) { longest_miss = run; miss_at = p; }
+        if (run > longest_miss) {
+          longest_miss = run;
+          miss_at = p;
+        }
         width += line.width_m[i] * step;
         contrast += line.contrast[i] * step;
       }
     }
     if (inside <= 0) continue;
     const double mean_width_mm = width / inside * 1e3;
-    std::printf("truth crack %.0f mm inside, %.0f%% found, longest miss %.0f mm at (%.0f, %.0f), "
-                "mean width %.2f mm, contrast %.2f\n",
-                inside * 0.5, 100 * found / inside, longest_miss * 0.5, miss_at.x(), miss_at.y(),
-                mean_width_mm, contrast / inside);
+    std::printf(
+        "truth crack %.0f mm inside, %.0f%% found, longest miss %.0f mm at (%.0f, %.0f), "
+        "mean width %.2f mm, contrast %.2f\n",
+        inside * 0.5, 100 * found / inside, longest_miss * 0.5, miss_at.x(), miss_at.y(),
+        mean_width_mm, contrast / inside);
     // A crack the canvas resolves (at least a pixel wide on average) and longer than 5 cm
     // must be found over most of its length. Thinner ones (sub-pixel branches) are reported.
     if (inside * 0.5 > 50 && mean_width_mm >= 0.5) {
@@ -152,8 +155,9 @@ TEST(CrackTrainEvalCommandTest, TrainOnSyntheticPatchesThenEvaluate) {
   const fs::path dir = fs::path(::testing::TempDir()) / "crack_train_test";
   fs::remove_all(dir);
   const std::string model = (dir / "model.yml.gz").string();
-  const auto train = RunSoffit("-q crack-train --synth 12 --seed 5 --folds 3 --trees 10 --save-patches " +
-                               (dir / "patches").string() + " -o " + model + " --json");
+  const auto train =
+      RunSoffit("-q crack-train --synth 12 --seed 5 --folds 3 --trees 10 --save-patches " +
+                (dir / "patches").string() + " -o " + model + " --json");
   ASSERT_EQ(train.exit_code, 0) << train.err;
   const nlohmann::json t = nlohmann::json::parse(train.out);
   for (const char* kind : {"rf", "boost", "svm"}) {

@@ -21,9 +21,9 @@ Result<DatasetSamples> CollectFolderSamples(const std::vector<LabelledImage>& im
       if (error.ok()) error = mask.status();
       return;
     }
-    per_image[i] = SamplesFromImage(grey->pixels.data(), mask->pixels.data(), grey->width,
-                                    grey->height, options, static_cast<int32_t>(i),
-                                    counts[i].data());
+    per_image[i] =
+        SamplesFromImage(grey->pixels.data(), mask->pixels.data(), grey->width, grey->height,
+                         options, static_cast<int32_t>(i), counts[i].data());
   });
   if (!error.ok()) return error;
   DatasetSamples out;

@@ -15,7 +15,7 @@
 namespace soffit {
 
 struct DatasetSamples {
-  CrackSamples samples;  // every crack and background block, group = image index
+  CrackSamples samples;                 // every crack and background block, group = image index
   int64_t label_counts[3] = {0, 0, 0};  // background, crack, ambiguous blocks
   int images = 0;
 };

@@ -13,7 +13,8 @@ namespace fs = std::filesystem;
 
 bool IsImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   static const std::set<std::string> kExt = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp"};
   return kExt.count(ext) > 0;
 }
@@ -124,8 +125,9 @@ Result<GreyImage8> ReadMaskImage(const fs::path& path, int width, int height) {
   for (int y = 0; y < height; ++y) {
     for (int x = 0; x < width; ++x) {
       const uint8_t v = r->at(x, y, 0);
-      g.pixels[static_cast<size_t>(y) * width + x] =
-          v == 0 ? 0 : (max_value < 255 || v == 255) ? 255 : 128;
+      g.pixels[static_cast<size_t>(y) * width + x] = v == 0                          ? 0
+                                                     : (max_value < 255 || v == 255) ? 255
+                                                                                     : 128;
     }
   }
   return g;

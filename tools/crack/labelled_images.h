@@ -1,7 +1,8 @@
 // Folders of labelled crack images for `soffit crack-train` and `soffit crack-eval`: an
 // image folder and a mask folder whose files pair up by name stem (image/001.jpg with
-// masks/001.png); a non-zero mask pixel is crack (see ReadMaskImage for "uncertain"). Images without a mask are skipped (and
-// counted), so a folder with extra unlabelled images works as it is.
+// masks/001.png); a non-zero mask pixel is crack (see ReadMaskImage for "uncertain"). Images
+// without a mask are skipped (and counted), so a folder with extra unlabelled images works as it
+// is.
 //
 // Selection by fold: "i/N" keeps the images whose position in name order is i modulo N, so
 // `crack-train --exclude-fold 0/2` and `crack-eval --fold 0/2` split one folder into disjoint

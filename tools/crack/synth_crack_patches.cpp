@@ -41,7 +41,8 @@ void Blur(std::vector<float>* img, int w, int h, double sigma) {
   const int r = static_cast<int>(std::ceil(3 * sigma));
   std::vector<float> k(2 * r + 1);
   double sum = 0;
-  for (int i = -r; i <= r; ++i) sum += k[i + r] = static_cast<float>(std::exp(-0.5 * i * i / (sigma * sigma)));
+  for (int i = -r; i <= r; ++i)
+    sum += k[i + r] = static_cast<float>(std::exp(-0.5 * i * i / (sigma * sigma)));
   for (float& v : k) v = static_cast<float>(v / sum);
   std::vector<float> tmp(img->size());
   for (int y = 0; y < h; ++y) {
@@ -128,7 +129,8 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
     for (int x = 0; x < w; ++x) {
       const Eigen::Vector2d uv = canvas.UvFromCanvas(
           Eigen::Vector2d(static_cast<double>(rect.x0 + x), static_cast<double>(rect.y0 + y)));
-      const float d = static_cast<float>(surface.SampleCracks(uv.x(), uv.y(), canvas.gsd_m).darkening);
+      const float d =
+          static_cast<float>(surface.SampleCracks(uv.x(), uv.y(), canvas.gsd_m).darkening);
       const float l = 0.2126f * albedo.at(x, y, 0) + 0.7152f * albedo.at(x, y, 1) +
                       0.0722f * albedo.at(x, y, 2);
       dark[y * w + x] = d;

@@ -46,13 +46,14 @@ struct SynthPatchOptions {
   double gsd_min_mm = 0.3;
   double gsd_max_mm = 1.0;
   double on_crack = 0.6;
-  double on_structure = 0.2;  // centred on a board joint, a marker or a chamfer edge (hard non-cracks)
-  double mask_darkening = 0.10;  // crack (255) from this darkening up
+  double on_structure =
+      0.2;  // centred on a board joint, a marker or a chamfer edge (hard non-cracks)
+  double mask_darkening = 0.10;   // crack (255) from this darkening up
   double faint_darkening = 0.02;  // uncertain (128) from this up to mask_darkening
   double max_blur_px = 1.0;
   double max_texture_gain = 3.0;  // texture contrast scaled by a log-uniform factor in [1, this]
   double max_grain = 0.12;        // relative strength of the added grain, uniform in [0, this]
-  std::string save_dir;  // non-empty: write NNNN.png and NNNN_mask.png there
+  std::string save_dir;           // non-empty: write NNNN.png and NNNN_mask.png there
 };
 
 struct SynthPatch {

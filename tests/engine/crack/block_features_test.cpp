@@ -14,7 +14,7 @@ namespace {
 constexpr int kPlane = 64;
 constexpr int kBx = 24, kBy = 20;  // the block's top-left pixel in the planes
 constexpr int kB = 15;
-constexpr int kRow = 7;            // the dark line, block row
+constexpr int kRow = 7;  // the dark line, block row
 
 // Background values all distinct and above the line's, so the 10th percentile (23 of 225
 // pixels) is the 15 line pixels plus the 8 darkest background pixels (block row 0, x 0..7).

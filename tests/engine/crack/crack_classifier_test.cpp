@@ -46,9 +46,9 @@ TEST_P(CrackClassifierTest, LearnsAndRoundTripsThroughAFile) {
     EXPECT_LE(s, 1.f);
   }
 
-  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) /
-                                     (std::string("crack_model_") + ClassifierName(GetParam()) +
-                                      ".yml.gz");
+  const std::filesystem::path path =
+      std::filesystem::path(::testing::TempDir()) /
+      (std::string("crack_model_") + ClassifierName(GetParam()) + ".yml.gz");
   ASSERT_TRUE((*model)->Save(path).ok());
   auto loaded = CrackClassifier::Load(path);
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
@@ -90,12 +90,15 @@ TEST(CrackClassifierCvTest, BalanceKeepsEveryCrackAndAsManyBackgroundBlocks) {
 
 TEST(CrackClassifierCvTest, LoadRejectsOtherFiles) {
   const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "junk.yml";
-  { std::FILE* f = std::fopen(path.c_str(), "w"); std::fputs("%YAML:1.0\nfoo: 1\n", f); std::fclose(f); }
+  {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    std::fputs("%YAML:1.0\nfoo: 1\n", f);
+    std::fclose(f);
+  }
   auto r = CrackClassifier::Load(path);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("not a soffit crack model"), std::string::npos);
-  EXPECT_EQ(CrackClassifier::Load("/nonexistent/model.yml").status().code(),
-            StatusCode::kNotFound);
+  EXPECT_EQ(CrackClassifier::Load("/nonexistent/model.yml").status().code(), StatusCode::kNotFound);
 }
 
 }  // namespace

@@ -40,8 +40,8 @@ TEST(CrackDetectorTest, TileBlocksEqualWholeImageBlocks) {
   ASSERT_EQ(whole.size(), static_cast<size_t>(grid.blocks_x * grid.blocks_y));
   // Blocks 5..12 x 3..9 from a region around them only.
   const int64_t bx0 = 5, by0 = 3, bx1 = 12, by1 = 9;
-  const PlaneRegion region = PlaneRegion::Around(bx0 * 15, by0 * 15, (bx1 - bx0) * 15,
-                                                 (by1 - by0) * 15);
+  const PlaneRegion region =
+      PlaneRegion::Around(bx0 * 15, by0 * 15, (bx1 - bx0) * 15, (by1 - by0) * 15);
   EXPECT_EQ(region.x0 % kCrackPyramidAlign, 0);
   const std::vector<float> pixels = ExtractRegion(img.data(), w, h, w, region);
   const CrackPlanes planes = ComputeCrackPlanes(pixels.data(), region.w, region.h, region.w);
@@ -62,7 +62,7 @@ TEST(CrackDetectorTest, TileBlocksEqualWholeImageBlocks) {
 TEST(CrackDetectorTest, GridClipsPartialBlocks) {
   const BlockGrid g = BlockGrid::For(480, 320, 15);
   EXPECT_EQ(g.blocks_x, 32);
-  EXPECT_EQ(g.blocks_y, 22);  // 21 whole rows and a 5-px one
+  EXPECT_EQ(g.blocks_y, 22);                          // 21 whole rows and a 5-px one
   EXPECT_EQ(BlockGrid::For(31, 31, 15).blocks_x, 2);  // a 1-px remainder is dropped
 }
 

@@ -33,7 +33,8 @@ struct TestCanvas : CrackCanvasSource {
         }
         const double cx = 350 + 30 * std::sin(y * 0.03);
         crack |= std::abs(x - cx) <= 1.0 && y > 200;
-        grey[y * w + x] = static_cast<uint8_t>(std::clamp((crack ? 75.f : 150.f) + noise(rng), 0.f, 255.f));
+        grey[y * w + x] =
+            static_cast<uint8_t>(std::clamp((crack ? 75.f : 150.f) + noise(rng), 0.f, 255.f));
         truth[y * w + x] = crack ? 255 : 0;
         if (x > 600 && y > 430) valid[y * w + x] = 0;
       }
@@ -67,7 +68,9 @@ class CaptureSink : public PyramidSink {
     done_ = rows;
     return Status::Ok();
   }
-  Status Finish() override { return done_ == info_.height ? Status::Ok() : Status::Internal("short"); }
+  Status Finish() override {
+    return done_ == info_.height ? Status::Ok() : Status::Internal("short");
+  }
   std::string name() const override { return "capture"; }
   const std::vector<uint8_t>& pixels() const { return pixels_; }
   const float* floats() const { return reinterpret_cast<const float*>(pixels_.data()); }
@@ -148,9 +151,8 @@ TEST(CrackMapperTest, DensityEqualsADirectCountOfCrackBlocks) {
   const CrackMapOptions o = Options();
   const MapRun run = MapWith(c, o, 64 << 20);
   // Blocks of the whole canvas at once; those touching no-data are not valid.
-  std::vector<CrackBlock> blocks =
-      AnalyzeImage(c.grey.data(), static_cast<int>(c.w), static_cast<int>(c.h), c.w,
-                   o.detect.features);
+  std::vector<CrackBlock> blocks = AnalyzeImage(c.grey.data(), static_cast<int>(c.w),
+                                                static_cast<int>(c.h), c.w, o.detect.features);
   ClassifyBlocks(Model(c), -1, &blocks);
   const BlockGrid g = BlockGrid::For(c.w, c.h, 15);
   std::vector<int> crack(blocks.size()), valid(blocks.size());
@@ -173,7 +175,8 @@ TEST(CrackMapperTest, DensityEqualsADirectCountOfCrackBlocks) {
     const int64_t x = k < 4 ? (k % 2) * (c.w - 1) : px(rng);  // corners too
     const int64_t y = k < 4 ? (k / 2) * (c.h - 1) : py(rng);
     // No-data is judged by block: a pixel whose block touches no-data has no density.
-    const int64_t own = std::min(y / 15, g.blocks_y - 1) * g.blocks_x + std::min(x / 15, g.blocks_x - 1);
+    const int64_t own =
+        std::min(y / 15, g.blocks_y - 1) * g.blocks_x + std::min(x / 15, g.blocks_x - 1);
     if (!valid[own]) continue;
     int nc = 0, nv = 0;
     for (int64_t by = 0; by < g.blocks_y; ++by) {

@@ -40,7 +40,7 @@ TEST(CrackMaskTest, DrawsASegmentAtItsWidth) {
 TEST(CrackMaskTest, RemovesShortComponentsAndClosesGaps) {
   const int n = 80;
   std::vector<uint8_t> m(n * n, 0);
-  for (int x = 5; x < 35; ++x) m[20 * n + x] = 255;   // long
+  for (int x = 5; x < 35; ++x) m[20 * n + x] = 255;  // long
   m[20 * n + 36] = 0;
   for (int x = 37; x < 60; ++x) m[20 * n + x] = 255;  // a 2-px gap the closing bridges
   for (int x = 10; x < 20; ++x) m[60 * n + x] = 255;  // short: dropped

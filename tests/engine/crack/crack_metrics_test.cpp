@@ -26,7 +26,7 @@ TEST(CrackMetricsTest, PixelScoresStrictAndTolerant) {
   std::vector<uint8_t> truth(w * h, 0), det(w * h, 0);
   for (int x = 0; x < 10; ++x) truth[5 * w + x] = 255;  // 10 truth pixels on row 5
   for (int x = 0; x < 10; ++x) det[7 * w + x] = 255;    // the same, two rows down
-  det[0] = 255;                                          // a false alarm far away
+  det[0] = 255;                                         // a false alarm far away
   const PixelScore strict = ScorePixels(det.data(), truth.data(), w, h, 0);
   EXPECT_EQ(strict.detected, 11);
   EXPECT_EQ(strict.truth, 10);

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 
 #include "engine/crack/crack_skeleton.h"
@@ -21,8 +20,8 @@ void TraceInTiles(const std::vector<uint8_t>& sk, int w, int h, int tile,
   std::vector<float> width(w * h, 2.f);
   for (int ty = 0; ty < h; ty += tile) {
     for (int tx = 0; tx < w; tx += tile) {
-      out->Add(TraceSkeleton(sk.data(), width.data(), w, h, w, 0, 0, tx, ty,
-                             std::min(w, tx + tile), std::min(h, ty + tile)));
+      out->Add(TraceSkeleton(sk.data(), width.data(), w, h, w, 0, 0, tx, ty, std::min(w, tx + tile),
+                             std::min(h, ty + tile)));
     }
   }
 }
@@ -48,10 +47,12 @@ TEST(CrackPolylinesTest, ACrackCutByTilesIsOnePolyline) {
   // GeoJSON in both frames.
   SurfaceFrame frame{0.5, 10.0, 2.0};
   const auto dir = std::filesystem::path(::testing::TempDir());
-  ASSERT_TRUE(WriteCrackGeoJson(dir / "t_canvas.geojson", set, frame,
-                                GeoJsonCoordinates::kCanvasPixels).ok());
-  ASSERT_TRUE(WriteCrackGeoJson(dir / "t_surface.geojson", set, frame,
-                                GeoJsonCoordinates::kSurfaceMetres).ok());
+  ASSERT_TRUE(
+      WriteCrackGeoJson(dir / "t_canvas.geojson", set, frame, GeoJsonCoordinates::kCanvasPixels)
+          .ok());
+  ASSERT_TRUE(
+      WriteCrackGeoJson(dir / "t_surface.geojson", set, frame, GeoJsonCoordinates::kSurfaceMetres)
+          .ok());
   std::ifstream a(dir / "t_canvas.geojson"), b(dir / "t_surface.geojson");
   const nlohmann::json ja = nlohmann::json::parse(a), jb = nlohmann::json::parse(b);
   EXPECT_EQ(ja["type"], "FeatureCollection");

@@ -30,10 +30,10 @@ TEST(CrackSkeletonTest, ThickBarThinsToALine) {
 TEST(CrackSkeletonTest, TraceATJunction) {
   const int w = 40, h = 40;
   std::vector<uint8_t> m = Canvas(w, h);
-  for (int x = 5; x <= 35; ++x) m[10 * w + x] = 255;  // the bar
+  for (int x = 5; x <= 35; ++x) m[10 * w + x] = 255;   // the bar
   for (int y = 11; y <= 30; ++y) m[y * w + 20] = 255;  // the stem
-  const std::vector<SkeletonPiece> pieces = TraceSkeleton(m.data(), nullptr, w, h, w, 100, 200,
-                                                          0, 0, w, h);
+  const std::vector<SkeletonPiece> pieces =
+      TraceSkeleton(m.data(), nullptr, w, h, w, 100, 200, 0, 0, w, h);
   // Three pieces from the junction: left arm, right arm, stem (however the junction pixels
   // are shared out), and together they hold every skeleton pixel.
   ASSERT_GE(pieces.size(), 3u);
@@ -55,8 +55,8 @@ TEST(CrackSkeletonTest, LoopIsOneClosedPiece) {
   for (int i = 5; i <= 20; ++i) {
     m[5 * w + i] = m[20 * w + i] = m[i * w + 5] = m[i * w + 20] = 255;
   }
-  const std::vector<SkeletonPiece> pieces = TraceSkeleton(m.data(), nullptr, w, h, w, 0, 0, 0, 0,
-                                                          w, h);
+  const std::vector<SkeletonPiece> pieces =
+      TraceSkeleton(m.data(), nullptr, w, h, w, 0, 0, 0, 0, w, h);
   // The corners have crossing number 2, so the square is node-free: one closed piece.
   ASSERT_EQ(pieces.size(), 1u);
   EXPECT_TRUE(pieces[0].closed);
@@ -69,8 +69,8 @@ TEST(CrackSkeletonTest, PiecesEndOpenAtTheCoreEdge) {
   for (int x = 0; x < w; ++x) m[5 * w + x] = 255;
   std::vector<float> width(w * h, 3.f);
   // Core: columns 10..39 of the window.
-  const std::vector<SkeletonPiece> pieces = TraceSkeleton(m.data(), width.data(), w, h, w, 0, 0,
-                                                          10, 0, 40, h);
+  const std::vector<SkeletonPiece> pieces =
+      TraceSkeleton(m.data(), width.data(), w, h, w, 0, 0, 10, 0, 40, h);
   ASSERT_EQ(pieces.size(), 1u);
   EXPECT_TRUE(pieces[0].open_front);
   EXPECT_TRUE(pieces[0].open_back);
@@ -85,8 +85,8 @@ TEST(CrackSkeletonTest, StaircaseNextToAnOpenEndMakesNoFalseLoop) {
   for (int x = 4; x <= 9; ++x) m[7 * w + x] = 255;  // left of the core
   m[6 * w + 10] = m[5 * w + 10] = m[5 * w + 11] = m[4 * w + 11] = m[4 * w + 12] = 255;
   for (int x = 13; x < 20; ++x) m[3 * w + x] = 255;
-  const std::vector<SkeletonPiece> pieces = TraceSkeleton(m.data(), nullptr, w, h, w, 0, 0, 10,
-                                                          0, 30, h);
+  const std::vector<SkeletonPiece> pieces =
+      TraceSkeleton(m.data(), nullptr, w, h, w, 0, 0, 10, 0, 30, h);
   // One piece joins the open pixel (10, 6) to the end (19, 3) — not a loop back to the open
   // pixel; the staircase may leave a spur of at most two pixels (dropped as a polyline).
   ASSERT_GE(pieces.size(), 1u);
@@ -97,7 +97,8 @@ TEST(CrackSkeletonTest, StaircaseNextToAnOpenEndMakesNoFalseLoop) {
   }
   const auto& p = pieces[main].pixels;
   EXPECT_NE(p.front(), p.back());
-  EXPECT_TRUE((p.front()[0] == 10 && p.back()[0] == 19) || (p.front()[0] == 19 && p.back()[0] == 10));
+  EXPECT_TRUE((p.front()[0] == 10 && p.back()[0] == 19) ||
+              (p.front()[0] == 19 && p.back()[0] == 10));
   for (size_t i = 0; i < pieces.size(); ++i) {
     if (i != main) {
       EXPECT_LE(pieces[i].pixels.size(), 2u);
