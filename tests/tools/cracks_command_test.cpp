@@ -3,18 +3,18 @@
 // synthetic truth mask are printed; every crack longer than 5 cm is found).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "engine/crack/crack_metrics.h"
-#include "tools/synth/crack_network.h"
 #include "tests/support/cli.h"
+#include "tools/synth/crack_network.h"
 #include "tools/synth/image_file_writer.h"
 #include "tools/synth/synth_canvas_render.h"
 #include "tools/synth/synth_params.h"
@@ -66,10 +66,10 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const auto r = RunSoffit("-q cracks " + c.image.string() + " --mm-per-pixel 0.5 --threads 2 -o " +
                            out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* f : {"cracks_mask.tif", "cracks_mask.dzi", "crack_density.tif",
-                        "crack_heatmap.tif", "crack_heatmap.dzi", "crack_legend.svg",
-                        "crack_legend.png", "cracks_canvas.geojson", "cracks_surface.geojson",
-                        "crack_stats.json", "crack_stats.csv"}) {
+  for (const char* f :
+       {"cracks_mask.tif", "cracks_mask.dzi", "crack_density.tif", "crack_heatmap.tif",
+        "crack_heatmap.dzi", "crack_legend.svg", "crack_legend.png", "cracks_canvas.geojson",
+        "cracks_surface.geojson", "crack_stats.json", "crack_stats.csv"}) {
     EXPECT_TRUE(fs::exists(out / f)) << f;
   }
   std::printf("%s", r.out.c_str());
@@ -81,8 +81,8 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const Raster8 truth = RenderCrackMask(*c.scene.surface, c.canvas, rect);
   const PixelScore tol = ScorePixels(detected.pixels.data(), truth.pixels.data(), detected.width,
                                      detected.height, 2.0);
-  const PixelScore strict = ScorePixels(detected.pixels.data(), truth.pixels.data(),
-                                        detected.width, detected.height, 0.0);
+  const PixelScore strict = ScorePixels(detected.pixels.data(), truth.pixels.data(), detected.width,
+                                        detected.height, 0.0);
   std::printf("synthetic truth mask: strict P %.3f R %.3f F1 %.3f; 2 px P %.3f R %.3f F1 %.3f\n",
               strict.precision(), strict.recall(), strict.f1(), tol.precision(), tol.recall(),
               tol.f1());
@@ -119,17 +119,21 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
         const bool hit = near_detection(p.x(), p.y());
         found += hit ? step : 0;
         run = hit ? 0 : run + step;
-        if (run > longest_miss) { longest_miss = run; miss_at = p; }
+        if (run > longest_miss) {
+          longest_miss = run;
+          miss_at = p;
+        }
         width += line.width_m[i] * step;
         contrast += line.contrast[i] * step;
       }
     }
     if (inside <= 0) continue;
     const double mean_width_mm = width / inside * 1e3;
-    std::printf("truth crack %.0f mm inside, %.0f%% found, longest miss %.0f mm at (%.0f, %.0f), "
-                "mean width %.2f mm, contrast %.2f\n",
-                inside * 0.5, 100 * found / inside, longest_miss * 0.5, miss_at.x(), miss_at.y(),
-                mean_width_mm, contrast / inside);
+    std::printf(
+        "truth crack %.0f mm inside, %.0f%% found, longest miss %.0f mm at (%.0f, %.0f), "
+        "mean width %.2f mm, contrast %.2f\n",
+        inside * 0.5, 100 * found / inside, longest_miss * 0.5, miss_at.x(), miss_at.y(),
+        mean_width_mm, contrast / inside);
     // A crack the canvas resolves (at least a pixel wide on average) and longer than 5 cm
     // must be found over most of its length. Thinner ones (sub-pixel branches) are reported.
     if (inside * 0.5 > 50 && mean_width_mm >= 0.5) {
@@ -145,6 +149,53 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const nlohmann::json stats = ReadJson(out / "crack_stats.json");
   EXPECT_GT(stats["total"]["crack_length_m"].get<double>(), 0.05);
   EXPECT_GE(stats["segments"].size(), 1u);
+}
+
+TEST(CrackTrainEvalCommandTest, TrainOnSyntheticPatchesThenEvaluate) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "crack_train_test";
+  fs::remove_all(dir);
+  const std::string model = (dir / "model.yml.gz").string();
+  const auto train =
+      RunSoffit("-q crack-train --synth 12 --seed 5 --folds 3 --trees 10 --save-patches " +
+                (dir / "patches").string() + " -o " + model + " --json");
+  ASSERT_EQ(train.exit_code, 0) << train.err;
+  const nlohmann::json t = nlohmann::json::parse(train.out);
+  for (const char* kind : {"rf", "boost", "svm"}) {
+    ASSERT_TRUE(t["cross_validation"].contains(kind)) << kind;
+  }
+  // Twelve patches are little (the SVM needs more); the forest already learns something.
+  EXPECT_GT(t["cross_validation"]["rf"]["accuracy"].get<double>(), 0.65);
+  EXPECT_GT(t["samples"]["crack"].get<int>(), 20);
+  EXPECT_TRUE(fs::exists(dir / "patches" / "images" / "00011.png"));
+
+  const auto eval = RunSoffit("-q crack-eval --model " + model + " --images " +
+                              (dir / "patches" / "images").string() + " --masks " +
+                              (dir / "patches" / "masks").string() + " --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.err;
+  const nlohmann::json e = nlohmann::json::parse(eval.out);
+  EXPECT_EQ(e["images"], 12);
+  EXPECT_GT(e["blocks"]["accuracy"].get<double>(), 0.7);
+  EXPECT_TRUE(e["pixels"]["strict"].contains("f1"));
+  EXPECT_GE(e["pixels"]["tolerant"]["f1"].get<double>(), e["pixels"]["strict"]["f1"].get<double>());
+
+  // The shipped default model, found without --model.
+  const auto def = RunSoffit("-q crack-eval --images " + (dir / "patches" / "images").string() +
+                             " --masks " + (dir / "patches" / "masks").string() + " --fold 0/3");
+  ASSERT_EQ(def.exit_code, 0) << def.err;
+  EXPECT_NE(def.out.find("crack_default.yml.gz"), std::string::npos) << def.out;
+}
+
+TEST(CrackTrainEvalCommandTest, BadInputIsOneLineAndExitCodeTwo) {
+  const auto none = RunSoffit("crack-train -o x.yml");
+  EXPECT_EQ(none.exit_code, 2);
+  EXPECT_NE(none.err.find("--synth"), std::string::npos) << none.err;
+  const auto missing = RunSoffit("crack-eval --model /nonexistent.yml --images . --masks .");
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 1) << missing.err;
+  const auto no_gsd = RunSoffit("cracks " + Canvas().image.string() + " -o " +
+                                (fs::path(::testing::TempDir()) / "x").string());
+  EXPECT_EQ(no_gsd.exit_code, 2);
+  EXPECT_NE(no_gsd.err.find("--mm-per-pixel"), std::string::npos) << no_gsd.err;
 }
 
 }  // namespace
