@@ -17,6 +17,7 @@
 #include "engine/align/alignment_json.h"
 #include "io/canvas.h"
 #include "tests/support/cli.h"
+#include "tests/support/truth_alignment.h"
 #include "tools/synth/synth_truth.h"
 
 namespace soffit {
@@ -66,25 +67,8 @@ class EvaluateCommandTest : public ::testing::Test {
 
   // What a perfect aligner would write: the truth's own canvas and homographies.
   static Alignment FromTruth() {
-    Alignment a;
+    Alignment a = soffit::testing::AlignmentFromTruth(*truth_, (survey_ / "survey.json").string());
     a.survey_name = "tiny";
-    a.survey_manifest = (survey_ / "survey.json").string();
-    a.posed = true;
-    a.levels = {"global"};
-    a.canvas = truth_->canvas;
-    for (const SynthImageTruth& t : truth_->images) {
-      AlignedImage im;
-      im.index = t.index;
-      im.path = t.path;
-      im.camera = t.camera;
-      im.strip = t.strip;
-      im.order = t.order;
-      im.placed = true;
-      im.world_from_camera = t.world_from_camera;
-      im.world_from_rig = t.world_from_rig;
-      im.canvas_from_image = t.canvas_from_image / t.canvas_from_image(2, 2);
-      a.images.push_back(im);
-    }
     return a;
   }
 

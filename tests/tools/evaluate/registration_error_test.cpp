@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "io/canvas.h"
+#include "tests/support/truth_alignment.h"
 #include "tools/synth/synth_params.h"
 #include "tools/synth/synth_scene.h"
 #include "tools/synth/synth_truth.h"
@@ -32,26 +33,7 @@ SynthTruth TinyTruth() {
   return t;
 }
 
-// What a perfect aligner would write: the truth's own canvas and homographies.
-Alignment AlignmentFromTruth(const SynthTruth& truth) {
-  Alignment a;
-  a.posed = true;
-  a.canvas = truth.canvas;
-  for (const SynthImageTruth& t : truth.images) {
-    AlignedImage im;
-    im.index = t.index;
-    im.path = t.path;
-    im.camera = t.camera;
-    im.strip = t.strip;
-    im.order = t.order;
-    im.placed = true;
-    im.world_from_camera = t.world_from_camera;
-    im.world_from_rig = t.world_from_rig;
-    im.canvas_from_image = t.canvas_from_image / t.canvas_from_image(2, 2);
-    a.images.push_back(im);
-  }
-  return a;
-}
+using soffit::testing::AlignmentFromTruth;
 
 // Moves one image's content by `shift` canvas pixels.
 void ShiftImage(AlignedImage* im, const Eigen::Vector2d& shift) {
