@@ -237,7 +237,9 @@ if [ "$LARGE" = 1 ]; then
   BIG="$(make_survey large --preset large)"
   BIG_STORE="$WORK/store-large"
   [ "$KEEP_STORE" = 1 ] || rm -rf "$BIG_STORE"
-  align "$LARGE_TSV" "large: hierarchy+global (default), cold store" large "$BIG/survey.json" "$BIG" "$BIG_STORE"
+  STORE_STATE="cold store"
+  [ "$KEEP_STORE" = 1 ] && STORE_STATE="store kept from earlier runs"
+  align "$LARGE_TSV" "large: hierarchy+global (default), $STORE_STATE" large "$BIG/survey.json" "$BIG" "$BIG_STORE"
 fi
 
 # --- the tables --------------------------------------------------------------------------------
