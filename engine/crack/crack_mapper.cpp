@@ -22,7 +22,9 @@ namespace {
 // Pixels past the clean-up halo that the thinning and the width estimates may look at.
 constexpr int kSkeletonMargin = 16;
 
-enum BlockAttr { kAttrScore = 0, kAttrWidth, kAttrCrack, kAttrValid };
+// Channels of the block attribute canvas. kAttrSure: score >= the high threshold (before
+// hysteresis; the crack canvas holds the final flags).
+enum BlockAttr { kAttrScore = 0, kAttrWidth, kAttrSure, kAttrValid };
 
 void ThrowIf(const Status& s) {
   if (!s.ok()) throw StatusError(s);
@@ -176,7 +178,7 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                   float* at = &attr[i * 4];
                   at[kAttrScore] = all_valid ? blk.score : 0.f;
                   at[kAttrWidth] = blk.features.width_px;
-                  at[kAttrCrack] = all_valid && blk.crack ? 1.f : 0.f;
+                  at[kAttrSure] = all_valid && blk.crack ? 1.f : 0.f;
                   at[kAttrValid] = all_valid ? 1.f : 0.f;
                 }
                 ThrowIf(seg_canvas->Write(bx0, by0, nbx, nby, seg.data()));
