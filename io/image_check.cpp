@@ -1,5 +1,7 @@
 #include "io/image_check.h"
 
+#include <algorithm>
+#include <fstream>
 #include <optional>
 
 #include <OpenImageIO/imageio.h>
@@ -12,6 +14,32 @@ Result<BadImagePolicy> ParseBadImagePolicy(const std::string& text) {
   if (text == "skip") return BadImagePolicy::kSkip;
   return Status::Invalid("--on-bad-image: expected fail or skip, got \"" + text + "\"");
 }
+
+namespace {
+
+// libjpeg (and so OpenImageIO) decodes a cut-short JPEG without an error, filling the missing
+// rows with grey, so a truncated file must be caught here. Every complete JPEG ends with the
+// EOI marker FF D9; some cameras append a trailer after it, so the last 4 KiB are searched.
+// Inside entropy-coded data FF is always stuffed (FF 00) or a restart marker (FF D0..D7), so a
+// cut file only holds FF D9 there by the rarest chance.
+bool EndsWithJpegEoi(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary | std::ios::ate);
+  if (!in) return false;
+  const std::streamoff size = in.tellg();
+  const std::streamoff n = std::min<std::streamoff>(size, 4096);
+  std::string tail(static_cast<size_t>(n), '\0');
+  in.seekg(size - n);
+  if (!in.read(tail.data(), n)) return false;
+  for (size_t i = tail.size(); i-- > 1;) {
+    if (static_cast<unsigned char>(tail[i - 1]) == 0xFF &&
+        static_cast<unsigned char>(tail[i]) == 0xD9) {
+      return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
 
 Result<std::pair<int, int>> ReadImageSize(const std::filesystem::path& file) {
   std::error_code ec;
@@ -34,7 +62,12 @@ Result<std::pair<int, int>> ReadImageSize(const std::filesystem::path& file) {
   }
   const OIIO::ImageSpec& spec = in->spec();
   const std::pair<int, int> size{spec.width, spec.height};
+  const bool jpeg = std::string(in->format_name()) == "jpeg";
   in->close();
+  if (jpeg && !EndsWithJpegEoi(file)) {
+    return Status::Invalid(file.string() +
+                           ": truncated JPEG (no end-of-image marker; the file was cut short)");
+  }
   return size;
 }
 

@@ -1,8 +1,10 @@
 // Checks that every image a survey names exists, can be read, and has its camera's size.
 //
-// Only headers are read (OpenImageIO opens the file and parses its header), so checking
-// 10,000 images takes seconds, not minutes; damage inside the compressed data (a truncated
-// JPEG) is found later, when the pixels are read, and handled by the same policy there.
+// Only headers are read (OpenImageIO opens the file and parses its header), plus, for JPEG,
+// the file's last 4 KiB: libjpeg decodes a truncated JPEG without an error (the missing rows
+// come out grey), so a JPEG without its end-of-image marker is reported as truncated here.
+// Checking 10,000 images takes seconds, not minutes. Other damage inside compressed data is
+// found when the pixels are read, and fails the run there.
 // Thread safety: reentrant; checks run in parallel on TBB's pool.
 #pragma once
 

@@ -16,4 +16,8 @@ if(SOFFIT_NODE AND SOFFIT_OIIOTOOL)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.sh
                    $<TARGET_FILE:soffit> ${SOFFIT_OIIOTOOL} ${SOFFIT_NODE})
   set_tests_properties(browser/viewer_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  add_test(NAME browser/mosaic_viewer_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/mosaic_viewer_test.sh
+                   $<TARGET_FILE:soffit> ${SOFFIT_NODE})
+  set_tests_properties(browser/mosaic_viewer_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()

@@ -1,16 +1,22 @@
 // soffit mosaic SURVEY -o OUTDIR: the whole job. Ingest -> select -> match -> align ->
-// render/blend -> pyramid writers -> viewer -> report, with a checkpoint per stage so a rerun
-// after a crash or kill -9 redoes only what is missing or stale (tools/mosaic/checkpoint.h).
+// render/blend -> pyramid writers -> cracks and density -> viewer -> report, with a checkpoint
+// per stage so a rerun after a crash or kill -9 redoes only what is missing or stale
+// (tools/mosaic/checkpoint.h).
 //
 // OUTDIR holds: alignment.json (+ store/ with features and matches), mosaic.tif and/or
-// mosaic.dzi (+ mosaic.photometric.json, mosaic.render.json), viewer/index.html,
-// report.json and report.html, checkpoints.json.
+// mosaic.dzi (+ mosaic.photometric.json, mosaic.render.json), cracks/ (the crack job's layers,
+// tools/crack/crack_job.h), viewer/index.html, report.json and report.html, checkpoints.json.
+//
+// The crack stage reads the rendered mosaic.tif back through the ImageCache, tile by tile, like
+// `soffit cracks` on any mosaic: the same code and the same result for the same pixels. So with
+// --cracks on the TIFF is always written, even when --format names only dzi.
 #include <tbb/info.h>
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -20,10 +26,14 @@
 #include "io/byte_size.h"
 #include "io/progress.h"
 #include "io/canvas.h"
+#include "engine/crack/crack_density.h"
 #include "tools/align_job.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
+#include "tools/crack/crack_job.h"
+#include "tools/crack/default_model.h"
 #include "tools/mosaic/checkpoint.h"
+#include "tools/mosaic/output_dir.h"
 #include "tools/output_options.h"
 #include "tools/render/render_job.h"
 #include "tools/report/run_report.h"
@@ -42,6 +52,8 @@ struct MosaicArgs {
   SurveyInputOptions survey;
   AlignJobOptions job;
   OutputOptions out;
+  std::string cracks = "on";
+  std::string crack_model;  // empty: the shipped default
 };
 
 double Since(std::chrono::steady_clock::time_point t) {
@@ -88,7 +100,38 @@ std::vector<ViewerFootprint> Footprints(const Survey& survey, const Alignment& a
   return out;
 }
 
-void RunMosaic(const MosaicArgs& args) {
+// The crack figures the report shows: the scalars of crack_stats.json's total, and the
+// heatmap's legend.
+nlohmann::json ReportCracks(const CrackJobReport& r) {
+  const nlohmann::json& total = r.stats["total"];
+  nlohmann::json j = nlohmann::json::object();
+  j["classifier"] = r.classifier;
+  j["mm_per_pixel"] = r.mm_per_pixel;
+  j["density_window_mm"] = r.window_mm;
+  for (const auto& [key, value] : total.items()) {
+    if (value.is_number() && key != "index") j[key] = value;
+  }
+  j["polylines"] = r.stats.value("polylines", int64_t{0});
+  nlohmann::json colours = nlohmann::json::array();
+  for (int i = 0; i <= 16; ++i) {
+    const std::array<uint8_t, 3> c = Viridis(i / 16.0);
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "#%02x%02x%02x", c[0], c[1], c[2]);
+    colours.push_back(hex);
+  }
+  char max[64];
+  std::snprintf(max, sizeof max, "%.3g%% of the window", 100 * r.density_max);
+  j["density_legend"] = {{"colours", colours}, {"min", "0"}, {"max", max}};
+  return j;
+}
+
+void RunMosaic(const MosaicArgs& args_in) {
+  MosaicArgs args = args_in;
+  if (args.cracks != "on" && args.cracks != "off") {
+    throw StatusError(Status::Invalid("--cracks: '" + args.cracks + "' is not on or off"));
+  }
+  const bool cracks = args.cracks == "on";
+  if (cracks && !args.out.tiff()) args.out.formats += ",tiff";  // the crack stage reads it
   CheckOutputOptions(args.out);
   const int64_t budget = ValueOrThrow(ParseByteSize(args.memory, "--memory"));
   const fs::path dir(args.output);
@@ -98,21 +141,33 @@ void RunMosaic(const MosaicArgs& args) {
   // An unwritable folder fails now, not after the alignment.
   ThrowIfError(WriteFileAtomically(dir / ".soffit-write-test", "ok\n"));
   fs::remove(dir / ".soffit-write-test", ec);
+  const std::unique_ptr<OutputDirLock> lock = ValueOrThrow(OutputDirLock::Acquire(dir));
+  for (const fs::path& p : RemoveStaleTemporaries({dir, dir / "cracks"})) {
+    std::fprintf(stderr, "mosaic: removed %s, left by an interrupted run\n", p.string().c_str());
+  }
 
   Survey survey = LoadSurveyInput(args.input, args.survey);
   const ImageCheckReport checked = CheckImagesOrThrow(&survey, args.survey);
+  for (const SkippedImage& s : checked.skipped) {
+    std::fprintf(stderr, "mosaic: skipped bad image %s: %s\n", s.path.c_str(), s.reason.c_str());
+  }
   Checkpoints checkpoints(dir);
   checkpoints.Load();
   std::vector<StageRecord> stages;
   nlohmann::json settings = {{"survey", args.input},   {"memory", args.memory},
                              {"threads", args.job.threads}, {"formats", args.out.formats},
                              {"select", args.job.select}, {"align_levels", args.job.levels},
-                             {"tile_size", args.out.tile_size}};
+                             {"tile_size", args.out.tile_size}, {"cracks", args.cracks}};
+  // What the alignment depends on (not the output or memory settings).
+  const nlohmann::json align_settings = {{"survey", args.input},
+                                         {"threads", args.job.threads},
+                                         {"select", args.job.select},
+                                         {"align_levels", args.job.levels}};
 
   // Align.
   const uint64_t align_fp = Fingerprint()
                                 .Add(SurveyFingerprint(survey))
-                                .Add(settings.dump())
+                                .Add(align_settings.dump())
                                 .Add(std::to_string(args.job.no_lines) +
                                      std::to_string(args.job.no_markers) +
                                      std::to_string(args.job.no_loop_closures))
@@ -167,6 +222,63 @@ void RunMosaic(const MosaicArgs& args) {
                         std::to_string(alignment.canvas.height) + " px"});
   std::fprintf(stderr, "mosaic: render %s\n", reused ? "reused" : "done");
 
+  // Cracks and density, on the rendered TIFF.
+  std::optional<CrackJobReport> crack_report;
+  if (cracks) {
+    CrackJobOptions co;
+    co.model = args.crack_model;
+    co.memory_budget = budget;
+    co.threads = args.job.threads;
+    co.scratch = dir / "cracks";
+    co.mm_per_pixel = alignment.canvas.gsd_m * 1000;
+    co.origin_u_m = alignment.canvas.plane.u_min;
+    co.origin_v_m = alignment.canvas.plane.v_min;
+    co.tile_size = args.out.tile_size;
+    co.dzi = args.out.dzi();
+    t = std::chrono::steady_clock::now();
+    const fs::path model =
+        co.model.empty() ? ValueOrThrow(DefaultCrackModelPath()) : fs::path(co.model);
+    const uint64_t crack_fp = Fingerprint()
+                                  .Add(render_fp)
+                                  .AddFile(model)
+                                  .Add(static_cast<uint64_t>(co.tile_size))
+                                  .Add(static_cast<uint64_t>(co.dzi))
+                                  .value();
+    std::vector<std::string> crack_outputs;
+    for (const std::string& f : CrackJobOutputs(co)) crack_outputs.push_back("cracks/" + f);
+    reused = checkpoints.Complete("cracks", crack_fp);
+    if (reused) {
+      // The figures for the report come back from crack_stats.json.
+      Result<std::string> text = ReadSmallFile(dir / "cracks" / "crack_stats.json");
+      nlohmann::json stats =
+          text.ok() ? nlohmann::json::parse(*text, nullptr, false) : nlohmann::json();
+      if (stats.is_object() && stats.contains("total")) {
+        CrackJobReport r;
+        r.stats = stats;
+        r.classifier = stats.value("classifier", "");
+        r.mm_per_pixel = stats.value("mm_per_pixel", 0.0);
+        r.window_mm = stats.value("density_window_mm", 0.0);
+        r.density_max = stats.value("density_max", 0.0);
+        crack_report = std::move(r);
+      } else {
+        reused = false;
+      }
+    }
+    if (!reused) {
+      ThrowIfError(checkpoints.Invalidate("cracks"));
+      crack_report = ValueOrThrow(RunCrackJob(dir / "mosaic.tif", dir / "cracks", co));
+      ThrowIfError(checkpoints.MarkComplete("cracks", crack_fp, crack_outputs));
+    }
+    const nlohmann::json& total = crack_report->stats["total"];
+    char detail[160];
+    std::snprintf(detail, sizeof detail, "%lld cracks, %.2f m of crack, %.3g%% of blocks",
+                  static_cast<long long>(total.value("cracks", int64_t{0})),
+                  total.value("crack_length_m", 0.0),
+                  100 * total.value("crack_block_fraction", 0.0));
+    stages.push_back({"cracks", Since(t), PeakRssBytes(), reused, detail});
+    std::fprintf(stderr, "mosaic: cracks %s: %s\n", reused ? "reused" : "done", detail);
+  }
+
   // Viewer.
   std::vector<std::pair<std::string, std::string>> outputs;
   for (const std::string& o : render_outputs) outputs.push_back({o, o});
@@ -186,6 +298,21 @@ void RunMosaic(const MosaicArgs& args) {
     base.overlap = args.out.dzi_overlap;
     base.format = args.out.dzi_format == "png" ? "png" : "jpeg";
     page.layers.push_back(base);
+    if (crack_report) {
+      ViewerLayer mask = base;
+      mask.id = "cracks";
+      mask.label = "Crack mask";
+      mask.files_url = "../cracks/cracks_mask_files/";
+      mask.format = "png";
+      page.layers.push_back(mask);
+      ViewerLayer heat = mask;
+      heat.id = "density";
+      heat.label = "Crack density";
+      heat.files_url = "../cracks/crack_heatmap_files/";
+      heat.opacity = 0.6;
+      heat.visible = false;
+      page.layers.push_back(heat);
+    }
     page.footprints = Footprints(survey, alignment);
     Result<fs::path> osd = FindOpenSeadragon();
     if (osd.ok()) {
@@ -213,10 +340,16 @@ void RunMosaic(const MosaicArgs& args) {
     }
   }
   report.stages = stages;
+  if (crack_report) {
+    report.cracks = ReportCracks(*crack_report);
+    if (args.out.dzi()) outputs.push_back({"cracks", "cracks/cracks_mask.dzi"});
+    outputs.push_back({"density", "cracks/crack_density.tif"});
+    outputs.push_back({"crack stats", "cracks/crack_stats.csv"});
+  }
   outputs.push_back({"report", "report.html"});
   outputs.push_back({"alignment", "alignment.json"});
   report.outputs = outputs;
-  (void)checked;
+  report.skipped = checked.skipped;
   ThrowIfError(WriteReport(report, dir));
 
   for (const auto& [what, path] : outputs) {
@@ -236,6 +369,12 @@ void AddMosaicCommand(CLI::App& app, int* exit_code) {
   AddAlignJobOptions(cmd, &args->job);
   AddSurveyInputOptions(cmd, &args->survey);
   AddOutputOptions(cmd, &args->out);
+  cmd->add_option("--cracks", args->cracks,
+                  "on: find cracks in the mosaic and map their density (reads mosaic.tif, so the "
+                  "TIFF is always written); off: skip")
+      ->capture_default_str();
+  cmd->add_option("--crack-model", args->crack_model,
+                  "Crack model (default: the shipped synthetic-trained one)");
   cmd->callback([args, exit_code] {
     RunMosaic(*args);
     *exit_code = 0;

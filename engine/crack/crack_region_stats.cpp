@@ -131,14 +131,18 @@ CrackRegionStats ComputeRegionStats(int64_t canvas_w, int block_size, const Surf
   return s;
 }
 
-Status WriteRegionStatsJson(const std::filesystem::path& path, const CrackRegionStats& stats,
-                            const nlohmann::json& extra) {
+nlohmann::json RegionStatsJson(const CrackRegionStats& stats, const nlohmann::json& extra) {
   nlohmann::json j = extra;
   j["segment_m"] = stats.segment_m;
   j["total"] = stats.total.ToJson();
   j["segments"] = nlohmann::json::array();
   for (const CrackRegion& r : stats.segments) j["segments"].push_back(r.ToJson());
-  return WriteFileAtomically(path, j.dump(2) + "\n");
+  return j;
+}
+
+Status WriteRegionStatsJson(const std::filesystem::path& path, const CrackRegionStats& stats,
+                            const nlohmann::json& extra) {
+  return WriteFileAtomically(path, RegionStatsJson(stats, extra).dump(2) + "\n");
 }
 
 Status WriteRegionStatsCsv(const std::filesystem::path& path, const CrackRegionStats& stats) {

@@ -57,6 +57,8 @@ CrackRegionStats ComputeRegionStats(int64_t canvas_w, int block_size, const Surf
                                     const CrackPolylineSet& polylines,
                                     const std::vector<double>& max_density);
 
+// `extra` with segment_m, total and segments added: what WriteRegionStatsJson writes.
+nlohmann::json RegionStatsJson(const CrackRegionStats& stats, const nlohmann::json& extra);
 Status WriteRegionStatsJson(const std::filesystem::path& path, const CrackRegionStats& stats,
                             const nlohmann::json& extra);
 Status WriteRegionStatsCsv(const std::filesystem::path& path, const CrackRegionStats& stats);

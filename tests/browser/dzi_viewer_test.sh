@@ -6,13 +6,7 @@
 # packages are missing; tools/quickstart.sh installs both.
 set -euo pipefail
 soffit="$1" oiiotool="$2" node="$3"
-here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
-chromium="${SOFFIT_CHROMIUM:-/usr/bin/chromium}"
-if [ ! -x "$chromium" ] || [ ! -d "$root/node_modules/playwright-core" ]; then
-  echo "skipped: needs $chromium and npm packages (run tools/quickstart.sh test)"
-  exit 77
-fi
+source "$(dirname "$0")/require_browser.sh"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 # 2049 x 1031: odd sizes at every level, so edge tiles and the 1x1 level are exercised.

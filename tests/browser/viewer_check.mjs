@@ -2,7 +2,11 @@
 // deepest level and back, toggles every layer and overlay, and fails on any failed request,
 // failed tile, console error, or a blank centre in the final screenshot.
 //
-//   node tests/browser/viewer_check.mjs VIEWER/index.html [SCREENSHOT.png]
+//   node tests/browser/viewer_check.mjs VIEWER/index.html [SCREENSHOT.png [SPARSE_LAYER ...]]
+//
+// Each SPARSE_LAYER (a layer id, e.g. `cracks`) is an overlay that covers little of the view:
+// switching it off must change under a quarter of the screenshot's pixels. That catches an
+// overlay whose transparent pixels are drawn (straight alpha blended as premultiplied).
 //
 // Chromium is Debian's /usr/bin/chromium (override with SOFFIT_CHROMIUM). Exit code 0 on
 // success, 1 on failure, 2 on bad usage.
@@ -18,6 +22,7 @@ if (!process.argv[2] || !fs.existsSync(page_file)) {
   process.exit(2);
 }
 const screenshot = process.argv[3];
+const sparse = process.argv.slice(4);
 
 // Playwright's screenshots are 8-bit, non-interlaced PNG (RGB or RGBA): enough to decode here.
 function decodePng(buf) {
@@ -85,8 +90,33 @@ try {
     await page.waitForTimeout(200);
     await page.waitForFunction(allLoaded, null, {timeout: 30000});
   }
-  // Every toggle on and off again.
+  // Every toggle on and off again; sparse overlays compared on and off.
   const toggles = await page.evaluate(() => [...document.querySelectorAll('#toggles input')].map(e => e.id));
+  const settle = async () => {
+    await page.waitForTimeout(300);
+    await page.waitForFunction(allLoaded, null, {timeout: 30000});
+    await page.waitForTimeout(300);
+  };
+  for (const id of sparse) {
+    if (!toggles.includes('toggle-' + id)) { problems.push(`no layer toggle ${id}`); continue; }
+    const on = await page.evaluate(i => document.getElementById(i).checked, 'toggle-' + id);
+    if (!on) await page.click('#toggle-' + id);
+    await settle();
+    const a = decodePng(await page.screenshot());
+    await page.click('#toggle-' + id);
+    await settle();
+    const b = decodePng(await page.screenshot());
+    let changed = 0;
+    for (let i = 0; i < a.width * a.height; ++i) {
+      const oa = i * a.channels, ob = i * b.channels;
+      if (Math.abs(a.pixels[oa] - b.pixels[ob]) + Math.abs(a.pixels[oa + 1] - b.pixels[ob + 1]) +
+          Math.abs(a.pixels[oa + 2] - b.pixels[ob + 2]) > 12) ++changed;
+    }
+    const share = changed / (a.width * a.height);
+    console.log(`layer ${id}: ${(100 * share).toFixed(2)}% of the view changes with it`);
+    if (share > 0.25) problems.push(`layer ${id} covers ${(100 * share).toFixed(1)}% of the view; expected a sparse overlay`);
+    if (on) await page.click('#toggle-' + id);
+  }
   for (const id of toggles) {
     await page.click('#' + id);
     await page.waitForTimeout(100);

@@ -6,14 +6,7 @@
 # packages are missing; tools/quickstart.sh installs both.
 set -euo pipefail
 soffit="$1" oiiotool="$2" node="$3"
-here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
-chromium="${SOFFIT_CHROMIUM:-/usr/bin/chromium}"
-if [ ! -x "$chromium" ] || [ ! -d "$root/node_modules/playwright-core" ] ||
-   [ ! -d "$root/node_modules/openseadragon" ]; then
-  echo "skipped: needs $chromium and npm packages (run tools/quickstart.sh test)"
-  exit 77
-fi
+source "$(dirname "$0")/require_browser.sh"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 "$oiiotool" --pattern fill:topleft=0.9,0.2,0.1:topright=0.1,0.8,0.2:bottomleft=0.2,0.3,0.9:bottomright=0.9,0.9,0.9 3001x1703 3 \

@@ -5,6 +5,9 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 namespace soffit::testing {
@@ -34,6 +37,15 @@ inline CliResult RunSoffit(const std::string& args) {
     std::remove(err_file.c_str());
   }
   return r;
+}
+
+// A path quoted for the shell RunSoffit passes `args` through.
+inline std::string Quoted(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
+
+// A whole file's bytes ("" when it cannot be read), for byte-identity checks.
+inline std::string FileBytes(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 }  // namespace soffit::testing

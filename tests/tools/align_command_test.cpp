@@ -18,11 +18,10 @@ namespace soffit {
 namespace {
 
 namespace fs = std::filesystem;
+using soffit::testing::Quoted;
 using soffit::testing::RunSoffit;
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
-
-std::string Quoted(const fs::path& p) { return "'" + p.string() + "'"; }
 
 class AlignCommandTest : public ::testing::Test {
  protected:

@@ -104,7 +104,7 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
     return false;
   };
   int resolvable = 0;
-  for (const CrackPolyline& line : c.scene.surface->cracks().polylines()) {
+  for (const SynthCrackPolyline& line : c.scene.surface->cracks().polylines()) {
     double inside = 0, found = 0, width = 0, contrast = 0, run = 0, longest_miss = 0;
     Eigen::Vector2d miss_at(0, 0);
     for (size_t i = 1; i < line.uv.size(); ++i) {

@@ -24,12 +24,11 @@ namespace soffit {
 namespace {
 
 namespace fs = std::filesystem;
+using soffit::testing::Quoted;
 using soffit::testing::RunSoffit;
 using ::testing::HasSubstr;
 using ::testing::MatchesRegex;
 using Json = nlohmann::json;
-
-std::string Quoted(const fs::path& p) { return "'" + p.string() + "'"; }
 
 std::vector<std::vector<std::string>> ReadCsv(const fs::path& p) {
   std::ifstream in(p);

@@ -311,7 +311,7 @@ TEST_F(SynthTest, CracksAreVisibleInTheImagesAndInTheTruthMask) {
   double best_width = 0;
   int best_image = -1;
   Eigen::Vector2d best_pixel, best_uv;
-  for (const CrackPolyline& line : surface.cracks().polylines()) {
+  for (const SynthCrackPolyline& line : surface.cracks().polylines()) {
     for (size_t k = 0; k < line.uv.size(); ++k) {
       if (line.width_m[k] <= best_width || line.contrast[k] < 0.4) continue;
       for (const SynthImageTruth& t : truth->images) {
@@ -372,7 +372,7 @@ TEST_F(SynthTest, CoverageIsAnAreaAverage) {
   auto scene = BuildSynthScene(Tiny());
   ASSERT_TRUE(scene.ok());
   const SynthSurface& s = *scene->surface;
-  const CrackPolyline& line = s.cracks().polylines()[0];
+  const SynthCrackPolyline& line = s.cracks().polylines()[0];
   int compared = 0;
   for (size_t k = 0; k < line.uv.size(); k += 37) {
     const double coarse = 0.002, fine = coarse / 16;

@@ -88,7 +88,7 @@ Result<SynthPatch> RenderSynthPatch(const SynthPatchOptions& o, int index) {
   const double pick = rng.Uniform();
   if (!lines.empty() && pick < o.on_crack) {
     for (int attempt = 0; attempt < 20; ++attempt) {
-      const CrackPolyline& line = lines[rng.Index(static_cast<int>(lines.size()))];
+      const SynthCrackPolyline& line = lines[rng.Index(static_cast<int>(lines.size()))];
       const Eigen::Vector2d c =
           canvas.CanvasFromUv(line.uv[rng.Index(static_cast<int>(line.uv.size()))]);
       if (c.x() >= 0 && c.y() >= 0 && c.x() < canvas.width && c.y() < canvas.height) {

@@ -33,6 +33,15 @@ std::string Fingerprint::hex() const {
   return buf;
 }
 
+Fingerprint& Fingerprint::AddFile(const fs::path& path) {
+  std::error_code ec;
+  Add(path.string());
+  const auto size = fs::file_size(path, ec);
+  Add(ec ? uint64_t{0} : static_cast<uint64_t>(size));
+  const auto mtime = fs::last_write_time(path, ec);
+  return Add(ec ? uint64_t{0} : static_cast<uint64_t>(mtime.time_since_epoch().count()));
+}
+
 uint64_t SurveyFingerprint(const Survey& survey) {
   Fingerprint f;
   std::error_code ec;
@@ -43,12 +52,7 @@ uint64_t SurveyFingerprint(const Survey& survey) {
     f.Add(survey.manifest.string());
   }
   for (const SurveyImage& im : survey.images) {
-    f.Add(im.file.string());
-    const auto size = fs::file_size(im.file, ec);
-    f.Add(ec ? uint64_t{0} : static_cast<uint64_t>(size));
-    const auto mtime = fs::last_write_time(im.file, ec);
-    f.Add(ec ? uint64_t{0} : static_cast<uint64_t>(mtime.time_since_epoch().count()));
-    f.Add(static_cast<uint64_t>(im.strip)).Add(static_cast<uint64_t>(im.order));
+    f.AddFile(im.file).Add(static_cast<uint64_t>(im.strip)).Add(static_cast<uint64_t>(im.order));
   }
   return f.value();
 }

@@ -28,6 +28,8 @@ class Fingerprint {
  public:
   Fingerprint& Add(const std::string& bytes);
   Fingerprint& Add(uint64_t value);
+  // A file as its path, size and modification time (0 for what cannot be read).
+  Fingerprint& AddFile(const std::filesystem::path& path);
   uint64_t value() const { return hash_; }
   std::string hex() const;
 

@@ -150,7 +150,16 @@ nlohmann::json ReportJson(const RunReport& r) {
     if (im.placed) ++placed;
     else left_out.push_back({{"index", im.index}, {"path", im.path}, {"reason", im.reason}});
   }
-  j["images"] = {{"total", a.images.size()}, {"placed", placed}, {"left_out", left_out}};
+  // Bad files never reach the alignment; they are listed first, with no index.
+  nlohmann::json skipped = nlohmann::json::array();
+  for (const SkippedImage& s : r.skipped) {
+    skipped.push_back({{"path", s.path}, {"reason", "bad image file, skipped: " + s.reason}});
+  }
+  left_out.insert(left_out.begin(), skipped.begin(), skipped.end());
+  j["images"] = {{"total", a.images.size() + r.skipped.size()},
+                 {"placed", placed},
+                 {"skipped", r.skipped.size()},
+                 {"left_out", left_out}};
   std::map<std::string, PairStats> by_kind;
   std::vector<double> rms;
   for (const PairResidual& p : a.pairs) {

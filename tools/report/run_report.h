@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/align/alignment.h"
+#include "io/image_check.h"
 #include "io/status.h"
 #include "io/survey.h"
 #include "tools/evaluate/registration_error.h"
@@ -41,6 +42,7 @@ struct RunReport {
   const Alignment* alignment = nullptr;  // required
   std::optional<RegistrationReport> truth;  // when the survey has a synthetic truth
   nlohmann::json cracks = nullptr;          // crack statistics, when cracks ran
+  std::vector<SkippedImage> skipped;        // bad images left out under --on-bad-image=skip
   std::vector<std::pair<std::string, std::string>> outputs;  // (what, path relative to OUTDIR)
 };
 

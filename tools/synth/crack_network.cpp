@@ -42,13 +42,13 @@ std::vector<Eigen::Vector2d> Walk(SynthRandom& rng, Eigen::Vector2d p, double he
 struct Generator {
   SynthRandom rng;
   int network;
-  std::vector<CrackPolyline>* out;
+  std::vector<SynthCrackPolyline>* out;
 
   // Fills widths and contrasts along `pts`: a taper (both ends for a main crack, towards the
   // tip for a branch) times a slowly varying factor, so width changes along the crack.
   int Add(std::vector<Eigen::Vector2d> pts, int parent, double width0, double contrast0,
           bool two_ended) {
-    CrackPolyline line;
+    SynthCrackPolyline line;
     line.network = network;
     line.parent = parent;
     const size_t n = pts.size();
@@ -73,7 +73,7 @@ struct Generator {
     const size_t n = (*out)[index].uv.size();
     for (size_t i = n / 10; i + n / 10 < n && i + 1 < n; ++i) {
       if (!rng.Chance(kStepM / spacing_m)) continue;
-      const CrackPolyline& parent = (*out)[index];
+      const SynthCrackPolyline& parent = (*out)[index];
       const Eigen::Vector2d dir = parent.uv[i + 1] - parent.uv[i];
       const double side = rng.Chance(0.5) ? 1.0 : -1.0;
       const double heading = std::atan2(dir.y(), dir.x()) + side * DegToRad(rng.Uniform(25, 70));
@@ -126,7 +126,7 @@ int64_t CrackNetwork::vertex_count() const {
 void CrackNetwork::BuildIndex() {
   std::vector<std::pair<uint64_t, uint32_t>> entries;
   int64_t x0 = INT64_MAX, y0 = INT64_MAX, x1 = INT64_MIN, y1 = INT64_MIN;
-  for (const CrackPolyline& line : polylines_) {
+  for (const SynthCrackPolyline& line : polylines_) {
     for (size_t i = 0; i + 1 < line.uv.size(); ++i) {
       const Eigen::Vector2d a = line.uv[i], b = line.uv[i + 1];
       Segment s;

@@ -21,7 +21,7 @@
 
 namespace soffit {
 
-struct CrackPolyline {
+struct SynthCrackPolyline {
   int network = 0;  // the network (main crack and its branches) this polyline belongs to
   int parent = -1;  // index of the polyline it branches from; -1 for a main crack
   std::vector<Eigen::Vector2d> uv;  // vertices on the plane, metres
@@ -52,7 +52,7 @@ class CrackNetwork {
     return Sample(u, v, footprint_m).coverage;
   }
 
-  const std::vector<CrackPolyline>& polylines() const { return polylines_; }
+  const std::vector<SynthCrackPolyline>& polylines() const { return polylines_; }
   int network_count() const { return network_count_; }
   int64_t vertex_count() const;
 
@@ -67,7 +67,7 @@ class CrackNetwork {
                   CrackSample* best) const;
   bool CellMaybeOccupied(int64_t cx, int64_t cy) const;
 
-  std::vector<CrackPolyline> polylines_;
+  std::vector<SynthCrackPolyline> polylines_;
   int network_count_ = 0;
   std::vector<Segment> segments_;
   // Cell -> [begin, end) into cell_segments_. Cells are kCellM square.

@@ -73,7 +73,7 @@ bool ReadPose(const json& j, Pose* p) {
 Eigen::Vector2d CrackCentroid(const CrackNetwork& cracks) {
   Eigen::Vector2d sum = Eigen::Vector2d::Zero();
   int64_t n = 0;
-  for (const CrackPolyline& p : cracks.polylines()) {
+  for (const SynthCrackPolyline& p : cracks.polylines()) {
     for (const Eigen::Vector2d& q : p.uv) sum += q;
     n += static_cast<int64_t>(p.uv.size());
   }
@@ -171,7 +171,7 @@ Status WriteSynthTruth(const SynthScene& scene, const std::filesystem::path& tru
   json jcracks = json::array();
   const auto& polylines = surface.cracks().polylines();
   for (size_t k = 0; k < polylines.size(); ++k) {
-    const CrackPolyline& p = polylines[k];
+    const SynthCrackPolyline& p = polylines[k];
     json uv = json::array(), px = json::array(), w = json::array(), wpx = json::array(),
          contrast = json::array();
     for (size_t i = 0; i < p.uv.size(); ++i) {

@@ -54,6 +54,9 @@ function dzi(l) {
 const viewer = OpenSeadragon({
   id: 'viewer', prefixUrl: 'openseadragon/images/', showNavigator: true,
   crossOriginPolicy: false, maxZoomPixelRatio: 4,
+  // The WebGL drawer blends as if textures were premultiplied; overlay tiles (the crack mask,
+  // the heatmap) are straight alpha, so their transparent pixels would add their colour.
+  drawerOptions: {webgl: {unpackWithPremultipliedAlpha: true}},
   tileSources: soffit.layers.map(l => ({tileSource: dzi(l), opacity: l.visible ? l.opacity : 0}))
 });
 window.viewer = viewer;
