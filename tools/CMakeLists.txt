@@ -1,7 +1,9 @@
 # tools: the `soffit` command line and the synthetic survey generator.
+# zstd compresses the render's tile journal (tools/render/tile_journal.h).
+find_package(zstd REQUIRED CONFIG)
 soffit_library(soffit_tools
   PUBLIC_DEPS soffit_engine
-  PRIVATE_DEPS CLI11::CLI11 TBB::tbb OpenImageIO::OpenImageIO)
+  PRIVATE_DEPS CLI11::CLI11 TBB::tbb OpenImageIO::OpenImageIO zstd::libzstd_shared)
 
 add_executable(soffit main.cpp)
 target_compile_options(soffit PRIVATE ${SOFFIT_WARNINGS})

@@ -69,7 +69,9 @@ void CheckDiskSpace(const fs::path& dir, const Alignment& a, const OutputOptions
   int formats = 0;
   if (out.formats.find("tiff") != std::string::npos) ++formats;
   if (out.formats.find("dzi") != std::string::npos) ++formats;
-  const double need = pixels * per_pixel * 4.0 / 3.0 * std::max(1, formats);
+  // Plus the render's tile journal (tools/render/tile_journal.h): level 0 losslessly
+  // compressed, about 2 bytes per pixel, until the render completes.
+  const double need = pixels * per_pixel * 4.0 / 3.0 * std::max(1, formats) + pixels * 2.0;
   std::error_code ec;
   const fs::space_info space = fs::space(dir, ec);
   if (!ec && static_cast<double>(space.available) < need) {
@@ -213,9 +215,16 @@ void RunMosaic(const MosaicArgs& args_in) {
     ro.out = args.out;
     ro.threads = args.job.threads;
     ro.memory_budget = budget;
+    // A render killed midway resumes from its journal (deleted when the render completes).
+    ro.journal = dir / "mosaic.render-journal";
+    ro.journal_fingerprint = render_fp;
     ThrowIfError(checkpoints.Invalidate("render"));
     const RenderJobReport r = ValueOrThrow(RunRenderJob(survey, alignment, ro));
     ThrowIfError(checkpoints.MarkComplete("render", render_fp, render_outputs));
+    if (r.tiles_resumed > 0) {
+      std::fprintf(stderr, "mosaic: render resumed %lld of %lld tiles from the journal\n",
+                   static_cast<long long>(r.tiles_resumed), static_cast<long long>(r.tiles));
+    }
   }
   stages.push_back({"render", Since(t), PeakRssBytes(), reused,
                     std::to_string(alignment.canvas.width) + " x " +

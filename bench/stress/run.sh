@@ -41,7 +41,8 @@ RESULTS="$WORK/results.tsv"
 [ -f "$RESULTS" ] || printf 'scale\tcanvas_mpx\tpeak_rss_mib\twall_s\tstages\trender_mpx_per_s\n' > "$RESULTS"
 
 for scale in $SCALES; do
-  survey="$WORK/survey_x$scale"
+  # Resolved, so a survey linked in from elsewhere keeps the image paths its store was keyed by.
+  survey="$(readlink -f "$WORK/survey_x$scale")"
   if [ ! -f "$survey/survey.json" ]; then
     # The large preset has 4 strips of 130 instants; 4x the area is 8 strips of 260.
     case "$scale" in

@@ -3,7 +3,8 @@
 // an unwritable output folder: each is one clear line naming the file and field, a non-zero
 // exit and no output under a final name. Under --on-bad-image=skip the bad image files are left
 // out, the mosaic completes, and the report lists them. A kill -9 during rendering followed by
-// a rerun gives the same bytes as a run that was never interrupted.
+// a rerun resumes from the render's tile journal and gives the same bytes as a run that was
+// never interrupted.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -135,7 +136,8 @@ TEST_F(MosaicFaultsTest, SkipBadImagesCompletesAndListsThem) {
 
 // kill -9 while the render runs, then the same command again: the rerun reuses the alignment,
 // redoes the render, and its outputs (mosaic and crack layers) are byte-identical to an
-// uninterrupted run's. Nothing half-written is left under a final name after the kill.
+// uninterrupted run's, and the tiles journalled before the kill are not rendered again.
+// Nothing half-written is left under a final name after the kill.
 TEST_F(MosaicFaultsTest, KillDuringRenderThenResumeIsIdentical) {
   const std::string args = " --memory 512MiB --compression deflate --format tiff,dzi";
   const std::string survey = Save();
@@ -161,9 +163,10 @@ TEST_F(MosaicFaultsTest, KillDuringRenderThenResumeIsIdentical) {
     }
     const std::string progress = FileBytes(log);
     if (progress.find("mosaic: render done") != std::string::npos) break;  // too late
-    // The exposure solve is the render stage's first step, and the first line it prints.
-    if (progress.find("exposure: ") != std::string::npos ||
-        progress.find("render: ") != std::string::npos) {
+    // Killed once the render has journalled some tiles, so the rerun has something to resume.
+    std::error_code ec;
+    const auto journalled = fs::file_size(dir_ / "killed" / "mosaic.render-journal", ec);
+    if (!ec && journalled > 64 * 1024) {
       ::kill(pid, SIGKILL);
       killed_in_render = true;
       break;
@@ -181,6 +184,8 @@ TEST_F(MosaicFaultsTest, KillDuringRenderThenResumeIsIdentical) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.err, HasSubstr("align reused"));
   EXPECT_THAT(r.err, HasSubstr("render done"));
+  EXPECT_THAT(r.err, HasSubstr("tiles from the journal"));
+  EXPECT_FALSE(fs::exists(dir_ / "killed" / "mosaic.render-journal"));  // removed when done
   for (const char* f : {"mosaic.tif", "mosaic.dzi", "mosaic_files/0/0_0.jpeg",
                         "cracks/cracks_mask.tif", "cracks/crack_density.tif",
                         "cracks/crack_stats.csv"}) {

@@ -23,6 +23,8 @@
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
 #include "tools/command_util.h"
+#include "tools/mosaic/checkpoint.h"
+#include "tools/render/tile_journal.h"
 
 namespace soffit {
 namespace {
@@ -119,7 +121,11 @@ std::string RenderJobReport::ToJson() const {
            {"tile_size", tile_size},
            {"threads", threads},
            {"tokens", tokens},
-           {"tiles", {{"total", tiles}, {"rendered", tiles_rendered}, {"empty", tiles_empty}}},
+           {"tiles",
+            {{"total", tiles},
+             {"rendered", tiles_rendered},
+             {"empty", tiles_empty},
+             {"resumed", tiles_resumed}}},
            {"max_layers", max_layers},
            {"blender", blender},
            {"bands", bands},
@@ -152,6 +158,19 @@ std::string RenderJobReport::ToJson() const {
            {"outputs", outputs}};
   return doc.dump(1) + "\n";
 }
+
+namespace {
+
+// The stored photometric model's bytes: the tiles depend on it, so the journal's fingerprint
+// does. Estimated or reused, the file is the same (it is written once, then only read).
+std::string SavedPhotometricText(const std::filesystem::path& base) {
+  std::filesystem::path pfile = base;
+  pfile += ".photometric.json";
+  Result<std::string> text = ReadSmallFile(pfile);
+  return text.ok() ? *text : std::string("none");
+}
+
+}  // namespace
 
 Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alignment,
                                      const RenderJobOptions& o) {
@@ -329,8 +348,26 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
       TileRenderer::Scratch scratch;
       std::vector<uint8_t> rgba;
     };
+    // The journal: opened once the photometric model is settled, since tiles depend on it.
+    std::unique_ptr<TileJournal> journal;
+    if (!o.journal.empty()) {
+      const uint64_t fp = Fingerprint()
+                              .Add(o.journal_fingerprint)
+                              .Add(static_cast<uint64_t>(ts))
+                              .Add(static_cast<uint64_t>(canvas.width))
+                              .Add(static_cast<uint64_t>(canvas.height))
+                              .Add(report.photometric == "off" ? std::string("off")
+                                                               : SavedPhotometricText(base))
+                              .Add(static_cast<uint64_t>(report.bands))
+                              .Add(report.interpolation)
+                              .Add(static_cast<uint64_t>(o.mip_prefilter))
+                              .value();
+      Result<std::unique_ptr<TileJournal>> j = TileJournal::Open(o.journal, fp);
+      if (!j.ok()) return j.status();
+      journal = std::move(j).value();
+    }
     tbb::enumerable_thread_specific<ThreadState> states;
-    std::atomic<int64_t> rendered{0}, empty{0}, image_cache_peak{0};
+    std::atomic<int64_t> rendered{0}, empty{0}, resumed{0}, image_cache_peak{0};
     int64_t next = 0;
     tbb::parallel_pipeline(
         static_cast<size_t>(tokens),
@@ -351,12 +388,20 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                                    std::min<int64_t>(ts, canvas.height - ty * ts)};
               ThreadState& st = states.local();
               st.rgba.resize(static_cast<size_t>(tile.pixel_count() * 4));
-              TileRenderStats stats;
-              ThrowIfError(renderer.RenderRgba8(tile, &st.scratch, st.rgba.data(), 0, &stats));
-              if (stats.layers > 0) {
-                rendered.fetch_add(1, std::memory_order_relaxed);
+              if (journal != nullptr && journal->Get(i, st.rgba.data(), st.rgba.size())) {
+                resumed.fetch_add(1, std::memory_order_relaxed);
               } else {
-                empty.fetch_add(1, std::memory_order_relaxed);
+                TileRenderStats stats;
+                ThrowIfError(renderer.RenderRgba8(tile, &st.scratch, st.rgba.data(), 0, &stats));
+                if (stats.layers > 0) {
+                  rendered.fetch_add(1, std::memory_order_relaxed);
+                  // Empty tiles cost nothing to redo; only rendered ones are journalled.
+                  if (journal != nullptr) {
+                    ThrowIfError(journal->Put(i, st.rgba.data(), st.rgba.size()));
+                  }
+                } else {
+                  empty.fetch_add(1, std::memory_order_relaxed);
+                }
               }
               UpdateMax(&image_cache_peak, reader.cache_bytes_used());
               ThrowIfError(builder->AddTile(tx, ty, st.rgba.data()));
@@ -364,6 +409,8 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
             }));
     ThrowIfError(builder->Finish());
     progress.Finish();
+    if (journal != nullptr) SOFFIT_RETURN_IF_ERROR(journal->Remove());
+    report.tiles_resumed = resumed.load();
     report.tiles_rendered = rendered.load();
     report.tiles_empty = empty.load();
     report.image_cache_peak = image_cache_peak.load();

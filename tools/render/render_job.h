@@ -51,6 +51,12 @@ struct RenderJobOptions {
   std::string photometric = "auto";  // auto (reuse when it matches), estimate, off
   PhotometricOptions photometric_options;
   bool write_report = true;  // BASE.render.json
+  // Non-empty: finished tiles are journalled there (tools/render/tile_journal.h), and a
+  // journal left by a killed run with the same fingerprint is resumed from. The job adds the
+  // tile size, canvas and photometric model to `journal_fingerprint`, which the caller sets
+  // from everything else the tiles depend on (the alignment, the survey's images).
+  std::filesystem::path journal;
+  uint64_t journal_fingerprint = 0;
 };
 
 // How the budget is divided (on top of MemoryPlan's fixed overhead and writer scratch).
@@ -66,6 +72,7 @@ struct RenderJobReport {
   int threads = 0;
   int tokens = 0;
   int64_t tiles = 0, tiles_rendered = 0, tiles_empty = 0;
+  int64_t tiles_resumed = 0;  // taken from the journal of an interrupted run
   int max_layers = 0;  // images blended into one tile, at most
   std::string blender;
   int bands = 0;
