@@ -5,7 +5,10 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -32,7 +35,8 @@ struct CrackTrainArgs {
   std::string classifier = "rf";
   std::string cv_classifiers = "rf,boost,svm";
   std::string features = "strum9";
-  int block_size = 15;
+  std::string block_size = "15";  // pixels, or "7.5mm" with --mm-per-pixel
+  double mm_per_pixel = 0;
   int folds = 10;
   std::string exclude_fold;
   double negative_ratio = 1.0;
@@ -54,6 +58,38 @@ std::vector<ClassifierKind> ParseKinds(const std::string& list) {
     kinds.push_back(ValueOrThrow(ParseClassifierKind(item)));
   }
   return kinds;
+}
+
+// --block-size: "15" or "15px" in pixels, or "7.5mm" in millimetres at --mm-per-pixel (the
+// training images' ground sample distance), rounded to the nearest odd pixel count so the
+// block has a centre pixel, as the paper's 15 x 15 does.
+int BlockSizePixels(const std::string& text, double mm_per_pixel) {
+  auto fail = [&](const std::string& why) {
+    return StatusError(Status::Invalid("--block-size: \"" + text + "\" " + why));
+  };
+  std::string number = text;
+  bool mm = false;
+  if (number.size() > 2 && number.compare(number.size() - 2, 2, "mm") == 0) {
+    mm = true;
+    number.resize(number.size() - 2);
+  } else if (number.size() > 2 && number.compare(number.size() - 2, 2, "px") == 0) {
+    number.resize(number.size() - 2);
+  }
+  char* end = nullptr;
+  const double v = std::strtod(number.c_str(), &end);
+  if (number.empty() || end != number.c_str() + number.size() || !(v > 0)) {
+    throw fail("is not a positive size (pixels, or millimetres as e.g. 7.5mm)");
+  }
+  if (!mm) {
+    if (v != std::floor(v)) throw fail("is not a whole number of pixels");
+    return static_cast<int>(v);
+  }
+  if (!(mm_per_pixel > 0)) {
+    throw fail("is in millimetres: give the training images' ground sample distance with "
+               "--mm-per-pixel");
+  }
+  const int px = 2 * static_cast<int>(std::lround((v / mm_per_pixel - 1) / 2)) + 1;
+  return std::max(px, 1);
 }
 
 std::string Percent(double v) {
@@ -85,7 +121,8 @@ void RunCrackTrain(const CrackTrainArgs& a) {
   const std::vector<ClassifierKind> cv_kinds = ParseKinds(a.cv_classifiers);
 
   CrackSampleOptions sopts;
-  sopts.features.block_size = a.block_size;
+  const int block_size = BlockSizePixels(a.block_size, a.mm_per_pixel);
+  sopts.features.block_size = block_size;
   ThrowIfError(sopts.features.Check());
 
   const auto start = std::chrono::steady_clock::now();
@@ -119,7 +156,7 @@ void RunCrackTrain(const CrackTrainArgs& a) {
                       {"ambiguous", data.label_counts[2]}};
   report["samples"] = {{"total", balanced.size()}, {"crack", balanced.positives()}};
   report["features"] = FeatureSetName(copts.features);
-  report["block_size"] = a.block_size;
+  report["block_size"] = block_size;
   if (!a.json) {
     std::printf("crack-train  %s\n", source.c_str());
     std::printf("blocks       %lld crack, %lld background, %lld ambiguous (left out)\n",
@@ -128,7 +165,7 @@ void RunCrackTrain(const CrackTrainArgs& a) {
                 static_cast<long long>(data.label_counts[2]));
     std::printf("samples      %zu balanced (%zu crack), features %s, block %d px\n",
                 balanced.size(), balanced.positives(), FeatureSetName(copts.features),
-                a.block_size);
+                block_size);
   }
 
   if (a.folds >= 2 && !cv_kinds.empty()) {
@@ -155,7 +192,7 @@ void RunCrackTrain(const CrackTrainArgs& a) {
 
   if (!a.output.empty()) {
     CrackModelInfo info;
-    info.block_size = a.block_size;
+    info.block_size = block_size;
     info.percentile = sopts.features.percentile;
     info.provenance = source + "; trained by: " + a.command_line;
     std::unique_ptr<CrackClassifier> model =
@@ -204,7 +241,11 @@ void AddCrackTrainCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_option("--features", a->features, "strum9 (the paper's 9x1 vector) or all10")
       ->capture_default_str();
-  cmd->add_option("--block-size", a->block_size, "Block size, pixels")->capture_default_str();
+  cmd->add_option("--block-size", a->block_size,
+                  "Block side: pixels (15, 15px) or millimetres (7.5mm, needs --mm-per-pixel)")
+      ->capture_default_str();
+  cmd->add_option("--mm-per-pixel", a->mm_per_pixel,
+                  "Ground sample distance of the training images, for --block-size in mm");
   cmd->add_option("--folds", a->folds, "Cross-validation folds (0: none)")->capture_default_str();
   cmd->add_option("--exclude-fold", a->exclude_fold,
                   "i/N: leave out the images of fold i of N (name order), for a held-out test");

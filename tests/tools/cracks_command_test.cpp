@@ -196,6 +196,22 @@ TEST(CrackTrainEvalCommandTest, BadInputIsOneLineAndExitCodeTwo) {
                                 (fs::path(::testing::TempDir()) / "x").string());
   EXPECT_EQ(no_gsd.exit_code, 2);
   EXPECT_NE(no_gsd.err.find("--mm-per-pixel"), std::string::npos) << no_gsd.err;
+  const auto mm_without_gsd = RunSoffit("crack-train --synth 4 --block-size 7.5mm -o x.yml");
+  EXPECT_EQ(mm_without_gsd.exit_code, 2);
+  EXPECT_NE(mm_without_gsd.err.find("--mm-per-pixel"), std::string::npos) << mm_without_gsd.err;
+  const auto bad_size = RunSoffit("crack-train --synth 4 --block-size 15.5 -o x.yml");
+  EXPECT_EQ(bad_size.exit_code, 2);
+  EXPECT_NE(bad_size.err.find("--block-size"), std::string::npos) << bad_size.err;
+}
+
+// The block size in millimetres becomes the nearest odd pixel count at the given GSD.
+TEST(CrackTrainEvalCommandTest, BlockSizeInMillimetres) {
+  const fs::path model = fs::path(::testing::TempDir()) / "crack_block_mm.yml";
+  const auto r = RunSoffit("-q crack-train --synth 4 --seed 3 --folds 0 --trees 4 --block-size "
+                           "10mm --mm-per-pixel 0.5 -o " + model.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["block_size"], 21);
+  fs::remove(model);
 }
 
 }  // namespace
