@@ -55,12 +55,14 @@ struct AlignOptions {
   int max_iterations = 100;  // per solve
   int threads = 0;           // 0: every core
 
-  // Pose-less input (homographies): weight of the distortion term (Eq. 6's alpha), in
-  // canvas pixels squared per unit of the term.
-  double distortion_alpha = 1e5;
-  // Weight of the shape term (cost_functions.h HomographyShapeCost): shear, aspect and
-  // perspective, which no frame of a camera moving along a flat surface has. 0 = off.
-  double shape_beta = 1e8;
+  // Pose-less input (homographies): the prior on each frame's canvas_from_image, taken about
+  // the image centre (cost_functions.h HomographyFramePriorCost). A pinhole camera nearly
+  // square-on to a plane makes it a similarity there up to second order in its tilt, so shear
+  // and aspect get a tight sigma (dimensionless; a 1 degree tilt makes 1.5e-4); a tilted
+  // frame really has perspective, so that gets a loose one (the relative scale change it makes
+  // at the half diagonal; 0.05 is about 4 degrees of tilt at a 64 degree field of view).
+  double frame_shape_sigma = 1e-4;
+  double frame_perspective_sigma = 0.05;
 
   // From a comma-separated list such as "group,strip,plane,global" or "chain,global".
   // Errors name the option.

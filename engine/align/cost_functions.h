@@ -308,6 +308,8 @@ struct HomographyPointPairCost {
 //   [0..2] H e1 - scale e1 = (h00 - scale, h10, h20 * perspective_weight)
 //   [3..5] H e2 - scale e2 = (h01, h11 - scale, h21 * perspective_weight)
 // Parameter blocks: [0] the image's homography (8).
+// Taken about pixel (0, 0), it reads a tilted frame's perspective as shear and stretch, and
+// it pulls every frame to the same scale; the aligner uses HomographyFramePriorCost instead.
 struct HomographyDistortionCost {
   HomographyDistortionCost(double alpha, double scale, double perspective_weight)
       : weight_(std::sqrt(alpha)), scale_(scale), perspective_weight_(perspective_weight) {}
@@ -339,6 +341,8 @@ struct HomographyDistortionCost {
 // Unlike the distortion term it leaves each frame's scale and rotation free (a frame taken
 // from a little higher or turned a little is still a similarity), so it can be weighted far
 // more heavily without pulling true frames off the matches. Parameter blocks: [0] (8).
+// Like the distortion term it is taken about pixel (0, 0) and forbids the perspective that a
+// tilted camera does produce; the aligner uses HomographyFramePriorCost instead.
 struct HomographyShapeCost {
   HomographyShapeCost(double beta, double perspective_weight)
       : weight_(std::sqrt(beta)), perspective_weight_(perspective_weight) {}
@@ -360,6 +364,139 @@ struct HomographyShapeCost {
 
  private:
   double weight_, perspective_weight_;
+};
+
+namespace align_internal {
+// The local linear map of a homography at image point `c`: H maps c + d to about
+// H(c) + J d, with J = (A - t p^T) / w for the homography taken with its origin at c
+// (A its upper-left 2x2 block, t its translation, p its perspective row, w its (2,2) entry).
+// Also returns p / w, the perspective of the homography about c (per pixel).
+template <typename T>
+void CentredJacobian(const T* h, const Eigen::Vector2d& c, T jacobian[4], T perspective[2]) {
+  const T cx(c.x()), cy(c.y());
+  const T w = h[6] * cx + h[7] * cy + T(1);
+  const T tx = (h[0] * cx + h[1] * cy + h[2]) / w;
+  const T ty = (h[3] * cx + h[4] * cy + h[5]) / w;
+  perspective[0] = h[6] / w;
+  perspective[1] = h[7] / w;
+  jacobian[0] = h[0] / w - tx * perspective[0];  // d canvas x / d image x
+  jacobian[1] = h[1] / w - tx * perspective[1];  // d canvas x / d image y
+  jacobian[2] = h[3] / w - ty * perspective[0];  // d canvas y / d image x
+  jacobian[3] = h[4] / w - ty * perspective[1];  // d canvas y / d image y
+}
+}  // namespace align_internal
+
+// What a pinhole camera looking nearly square-on at a plane allows its canvas_from_image
+// homography, taken about the image centre `centre` (where the optical axis meets the image):
+// a similarity there (any scale, any rotation: the camera's height and heading), up to
+// second order in the tilt, and a perspective of tilt / focal length. The shear and aspect
+// of the local map at the centre are therefore held tightly (`sigma_shape`, dimensionless;
+// a 2 degree tilt makes 6e-4), and the perspective only loosely (`sigma_perspective`, as the
+// relative scale change it makes at `radius` pixels from the centre, e.g. the half diagonal:
+// 0.05 is a tilt of about 4 degrees at a 64 degree field of view), since a tilted frame
+// really has it. Unlike the distortion and shape terms above, which are taken about pixel
+// (0, 0) and read a tilted frame's perspective as shear and stretch, this leaves every true
+// frame of such a camera nearly free; across the whole canvas it still fixes the projective
+// freedom that no match observes (the mean tilt), to zero.
+// Residual (4), in sigmas, J and p as CentredJacobian gives them:
+//   [0] (J00 - J11) / sigma_shape   [1] (J01 + J10) / sigma_shape
+//   [2] p0 * radius / sigma_perspective   [3] p1 * radius / sigma_perspective
+// Parameter blocks: [0] the image's homography (8).
+struct HomographyFramePriorCost {
+  HomographyFramePriorCost(const Eigen::Vector2d& centre, double radius, double sigma_shape,
+                           double sigma_perspective)
+      : centre_(centre),
+        shape_weight_(1.0 / sigma_shape),
+        perspective_weight_(radius / sigma_perspective) {}
+
+  template <typename T>
+  bool operator()(const T* h, T* residual) const {
+    T j[4], p[2];
+    align_internal::CentredJacobian(h, centre_, j, p);
+    residual[0] = T(shape_weight_) * (j[0] - j[3]);
+    residual[1] = T(shape_weight_) * (j[1] + j[2]);
+    residual[2] = T(perspective_weight_) * p[0];
+    residual[3] = T(perspective_weight_) * p[1];
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& centre, double radius,
+                                     double sigma_shape, double sigma_perspective) {
+    return new ceres::AutoDiffCostFunction<HomographyFramePriorCost, 4, 8>(
+        new HomographyFramePriorCost(centre, radius, sigma_shape, sigma_perspective));
+  }
+
+ private:
+  Eigen::Vector2d centre_;
+  double shape_weight_, perspective_weight_;
+};
+
+// The canvas's scale and rotation, pinned on one image (the reference): its local map at
+// `centre` is the identity, so the canvas is in that image's pixels and axes. Residual (4):
+// (J - I) / sigma, J row-major as CentredJacobian gives it. Parameter blocks: [0] (8).
+struct HomographyCentreIdentityCost {
+  HomographyCentreIdentityCost(const Eigen::Vector2d& centre, double sigma)
+      : centre_(centre), weight_(1.0 / sigma) {}
+
+  template <typename T>
+  bool operator()(const T* h, T* residual) const {
+    T j[4], p[2];
+    align_internal::CentredJacobian(h, centre_, j, p);
+    residual[0] = T(weight_) * (j[0] - T(1));
+    residual[1] = T(weight_) * j[1];
+    residual[2] = T(weight_) * j[2];
+    residual[3] = T(weight_) * (j[3] - T(1));
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& centre, double sigma) {
+    return new ceres::AutoDiffCostFunction<HomographyCentreIdentityCost, 4, 8>(
+        new HomographyCentreIdentityCost(centre, sigma));
+  }
+
+ private:
+  Eigen::Vector2d centre_;
+  double weight_;
+};
+
+// The same match, its residual divided by the homographies' mean local scale at the two
+// points (the square root of the determinant of each one's local linear map, CentredJacobian),
+// so that it is in image pixels, where the matcher's errors are. In canvas pixels, a solve
+// with noisy matches gains by shrinking the canvas away from the one frame whose scale is
+// held: the error is proportional to the canvas's scale, so every frame drifts smaller, by
+// 2.7% along a strip of 50 frames at 0.5 px of match noise (tests/engine/align). In image
+// pixels a scale change of the canvas costs nothing and nothing drives it.
+// Residual (2): (canvas point of A - canvas point of B) / mean local scale.
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8).
+struct HomographyImagePointPairCost {
+  HomographyImagePointPairCost(const Eigen::Vector2d& point_in_a,
+                               const Eigen::Vector2d& point_in_b)
+      : point_in_a_(point_in_a), point_in_b_(point_in_b) {}
+
+  template <typename T>
+  bool operator()(const T* h_a, const T* h_b, T* residual) const {
+    T pa[2], pb[2], ja[4], jb[4], unused[2];
+    align_internal::ApplyHomography8(h_a, point_in_a_, pa);
+    align_internal::ApplyHomography8(h_b, point_in_b_, pb);
+    align_internal::CentredJacobian(h_a, point_in_a_, ja, unused);
+    align_internal::CentredJacobian(h_b, point_in_b_, jb, unused);
+    using std::abs;
+    using std::sqrt;
+    const T scale = T(0.5) * (sqrt(abs(ja[0] * ja[3] - ja[1] * ja[2])) +
+                              sqrt(abs(jb[0] * jb[3] - jb[1] * jb[2])));
+    residual[0] = (pa[0] - pb[0]) / scale;
+    residual[1] = (pa[1] - pb[1]) / scale;
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& point_in_a,
+                                     const Eigen::Vector2d& point_in_b) {
+    return new ceres::AutoDiffCostFunction<HomographyImagePointPairCost, 2, 8, 8>(
+        new HomographyImagePointPairCost(point_in_a, point_in_b));
+  }
+
+ private:
+  Eigen::Vector2d point_in_a_, point_in_b_;
 };
 
 }  // namespace soffit

@@ -185,28 +185,31 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
               options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
               : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
                                                     : nullptr;
-          problem.AddResidualBlock(HomographyPointPairCost::Create(edge.pa[k], edge.pb[k]), loss,
+          problem.AddResidualBlock(HomographyImagePointPairCost::Create(edge.pa[k], edge.pb[k]), loss,
                                    &h[edge.a * 8], &h[edge.b * 8]);
           ++residuals;
         }
       }
+      // Each frame's prior leaves it what a nearly square-on pinhole gives (a similarity about
+      // its centre, a little perspective); together they fix the projective freedom of the
+      // canvas that no match observes. The reference frame's local map is the identity, which
+      // sets the canvas's scale and rotation, and its corner's translation the canvas's place.
       for (int i = 0; i < n; ++i) {
         if (!placed[i]) continue;
         const Camera& c = survey.cameras[survey.images[i].camera];
+        const Eigen::Vector2d centre(c.cx, c.cy);
+        const double radius = 0.5 * std::hypot(c.width, c.height);
         problem.AddResidualBlock(
-            HomographyDistortionCost::Create(options.distortion_alpha, 1.0,
-                                             std::max(c.width, c.height)),
+            HomographyFramePriorCost::Create(centre, radius, options.frame_shape_sigma,
+                                             options.frame_perspective_sigma),
             nullptr, &h[i * 8]);
-        if (options.shape_beta > 0) {
-          problem.AddResidualBlock(
-              HomographyShapeCost::Create(options.shape_beta, std::max(c.width, c.height)),
-              nullptr, &h[i * 8]);
+        ++residuals;
+        if (i == reference) {
+          problem.AddResidualBlock(HomographyCentreIdentityCost::Create(centre, 1e-6), nullptr,
+                                   &h[i * 8]);
+          ++residuals;
         }
-        residuals += options.shape_beta > 0 ? 2 : 1;
       }
-      // The gauge: the reference image's translation is held; rotation, scale and the
-      // projective terms of the whole canvas follow from every image's distortion term, so
-      // no single frame's tilt is imposed on the canvas.
       problem.SetManifold(&h[reference * 8], new ceres::SubsetManifold(8, {2, 5}));
       ceres::Solver::Options so;
       so.max_num_iterations = options.max_iterations;

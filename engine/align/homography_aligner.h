@@ -2,16 +2,21 @@
 //
 // The images are first placed by chaining pairwise homographies along a maximum spanning tree
 // of the match graph (most inliers first), from the reference image (the first image of the
-// reference strip, whose translation fixes the gauge). Then, when the global
-// level is selected, one sparse least-squares problem refines every homography against every
-// admitted match, with the crack-detection paper's distortion term (its Eqs. 4-6) keeping
-// each homography near a rigid, unit-scale rectangle so the chain cannot fan out, and a
-// stiffer shape term (no shear, equal axis scales, no perspective) that leaves each frame's
-// own scale and rotation to the matches. That term on
-// every image, not one fixed reference frame, sets the canvas's rotation, scale and
-// perspective, so no single frame's tilt is imposed on the whole canvas.
+// reference strip). Then, when the global level is selected, one sparse least-squares problem
+// refines every homography against every admitted match, with a prior on each frame
+// (cost_functions.h HomographyFramePriorCost): about its image centre, the homography of a
+// pinhole nearly square-on to a plane is a similarity up to second order in its tilt, with a
+// perspective of tilt / focal length. So shear and aspect there are held tightly
+// (frame_shape_sigma) and perspective loosely (frame_perspective_sigma), which leaves each
+// true frame nearly free while fixing what no match observes: the projective freedom of the
+// whole canvas (its mean tilt, shear and aspect). The reference image's local map at its
+// centre is held to the identity and its corner's place fixed, which set the canvas's scale,
+// rotation and origin. (The crack-detection paper's distortion term, Eqs. 4-6, which this
+// replaces, is taken about pixel (0, 0) and pulls every frame to unit scale and no
+// perspective; on the demo survey it bent the strips by several pixels: docs/alignment.md.)
 // The canvas is in the reference image's pixels; its plane is nominal (the survey's GSD only
-// names a pixel size), so the result is true up to a similarity.
+// names a pixel size), so the result is true up to a similarity, and, with the camera's
+// pixel aspect ratio unknown, up to a stretch of the canvas by that aspect.
 // Thread safety: reentrant.
 #pragma once
 

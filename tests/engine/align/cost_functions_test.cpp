@@ -4,6 +4,7 @@
 
 #include <memory>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -187,6 +188,30 @@ TEST(CostFunctionsTest, HomographyPointPairGradientsAndValue) {
   EXPECT_NEAR(r[1], 0, 1e-12);
 }
 
+TEST(CostFunctionsTest, HomographyImagePointPairGradientsAndValue) {
+  const Eigen::Vector2d pa(100, 200), pb(-50, 30);
+  std::unique_ptr<ceres::CostFunction> cost(HomographyImagePointPairCost::Create(pa, pb));
+  const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-4, -2e-4};
+  const double hb[8] = {0.98, -0.03, 150, 0.02, 1.02, 170, -1e-4, 3e-4};
+  ExpectGradientsMatch(*cost, {ha, hb});
+
+  // A mismatch of (3, 4) canvas pixels under unit-scale maps is 5 image pixels; the same
+  // mismatch on a canvas drawn at half the scale is still 5 image pixels, where the canvas
+  // residual would have halved.
+  const HomographyImagePointPairCost value(pa, pb);
+  double r[2];
+  const double ia[8] = {1, 0, 0, 0, 1, 0, 0, 0};
+  const double tb[8] = {1, 0, 153, 0, 1, 174, 0, 0};
+  ASSERT_TRUE(value(ia, tb, r));
+  EXPECT_NEAR(r[0], -3, 1e-12);
+  EXPECT_NEAR(r[1], -4, 1e-12);
+  const double half_a[8] = {0.5, 0, 0, 0, 0.5, 0, 0, 0};
+  const double half_b[8] = {0.5, 0, 76.5, 0, 0.5, 87, 0, 0};
+  ASSERT_TRUE(value(half_a, half_b, r));
+  EXPECT_NEAR(r[0], -3, 1e-12);
+  EXPECT_NEAR(r[1], -4, 1e-12);
+}
+
 TEST(CostFunctionsTest, HomographyDistortionGradientsAndValue) {
   std::unique_ptr<ceres::CostFunction> cost(HomographyDistortionCost::Create(100.0, 1.0, 3000));
   const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
@@ -218,6 +243,72 @@ TEST(CostFunctionsTest, HomographyShapeGradientsAndValue) {
   const double sheared[8] = {1, 0.01, 0, 0, 1, 0, 0, 0};
   ASSERT_TRUE(value(sheared, r));
   EXPECT_NEAR(r[1], 1.0, 1e-12);
+}
+
+// A homography (8-parameter block) that, about `centre`, is the similarity (scale, angle,
+// translation) followed by the perspective (px, py): what a tilted pinhole gives.
+std::vector<double> CentredHomography(const Eigen::Vector2d& centre, double scale, double angle,
+                                      const Eigen::Vector2d& translation, double px, double py) {
+  Eigen::Matrix3d g = Eigen::Matrix3d::Identity();
+  g.topLeftCorner<2, 2>() << scale * std::cos(angle), -scale * std::sin(angle),
+      scale * std::sin(angle), scale * std::cos(angle);
+  g.topRightCorner<2, 1>() = translation;
+  Eigen::Matrix3d perspective = Eigen::Matrix3d::Identity();
+  perspective(2, 0) = px;
+  perspective(2, 1) = py;
+  Eigen::Matrix3d to_centre = Eigen::Matrix3d::Identity();
+  to_centre.topRightCorner<2, 1>() = -centre;
+  Eigen::Matrix3d h = g * perspective * to_centre;
+  h /= h(2, 2);
+  return {h(0, 0), h(0, 1), h(0, 2), h(1, 0), h(1, 1), h(1, 2), h(2, 0), h(2, 1)};
+}
+
+TEST(CostFunctionsTest, HomographyFramePriorGradientsAndValue) {
+  const Eigen::Vector2d centre(1499.5, 999.5);
+  std::unique_ptr<ceres::CostFunction> cost(
+      HomographyFramePriorCost::Create(centre, 1802.6, 1e-4, 0.05));
+  const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  ExpectGradientsMatch(*cost, {h});
+
+  // A tilted frame far out on the canvas: similarity about the centre, then perspective.
+  // Its shear and aspect there are nil even though the homography about pixel (0, 0) has
+  // both; its perspective is charged as the relative scale change at the radius.
+  const HomographyFramePriorCost value(centre, 1802.6, 1e-4, 0.05);
+  const std::vector<double> tilted =
+      CentredHomography(centre, 1.013, 0.2, Eigen::Vector2d(12000, -800), 4e-6, -2e-6);
+  ASSERT_GT(std::abs(tilted[0] - tilted[4]), 1e-3);  // the old, uncentred reading: a stretch
+  double r[4];
+  ASSERT_TRUE(value(tilted.data(), r));
+  EXPECT_NEAR(r[0], 0, 1e-6);
+  EXPECT_NEAR(r[1], 0, 1e-6);
+  EXPECT_NEAR(r[2], 4e-6 * 1802.6 / 0.05, 1e-9);
+  EXPECT_NEAR(r[3], -2e-6 * 1802.6 / 0.05, 1e-9);
+
+  // A shear of 1e-4 about the centre costs one sigma.
+  const double sheared[8] = {1, 1e-4, 0, 0, 1, 0, 0, 0};
+  ASSERT_TRUE(value(sheared, r));
+  EXPECT_NEAR(r[1], 1.0, 1e-9);
+  EXPECT_NEAR(r[0], 0, 1e-12);
+}
+
+TEST(CostFunctionsTest, HomographyCentreIdentityGradientsAndValue) {
+  const Eigen::Vector2d centre(319.5, 239.5);
+  std::unique_ptr<ceres::CostFunction> cost(HomographyCentreIdentityCost::Create(centre, 1e-3));
+  const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  ExpectGradientsMatch(*cost, {h});
+
+  // Moved and tilted, but the identity at its centre: no cost. Scaled by 1.001: one sigma.
+  const HomographyCentreIdentityCost value(centre, 1e-3);
+  double r[4];
+  const std::vector<double> tilted =
+      CentredHomography(centre, 1.0, 0.0, Eigen::Vector2d(50, 20), 1e-5, 3e-6);
+  ASSERT_TRUE(value(tilted.data(), r));
+  for (double x : r) EXPECT_NEAR(x, 0, 1e-9);
+  const std::vector<double> scaled =
+      CentredHomography(centre, 1.001, 0.0, Eigen::Vector2d(50, 20), 0, 0);
+  ASSERT_TRUE(value(scaled.data(), r));
+  EXPECT_NEAR(r[0], 1.0, 1e-9);
+  EXPECT_NEAR(r[3], 1.0, 1e-9);
 }
 
 }  // namespace

@@ -316,5 +316,37 @@ TEST(SurveyAlignerTest, AlignsWithoutPoses) {
   EXPECT_LT(e.max, 8.0);
 }
 
+// Strips as long as the demo survey's (25 instants, 50 frames each), frames tilted as a real
+// rig's are (the synth's 0.3 degree wobble plus each camera's mounting), matches with 0.3 px
+// of noise. Two things must hold for the pose-less canvas to stay true: the prior that keeps
+// it in shape leaves each frame's true perspective alone (the paper's distortion term, taken
+// about pixel (0, 0), bent these strips to a median of 0.9 px, max 6 px, noise or not), and
+// the match residuals are in image pixels (in canvas pixels the noise shrinks the frames
+// along the strip, median 1.0 px, max 6 px; with both: 0.07 px, max 0.5 px).
+TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 25;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = p.k2 = 0;
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
+  }
+  const SurveyMatches matches = TruthMatches(f, 0.3, 3);
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  const AlignInput input{&poseless, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.median, 0.25);
+  EXPECT_LT(e.max, 1.5);
+}
+
 }  // namespace
 }  // namespace soffit
