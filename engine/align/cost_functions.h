@@ -469,8 +469,7 @@ struct HomographyCentreIdentityCost {
 // Residual (2): (canvas point of A - canvas point of B) / mean local scale.
 // Parameter blocks: [0] A's homography (8), [1] B's homography (8).
 struct HomographyImagePointPairCost {
-  HomographyImagePointPairCost(const Eigen::Vector2d& point_in_a,
-                               const Eigen::Vector2d& point_in_b)
+  HomographyImagePointPairCost(const Eigen::Vector2d& point_in_a, const Eigen::Vector2d& point_in_b)
       : point_in_a_(point_in_a), point_in_b_(point_in_b) {}
 
   template <typename T>

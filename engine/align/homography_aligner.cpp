@@ -185,8 +185,8 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
               options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
               : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
                                                     : nullptr;
-          problem.AddResidualBlock(HomographyImagePointPairCost::Create(edge.pa[k], edge.pb[k]), loss,
-                                   &h[edge.a * 8], &h[edge.b * 8]);
+          problem.AddResidualBlock(HomographyImagePointPairCost::Create(edge.pa[k], edge.pb[k]),
+                                   loss, &h[edge.a * 8], &h[edge.b * 8]);
           ++residuals;
         }
       }
