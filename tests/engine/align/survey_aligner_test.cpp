@@ -348,5 +348,41 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
   EXPECT_LT(e.max, 1.5);
 }
 
+// A return strip photographed with the camera turned half round (the rig fixed to a vehicle
+// that turned at the end of the span): its frames' homographies are rotated by 180 degrees.
+// The frame prior asks only for a similarity about the centre, so they align as the others
+// do (the paper's distortion term pulled every frame towards the reference's axes).
+TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 10;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = p.k2 = 0;
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    Eigen::Matrix3d canvas_from_image = f.scene.layout.TrueCanvasFromImage(static_cast<int>(i));
+    const Camera& c = f.survey.cameras[f.survey.images[i].camera];
+    if (f.survey.images[i].strip == 1) {
+      Eigen::Matrix3d turned;  // its own inverse: turned pixel <-> recorded pixel
+      turned << -1, 0, c.width - 1, 0, -1, c.height - 1, 0, 0, 1;
+      canvas_from_image = canvas_from_image * turned;
+    }
+    f.truth.push_back(canvas_from_image);
+  }
+  const SurveyMatches matches = TruthMatches(f, 0.3, 4);
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  const AlignInput input{&poseless, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.median, 0.25);
+  EXPECT_LT(e.max, 1.5);
+}
+
 }  // namespace
 }  // namespace soffit
