@@ -463,9 +463,10 @@ struct HomographyCentreIdentityCost {
 // points (the square root of the determinant of each one's local linear map, CentredJacobian),
 // so that it is in image pixels, where the matcher's errors are. In canvas pixels, a solve
 // with noisy matches gains by shrinking the canvas away from the one frame whose scale is
-// held: the error is proportional to the canvas's scale, so every frame drifts smaller, by
-// 2.7% along a strip of 50 frames at 0.5 px of match noise (tests/engine/align). In image
-// pixels a scale change of the canvas costs nothing and nothing drives it.
+// held: the error is proportional to the canvas's scale, so the frames drift smaller along
+// the strip (on two strips of 50 frames, the canvas came out 0.5% too small at 0.3 px of match
+// noise and 1.6% at 0.5 px; tests/engine/align). In image pixels a change of the canvas's
+// scale costs nothing and nothing drives it.
 // Residual (2): (canvas point of A - canvas point of B) / mean local scale.
 // Parameter blocks: [0] A's homography (8), [1] B's homography (8).
 struct HomographyImagePointPairCost {
