@@ -15,6 +15,7 @@
 #include "io/atomic_file.h"
 #include "io/jpeg_codec.h"
 #include "io/png_codec.h"
+#include "io/tile_grid_tracker.h"
 #include "io/tile_job_runner.h"
 #include "io/tile_pixels.h"
 
@@ -136,7 +137,7 @@ class DziWriter::Impl final : public TileJobHandler {
   }
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader);
-  Status RowsReady(int level, int64_t rows);
+  Status TileReady(int level, int64_t tx, int64_t ty);
   Status Finish();
 
   Status EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) override;
@@ -145,14 +146,11 @@ class DziWriter::Impl final : public TileJobHandler {
   }
 
   const std::filesystem::path& path() const { return path_; }
-  int64_t RowsConsumed(int level) const {
-    return begun_ && runner_ != nullptr ? runner_->rows_released(level) : 0;
-  }
+  int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
 
  private:
   struct LevelState {
     int pyramid_level = 0;
-    int64_t tile_rows_queued = 0;
     std::string folder;  // ".../NAME_files.tmp-*/LEVEL/"
   };
   struct Scratch {
@@ -170,8 +168,9 @@ class DziWriter::Impl final : public TileJobHandler {
   const LevelReader* reader_ = nullptr;
   std::unique_ptr<DziLayout> layout_;
   std::vector<LevelState> levels_;            // by Deep Zoom level
-  std::vector<int64_t> rows_announced_;       // by pyramid level
-  std::vector<std::vector<int>> dzi_levels_;  // pyramid level -> Deep Zoom levels shown
+  std::unique_ptr<TileGridTracker> tracker_;  // output id = Deep Zoom level
+  std::vector<OutputTile> ready_;             // scratch of TileReady
+  std::vector<TileJob> jobs_;                 // scratch of TileReady
   bool flatten_alpha_ = false;
   int tile_channels_ = 0;
   bool begun_ = false;
@@ -201,6 +200,9 @@ Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader
                            (info.sample == SampleType::kFloat32 ? "float" : "16-bit") + " samples" +
                            (jpeg ? "; use PNG tiles for 16-bit images" : ""));
   }
+  if (reader.tile_size() < 1) {
+    return Status::Internal(where + "the level reader has no tile grid (tile_size() == 0)");
+  }
   info_ = info;
   reader_ = &reader;
   flatten_alpha_ = jpeg && (info.channels == 2 || info.channels == 4);
@@ -210,8 +212,10 @@ Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader
       std::make_unique<DziLayout>(info.width, info.height, options_.tile_size, options_.overlap);
   const int pyramid_levels = info.level_count();
   levels_.resize(static_cast<size_t>(layout_->level_count()));
-  rows_announced_.assign(static_cast<size_t>(pyramid_levels), 0);
-  dzi_levels_.assign(static_cast<size_t>(pyramid_levels), {});
+  std::vector<std::pair<int64_t, int64_t>> sizes;
+  for (int k = 0; k < pyramid_levels; ++k)
+    sizes.emplace_back(info.level_width(k), info.level_height(k));
+  tracker_ = std::make_unique<TileGridTracker>(reader.tile_size(), sizes);
   for (int level = 0; level < layout_->level_count(); ++level) {
     const int p = layout_->pyramid_level(level, pyramid_levels);
     if (layout_->level_width(level) != info.level_width(p) ||
@@ -220,7 +224,7 @@ Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader
                               " does not match pyramid level " + std::to_string(p));
     }
     levels_[static_cast<size_t>(level)].pyramid_level = p;
-    dzi_levels_[static_cast<size_t>(p)].push_back(level);
+    tracker_->AddOutput(p, options_.tile_size, options_.overlap);
   }
 
   temp_folder_ = final_folder_;
@@ -246,45 +250,18 @@ Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader
   return Status::Ok();
 }
 
-Status DziWriter::Impl::RowsReady(int level, int64_t rows) {
-  const std::string where = path_.string() + ": ";
+Status DziWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
   if (!begun_ || finished_ || runner_ == nullptr) {
-    return Status::Internal(where + "RowsReady() outside Begin()..Finish()");
+    return Status::Internal(path_.string() + ": TileReady() outside Begin()..Finish()");
   }
-  if (level < 0 || level >= info_.level_count()) {
-    return Status::Internal(where + "RowsReady(): no level " + std::to_string(level));
-  }
-  const int64_t height = info_.level_height(level);
-  int64_t& announced = rows_announced_[static_cast<size_t>(level)];
-  if (rows <= announced || rows > height) {
-    return Status::Internal(where + "RowsReady(): level " + std::to_string(level) + " rows " +
-                            std::to_string(rows) + " after " + std::to_string(announced) + " of " +
-                            std::to_string(height));
-  }
-  announced = rows;
-  std::vector<TileJob> jobs;
-  for (int dzi_level : dzi_levels_[static_cast<size_t>(level)]) {
-    LevelState& l = levels_[static_cast<size_t>(dzi_level)];
-    const int64_t tile_rows = layout_->rows(dzi_level);
-    const int64_t cols = layout_->cols(dzi_level);
-    // A tile row is final once its last row, overlap included, is.
-    while (l.tile_rows_queued < tile_rows) {
-      const TileRect r = layout_->tile(dzi_level, 0, l.tile_rows_queued);
-      if (r.y + r.h > rows) break;
-      for (int64_t col = 0; col < cols; ++col) jobs.push_back({dzi_level, col, l.tile_rows_queued});
-      ++l.tile_rows_queued;
-      // The row's last tile frees the rows above where the next tile row starts reading
-      // (overlap included). Only where one Deep Zoom level shows this pyramid level: the rare
-      // second 1x1 level keeps its pixel until Finish.
-      if (dzi_levels_[static_cast<size_t>(level)].size() == 1) {
-        jobs.back().release_level = level;
-        jobs.back().release_rows = l.tile_rows_queued < tile_rows
-                                       ? layout_->tile(dzi_level, 0, l.tile_rows_queued).y
-                                       : info_.level_height(level);
-      }
-    }
-  }
-  return runner_->Submit(jobs);
+  ready_.clear();
+  bool unused = false;
+  SOFFIT_RETURN_IF_ERROR(tracker_->GridTileReady(path_.string(), level, tx, ty, &ready_, &unused));
+  if (unused) reader_->Release(level, tx, ty);
+  if (ready_.empty()) return Status::Ok();
+  jobs_.clear();
+  for (const OutputTile& t : ready_) jobs_.push_back({t.output, t.col, t.row});
+  return runner_->Submit(jobs_);
 }
 
 Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
@@ -297,6 +274,10 @@ Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* enc
     return Status(status.code(), path_.string() + ": reading level " +
                                      std::to_string(l.pyramid_level) + ": " + status.message());
   }
+  // Read once: the grid tiles no other Deep Zoom tile needs are free while this one encodes.
+  tracker_->OutputTileRead(
+      {job.level, job.col, job.row},
+      [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
   const int w = static_cast<int>(r.w);
   const int h = static_cast<int>(r.h);
   if (options_.format == DziOptions::Format::kJpeg) {
@@ -348,11 +329,9 @@ Status DziWriter::Impl::Finish() {
     return Status::Internal(where + "Finish() outside Begin()..Finish()");
   }
   finished_ = true;
-  for (size_t p = 0; p < rows_announced_.size(); ++p) {
-    if (!dzi_levels_[p].empty() && rows_announced_[p] != info_.level_height(static_cast<int>(p))) {
-      return Status::Internal(where + "Finish() before level " + std::to_string(p) +
-                              " was complete");
-    }
+  if (tracker_->outstanding() != 0) {
+    return Status::Internal(where + "Finish() with " + std::to_string(tracker_->outstanding()) +
+                            " Deep Zoom tiles not complete");
   }
   SOFFIT_RETURN_IF_ERROR(runner_->Drain());
   runner_.reset();
@@ -368,11 +347,13 @@ Status DziWriter::Begin(const PyramidInfo& info, const LevelReader& reader) {
   return impl_->Begin(info, reader);
 }
 
-Status DziWriter::RowsReady(int level, int64_t rows) { return impl_->RowsReady(level, rows); }
+Status DziWriter::TileReady(int level, int64_t tx, int64_t ty) {
+  return impl_->TileReady(level, tx, ty);
+}
 
 Status DziWriter::Finish() { return impl_->Finish(); }
 
 std::string DziWriter::name() const { return impl_->path().string(); }
-int64_t DziWriter::RowsConsumed(int level) const { return impl_->RowsConsumed(level); }
+int64_t DziWriter::backlog() const { return impl_->backlog(); }
 
 }  // namespace soffit

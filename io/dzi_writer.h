@@ -14,8 +14,9 @@
 // (alpha 0) becomes `background` in JPEG tiles and stays transparent in PNG tiles (PNG keeps
 // the alpha channel; JPEG flattens partial alpha onto the background).
 //
-// Streaming and atomicity: tiles are read, encoded and written on TBB threads in the
-// background as soon as their rows (overlap included) are announced (see tile_job_runner.h).
+// Streaming and atomicity: a tile sink (io/pyramid_sink.h). Each tile is read, encoded and
+// written on TBB threads in the background as soon as every grid tile it covers (overlap
+// included) is announced, in any order (see tile_job_runner.h, tile_grid_tracker.h).
 // They go to a temporary folder "NAME_files.tmp-PID-N" next to the final one; Finish()
 // removes any previous NAME.dzi, swaps the folder into place (a previous NAME_files is
 // removed), then writes NAME.dzi through an AtomicFile, so the descriptor's presence means
@@ -53,7 +54,7 @@ struct DziOptions {
   std::array<uint8_t, 3> background = {0, 0, 0};
   // Tiles in flight in the encoding pipeline; 0 means twice TBB's default concurrency.
   int tokens = 0;
-  // How many announced tiles may wait for encoding before RowsReady() blocks.
+  // How many complete tiles may wait for encoding before TileReady() blocks.
   int64_t max_queued_tiles = 4096;
 
   Status Check() const;
@@ -111,12 +112,14 @@ class DziWriter final : public PyramidSink {
   DziWriter& operator=(const DziWriter&) = delete;
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader) override;
-  Status RowsReady(int level, int64_t rows) override;
+  bool wants_tiles() const override { return true; }
+  Status TileReady(int level, int64_t tx, int64_t ty) override;
   Status Finish() override;
   std::string name() const override;
-  // Rows whose tiles are written.
-  int64_t RowsConsumed(int level) const override;
+  // Each grid tile is released as soon as every Deep Zoom tile it feeds has been read.
   bool reports_consumption() const override { return true; }
+  // Deep Zoom tiles complete but not yet written.
+  int64_t backlog() const override;
 
   // "DIR/NAME_files" for "DIR/NAME.dzi".
   static std::filesystem::path TilesFolder(const std::filesystem::path& dzi_path);

@@ -18,6 +18,7 @@
 
 #include "io/atomic_file.h"
 #include "io/jpeg_codec.h"
+#include "io/tile_grid_tracker.h"
 #include "io/tile_job_runner.h"
 #include "io/tile_pixels.h"
 
@@ -37,8 +38,6 @@ struct LevelState {
   int64_t height = 0;
   int64_t tiles_x = 0;
   int64_t tiles_y = 0;
-  int64_t rows_announced = 0;
-  int64_t tile_rows_queued = 0;
   std::vector<SpoolEntry> spool;  // reduced levels: where each tile's bytes wait
 };
 
@@ -190,7 +189,7 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   }
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader);
-  Status RowsReady(int level, int64_t rows);
+  Status TileReady(int level, int64_t tx, int64_t ty);
   Status Finish();
 
   Status EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) override;
@@ -209,11 +208,7 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   static int OnTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
   const std::filesystem::path& path() const { return path_; }
-  int64_t RowsConsumed(int level) const {
-    if (!begun_ || runner_ == nullptr) return 0;
-    if (level >= levels()) return info_.level_height(level);
-    return runner_->rows_released(level);
-  }
+  int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
   bool bigtiff() const { return bigtiff_; }
   int levels() const { return static_cast<int>(levels_.size()); }
 
@@ -247,6 +242,9 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   bool begun_ = false;
   bool finished_ = false;
   std::vector<LevelState> levels_;
+  std::unique_ptr<TileGridTracker> tracker_;  // output level k = pyramid level k
+  std::vector<OutputTile> ready_;             // scratch of TileReady
+  std::vector<TileJob> jobs_;                 // scratch of TileReady
   std::vector<uint8_t> jpeg_tables_;
 
   std::unique_ptr<AtomicFile> file_;
@@ -279,6 +277,9 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
                            "compression: JPEG stores 8-bit samples only; use deflate, "
                            "zstd or none for 16-bit or float images");
   }
+  if (reader.tile_size() < 1) {
+    return Status::Internal(where + "the level reader has no tile grid (tile_size() == 0)");
+  }
   info_ = info;
   reader_ = &reader;
 
@@ -304,6 +305,12 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
     l.tiles_y = (l.height + ts - 1) / ts;
     if (k > 0) l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
   }
+  std::vector<std::pair<int64_t, int64_t>> sizes;
+  for (int k = 0; k < info.level_count(); ++k) {
+    sizes.emplace_back(info.level_width(k), info.level_height(k));
+  }
+  tracker_ = std::make_unique<TileGridTracker>(reader.tile_size(), sizes);
+  for (int k = 0; k < levels(); ++k) tracker_->AddOutput(k, options_.tile_size, 0);
 
   switch (options_.bigtiff) {
     case TiffPyramidOptions::BigTiff::kAlways:
@@ -429,33 +436,19 @@ std::string TiffPyramidWriter::Impl::OmeXml() const {
   return xml.str();
 }
 
-Status TiffPyramidWriter::Impl::RowsReady(int level, int64_t rows) {
-  const std::string where = path_.string() + ": ";
+Status TiffPyramidWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
   if (!begun_ || finished_ || runner_ == nullptr) {
-    return Status::Internal(where + "RowsReady() outside Begin()..Finish()");
+    return Status::Internal(path_.string() + ": TileReady() outside Begin()..Finish()");
   }
-  if (level < 0 || level >= info_.level_count()) {
-    return Status::Internal(where + "RowsReady(): no level " + std::to_string(level));
-  }
-  if (level >= levels()) return Status::Ok();  // below the one-tile level: not stored
-  LevelState& l = levels_[static_cast<size_t>(level)];
-  if (rows <= l.rows_announced || rows > l.height) {
-    return Status::Internal(where + "RowsReady(): level " + std::to_string(level) + " rows " +
-                            std::to_string(rows) + " after " + std::to_string(l.rows_announced) +
-                            " of " + std::to_string(l.height));
-  }
-  l.rows_announced = rows;
-  const int64_t ready = rows == l.height ? l.tiles_y : rows / options_.tile_size;
-  std::vector<TileJob> jobs;
-  jobs.reserve(static_cast<size_t>((ready - l.tile_rows_queued) * l.tiles_x));
-  for (; l.tile_rows_queued < ready; ++l.tile_rows_queued) {
-    for (int64_t col = 0; col < l.tiles_x; ++col) jobs.push_back({level, col, l.tile_rows_queued});
-    // The last tile of a row frees the row: no later tile reads above its bottom edge.
-    jobs.back().release_level = level;
-    jobs.back().release_rows =
-        std::min(l.height, (l.tile_rows_queued + 1) * int64_t{options_.tile_size});
-  }
-  return runner_->Submit(jobs);
+  ready_.clear();
+  bool unused = false;
+  SOFFIT_RETURN_IF_ERROR(tracker_->GridTileReady(path_.string(), level, tx, ty, &ready_, &unused));
+  // Below the one-tile level nothing is stored: the tile is free at once.
+  if (unused) reader_->Release(level, tx, ty);
+  if (ready_.empty()) return Status::Ok();
+  jobs_.clear();
+  for (const OutputTile& t : ready_) jobs_.push_back({t.output, t.col, t.row});
+  return runner_->Submit(jobs_);
 }
 
 Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
@@ -479,6 +472,10 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
     return Status(read.code(), path_.string() + ": reading level " + std::to_string(job.level) +
                                    ": " + read.message());
   }
+  // Read once: the grid tiles no other TIFF tile needs are free while this one encodes.
+  tracker_->OutputTileRead(
+      {job.level, job.col, job.row},
+      [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
   if (!whole) {
     if (flatten_alpha_) {
       FlattenAlpha(s.read.data(), int64_t{w} * h, info_.channels, options_.background,
@@ -536,11 +533,9 @@ Status TiffPyramidWriter::Impl::Finish() {
     return Status::Internal(where + "Finish() outside Begin()..Finish()");
   }
   finished_ = true;
-  for (size_t k = 0; k < levels_.size(); ++k) {
-    if (levels_[k].rows_announced != levels_[k].height) {
-      return Status::Internal(where + "Finish() before level " + std::to_string(k) +
-                              " was complete");
-    }
+  if (tracker_->outstanding() != 0) {
+    return Status::Internal(where + "Finish() with " + std::to_string(tracker_->outstanding()) +
+                            " TIFF tiles not complete");
   }
   SOFFIT_RETURN_IF_ERROR(runner_->Drain());
   runner_.reset();
@@ -570,14 +565,14 @@ Status TiffPyramidWriter::Begin(const PyramidInfo& info, const LevelReader& read
   return impl_->Begin(info, reader);
 }
 
-Status TiffPyramidWriter::RowsReady(int level, int64_t rows) {
-  return impl_->RowsReady(level, rows);
+Status TiffPyramidWriter::TileReady(int level, int64_t tx, int64_t ty) {
+  return impl_->TileReady(level, tx, ty);
 }
 
 Status TiffPyramidWriter::Finish() { return impl_->Finish(); }
 
 std::string TiffPyramidWriter::name() const { return impl_->path().string(); }
-int64_t TiffPyramidWriter::RowsConsumed(int level) const { return impl_->RowsConsumed(level); }
+int64_t TiffPyramidWriter::backlog() const { return impl_->backlog(); }
 
 bool TiffPyramidWriter::is_bigtiff() const { return impl_->bigtiff(); }
 

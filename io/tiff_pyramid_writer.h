@@ -17,11 +17,13 @@
 // BigTIFF: kAuto switches to BigTIFF when a conservative size estimate (EstimateBytes) could
 // pass 4 GiB; kAlways / kNever force it.
 //
-// How it streams: tiles are encoded on TBB threads in the background as soon as their rows
-// are announced (RowsReady returns at once, see tile_job_runner.h), so encoding overlaps the
-// pyramid computation. Level 0's tiles go straight into the output file, in order; the
-// reduced levels, produced interleaved with level 0, go to an unlinked spool file of
-// compressed tiles next to the output. Finish() writes level 0's directory and then copies
+// How it streams: a tile sink (io/pyramid_sink.h). Each TIFF tile is encoded on TBB threads
+// in the background as soon as the grid tiles it covers are announced (TileReady returns at
+// once, see tile_job_runner.h and tile_grid_tracker.h), in whatever order they come, so
+// encoding overlaps the pyramid computation and the producer's order is free. Level 0's
+// tiles go straight into the output file, in the order they complete (a TIFF's tile index
+// makes any order valid); the reduced levels, produced interleaved with level 0, go to an
+// unlinked spool file of compressed tiles next to the output. Finish() writes level 0's directory and then copies
 // each reduced level's compressed tiles into its own directory (TIFFWriteRawTile), so no
 // tile is ever encoded or decoded twice. Everything is written under a temporary name
 // (AtomicFile) and renamed at the end of Finish(); a failed or abandoned writer removes it.
@@ -29,10 +31,10 @@
 // Contract: the PyramidSink call order (io/pyramid_sink.h). Calls come from one thread at a
 // time; the writer runs threads of its own, and reads the LevelReader from them (until
 // Finish() returns). Errors from the reader, the encoder or the disk are reported by the
-// RowsReady() or Finish() call that follows them.
-// Memory: about tokens x 2 tiles of buffers, plus 12-16 bytes of index per tile; no level is
-// ever held. Disk: the spool holds the reduced levels' compressed tiles (about a third of the
-// output) until Finish().
+// TileReady() or Finish() call that follows them.
+// Memory: about tokens x 2 tiles of buffers, plus 12-16 bytes of index and 8 bytes of
+// bookkeeping per tile; no level is ever held. Disk: the spool holds the reduced levels'
+// compressed tiles (about a third of the output) until Finish().
 #pragma once
 
 #include <array>
@@ -66,7 +68,7 @@ struct TiffPyramidOptions {
   // Tiles in flight in the encoding pipeline (each costs about two tile buffers); 0 means
   // twice TBB's default concurrency.
   int tokens = 0;
-  // How many announced tiles may wait for encoding before RowsReady() blocks.
+  // How many complete tiles may wait for encoding before TileReady() blocks.
   int64_t max_queued_tiles = 4096;
   // Level 0 only: a flat tiled TIFF (as Enblend writes a flat image), the reductions unread.
   bool flat = false;
@@ -84,13 +86,15 @@ class TiffPyramidWriter final : public PyramidSink {
   TiffPyramidWriter& operator=(const TiffPyramidWriter&) = delete;
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader) override;
-  Status RowsReady(int level, int64_t rows) override;
+  bool wants_tiles() const override { return true; }
+  Status TileReady(int level, int64_t tx, int64_t ty) override;
   Status Finish() override;
   std::string name() const override;
-  // Rows whose tiles are encoded (level 0 written, reduced levels spooled); levels past the
-  // last one written are never read.
-  int64_t RowsConsumed(int level) const override;
+  // Each grid tile is released as soon as every TIFF tile it feeds has been read; those of
+  // levels past the last one written at once.
   bool reports_consumption() const override { return true; }
+  // TIFF tiles complete but not yet written (or spooled).
+  int64_t backlog() const override;
 
   // Levels written for this image and tile size: 0..n-1, where n-1 is the first level whose
   // width and height are both <= tile_size (1 with TiffPyramidOptions::flat).

@@ -35,6 +35,7 @@ Status TileJobRunner::Submit(std::span<const TileJob> jobs) {
     if (!error_.ok()) return error_;
     while (next < jobs.size() && static_cast<int64_t>(queue_.size()) < max_queued_) {
       queue_.push_back(jobs[next++]);
+      pending_.fetch_add(1, std::memory_order_acq_rel);
     }
     work_cv_.notify_one();
   }
@@ -53,7 +54,10 @@ void TileJobRunner::Run() {
     {
       std::unique_lock<std::mutex> lock(mu_);
       work_cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
-      if (stop_) return;
+      if (stop_) {
+        pending_.store(0, std::memory_order_release);
+        return;
+      }
       batch.assign(queue_.begin(), queue_.end());
       queue_.clear();
       busy_ = true;
@@ -73,14 +77,11 @@ void TileJobRunner::Run() {
         error_ = status;
         queue_.clear();
       }
+      // Jobs of a failed batch that never ran, and dropped ones, are no backlog.
+      if (!error_.ok()) pending_.store(0, std::memory_order_release);
     }
     space_cv_.notify_all();
   }
-}
-
-int64_t TileJobRunner::rows_released(int pyramid_level) const {
-  if (pyramid_level < 0 || pyramid_level >= kMaxLevels) return 0;
-  return released_[static_cast<size_t>(pyramid_level)].load(std::memory_order_acquire);
 }
 
 Status TileJobRunner::RunBatch(const std::vector<TileJob>& batch) {
@@ -117,12 +118,7 @@ Status TileJobRunner::RunBatch(const std::vector<TileJob>& batch) {
               failed = true;
               return;
             }
-            // In order: every earlier job has been read and written too.
-            const TileJob& job = slot->job;
-            if (job.release_level >= 0 && job.release_level < kMaxLevels) {
-              released_[static_cast<size_t>(job.release_level)].store(
-                  job.release_rows, std::memory_order_release);
-            }
+            pending_.fetch_sub(1, std::memory_order_acq_rel);
           }));
   return first_error;
 }

@@ -1,7 +1,7 @@
 // Runs a pyramid writer's tile work in the background, so that encoding overlaps the pyramid
 // computation that feeds the writer.
 //
-// A writer's RowsReady() turns newly final rows into tile jobs and Submit()s them, then
+// A writer's TileReady() turns newly complete output tiles into jobs and Submit()s them, then
 // returns to the builder at once. A background thread takes whatever jobs are queued as one
 // batch and runs them through a tbb::parallel_pipeline of `tokens` tokens: read + encode in
 // parallel (TileJobHandler::EncodeTile, on any TBB thread), then write serially in submission
@@ -17,13 +17,12 @@
 //     or Drain() returns that error. An exception thrown by the handler becomes an Internal
 //     status.
 //   - The destructor drops queued jobs, waits for the batch in progress, and joins.
+//   - pending() counts jobs submitted and not yet written (or dropped): the writer's backlog.
 // Memory: `tokens` encoded tiles at most (one buffer per token, reused), plus the queue of
 // small job records.
 #pragma once
 
-#include <array>
 #include <atomic>
-
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -40,11 +39,6 @@ struct TileJob {
   int level = 0;  // the writer's own level numbering
   int64_t col = 0;
   int64_t row = 0;
-  // Consumption, for the builder's memory (PyramidSink::RowsConsumed): once this job and every
-  // job submitted before it are done, rows [0, release_rows) of pyramid level
-  // `release_level` will not be read again. release_level < 0: the job releases nothing.
-  int release_level = -1;
-  int64_t release_rows = 0;
 };
 
 class TileJobHandler {
@@ -68,10 +62,8 @@ class TileJobRunner {
   Status Submit(std::span<const TileJob> jobs);
   // Waits until every submitted job is written (or one failed).
   Status Drain();
-  // The highest release_rows of `pyramid_level` among the jobs done so far (jobs finish in
-  // submission order). Thread safe.
-  int64_t rows_released(int pyramid_level) const;
-  static constexpr int kMaxLevels = 64;
+  // Jobs submitted and not yet written or dropped. Thread safe.
+  int64_t pending() const { return pending_.load(std::memory_order_acquire); }
 
  private:
   struct Slot {
@@ -92,7 +84,7 @@ class TileJobRunner {
   std::condition_variable work_cv_;   // jobs queued, or stopping
   std::condition_variable space_cv_;  // queue drained below max_queued_, batch done, or error
   std::deque<TileJob> queue_;
-  std::array<std::atomic<int64_t>, kMaxLevels> released_{};
+  std::atomic<int64_t> pending_{0};
   bool busy_ = false;  // a batch is running
   bool stop_ = false;
   Status error_;

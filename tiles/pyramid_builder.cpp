@@ -33,7 +33,9 @@ Result<std::unique_ptr<PyramidBuilder>> PyramidBuilder::Create(TileCache* cache,
 
 PyramidBuilder::PyramidBuilder(TileCache* cache, const PyramidInfo& info,
                                std::vector<PyramidSink*> sinks, PyramidBuilderOptions options)
-    : cache_(cache), info_(info), sinks_(std::move(sinks)), options_(options) {}
+    : cache_(cache), info_(info), sinks_(std::move(sinks)), options_(options) {
+  for (PyramidSink* sink : sinks_) (sink->wants_tiles() ? tile_sinks_ : row_sinks_).push_back(sink);
+}
 
 PyramidBuilder::~PyramidBuilder() = default;
 
@@ -63,7 +65,14 @@ Status PyramidBuilder::Init() {
     level.canvas = std::move(canvas).value();
     const int64_t tiles = level.canvas->tiles_x() * level.canvas->tiles_y();
     level.tile_state.reset(new std::atomic<uint8_t>[static_cast<size_t>(tiles)]);
-    for (int64_t i = 0; i < tiles; ++i) level.tile_state[i].store(0, std::memory_order_relaxed);
+    level.readable.reset(new std::atomic<uint8_t>[static_cast<size_t>(tiles)]);
+    level.holds.reset(new std::atomic<int16_t>[static_cast<size_t>(tiles)]);
+    const int16_t holds = InitialHolds(k);
+    for (int64_t i = 0; i < tiles; ++i) {
+      level.tile_state[i].store(0, std::memory_order_relaxed);
+      level.readable[i].store(kPending, std::memory_order_relaxed);
+      level.holds[i].store(holds, std::memory_order_relaxed);
+    }
     level.row_tiles_done.assign(static_cast<size_t>(level.canvas->tiles_y()), 0);
     total_tiles_ += tiles;
   }
@@ -129,6 +138,12 @@ Status PyramidBuilder::TileDone(int64_t tx, int64_t ty) {
   return failed_.load(std::memory_order_acquire) ? FirstError() : Status::Ok();
 }
 
+int16_t PyramidBuilder::InitialHolds(int level) const {
+  const int parent = level + 1 < info_.level_count() ? 1 : 0;
+  return static_cast<int16_t>(parent + static_cast<int>(tile_sinks_.size()) +
+                              (row_sinks_.empty() ? 0 : 1));
+}
+
 int PyramidBuilder::ExpectedChildren(int level, int64_t tx, int64_t ty) const {
   const int64_t cx = levels_[level - 1].canvas->tiles_x();
   const int64_t cy = levels_[level - 1].canvas->tiles_y();
@@ -140,6 +155,7 @@ int PyramidBuilder::ExpectedChildren(int level, int64_t tx, int64_t ty) const {
 void PyramidBuilder::TileFinished(int level, int64_t tx, int64_t ty) {
   Level& l = levels_[level];
   l.tiles_done.fetch_add(1, std::memory_order_acq_rel);
+  l.readable[ty * l.canvas->tiles_x() + tx].store(kReadable, std::memory_order_release);
   if (options_.progress != nullptr) options_.progress->Advance();
   {
     // Rows are announced before the parent can be counted below, so a level's rows always
@@ -155,6 +171,7 @@ void PyramidBuilder::TileFinished(int level, int64_t tx, int64_t ty) {
     if (l.frontier != before) {
       queue_.push_back({level, std::min(l.frontier * tile_size(), l.canvas->height())});
     }
+    if (!tile_sinks_.empty()) tile_queue_.push_back({level, tx, ty});
   }
   if (level + 1 < level_count()) {
     const int parent = level + 1;
@@ -176,27 +193,59 @@ void PyramidBuilder::TileFinished(int level, int64_t tx, int64_t ty) {
 void PyramidBuilder::ReleaseConsumed() {
   std::unique_lock lock(release_mutex_, std::try_to_lock);
   if (!lock.owns_lock() || failed_.load(std::memory_order_acquire)) return;
-  const int64_t ts = tile_size();
-  for (int k = 0; k < level_count(); ++k) {
-    Level& l = levels_[k];
-    int64_t limit = RowsConsumedByAll(k);
-    if (k + 1 < level_count()) {
-      // Tile row j of level k feeds tile row j / 2 of level k + 1: done once that is complete.
-      std::lock_guard frontier_lock(frontier_mutex_);
-      limit = std::min(limit, levels_[k + 1].frontier * 2 * ts);
-    }
-    const TiledCanvas& canvas = *l.canvas;
-    while (l.release_cursor_ty < canvas.tiles_y()) {
-      const int64_t row_end = std::min(canvas.height(), (l.release_cursor_ty + 1) * ts);
-      if (row_end > limit) break;
-      for (; l.release_cursor_tx < canvas.tiles_x(); ++l.release_cursor_tx) {
-        if (!cache_->Discard(canvas.KeyOf(l.release_cursor_tx, l.release_cursor_ty))) return;
+  if (!row_sinks_.empty()) {
+    const int64_t ts = tile_size();
+    for (int k = 0; k < level_count(); ++k) {
+      Level& l = levels_[k];
+      const int64_t limit = RowsConsumedByRowSinks(k);
+      const TiledCanvas& canvas = *l.canvas;
+      while (l.release_cursor_ty < canvas.tiles_y() &&
+             std::min(canvas.height(), (l.release_cursor_ty + 1) * ts) <= limit) {
+        for (int64_t tx = 0; tx < canvas.tiles_x(); ++tx) DropHold(k, tx, l.release_cursor_ty);
+        ++l.release_cursor_ty;
       }
-      l.release_cursor_tx = 0;
-      ++l.release_cursor_ty;
-      l.released_rows.store(row_end, std::memory_order_release);
     }
   }
+  std::vector<TileKey> retry;
+  {
+    std::lock_guard deferred_lock(deferred_mutex_);
+    retry.swap(deferred_frees_);
+  }
+  for (const TileKey& key : retry) {
+    if (!cache_->Discard(key)) {
+      std::lock_guard deferred_lock(deferred_mutex_);
+      deferred_frees_.push_back(key);
+    }
+  }
+}
+
+void PyramidBuilder::DropHold(int level, int64_t tx, int64_t ty) const {
+  const Level& l = levels_[level];
+  const int64_t i = ty * l.canvas->tiles_x() + tx;
+  const int16_t before = l.holds[i].fetch_sub(1, std::memory_order_acq_rel);
+  if (before > 1) return;
+  if (before < 1) {  // a sink released a tile twice: keep it, and report at Finish
+    l.holds[i].fetch_add(1, std::memory_order_acq_rel);
+    bad_releases_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  l.readable[i].store(kFreed, std::memory_order_release);
+  const TileKey key = l.canvas->KeyOf(tx, ty);
+  if (!cache_->Discard(key)) {
+    std::lock_guard lock(deferred_mutex_);
+    deferred_frees_.push_back(key);
+  }
+}
+
+void PyramidBuilder::Release(int level, int64_t tx, int64_t ty) const {
+  if (level < 0 || level >= level_count() || tx < 0 || ty < 0 ||
+      tx >= levels_[level].canvas->tiles_x() || ty >= levels_[level].canvas->tiles_y() ||
+      levels_[level].readable[ty * levels_[level].canvas->tiles_x() + tx].load(
+          std::memory_order_acquire) == kPending) {
+    bad_releases_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  DropHold(level, tx, ty);
 }
 
 void PyramidBuilder::RunReduction(int level, int64_t tx, int64_t ty) {
@@ -205,6 +254,13 @@ void PyramidBuilder::RunReduction(int level, int64_t tx, int64_t ty) {
   if (!s.ok()) {
     Fail(std::move(s));
     return;
+  }
+  // The children are unpinned: the reduction lets go of them.
+  const TiledCanvas& src = *levels_[level - 1].canvas;
+  for (int64_t cy = 2 * ty; cy < std::min(2 * ty + 2, src.tiles_y()); ++cy) {
+    for (int64_t cx = 2 * tx; cx < std::min(2 * tx + 2, src.tiles_x()); ++cx) {
+      DropHold(level - 1, cx, cy);
+    }
   }
   TileFinished(level, tx, ty);
 }
@@ -253,11 +309,25 @@ void PyramidBuilder::Deliver(bool blocking) {
     }
     while (true) {
       std::vector<Announcement> batch;
+      std::vector<TileAnnouncement> tiles;
       {
         std::lock_guard lock(frontier_mutex_);
         batch.swap(queue_);
+        tiles.swap(tile_queue_);
       }
-      if (batch.empty()) break;
+      if (batch.empty() && tiles.empty()) break;
+      // Tiles in the order they were finished: children before parents.
+      for (const TileAnnouncement& t : tiles) {
+        if (failed_.load(std::memory_order_acquire)) break;
+        for (PyramidSink* sink : tile_sinks_) {
+          Status s;
+          tbb::this_task_arena::isolate([&] { s = sink->TileReady(t.level, t.tx, t.ty); });
+          if (!s.ok()) {
+            Fail(std::move(s));
+            break;
+          }
+        }
+      }
       // Coalesce to the highest row count per level, delivered from level 0 up: still
       // increasing per level, and still below-before-above.
       std::map<int, int64_t> rows;
@@ -267,7 +337,7 @@ void PyramidBuilder::Deliver(bool blocking) {
         const int64_t r = entry.second;
         if (failed_.load(std::memory_order_acquire)) break;
         levels_[level].announced_rows.store(r, std::memory_order_release);
-        for (PyramidSink* sink : sinks_) {
+        for (PyramidSink* sink : row_sinks_) {
           // Isolated: a sink that runs TBB work inside the call must not, while it waits, pick
           // up other work (a producer's AddTile) that would re-enter Deliver on this thread.
           Status s;
@@ -281,13 +351,13 @@ void PyramidBuilder::Deliver(bool blocking) {
     }
     sink_lock.unlock();
     std::lock_guard lock(frontier_mutex_);
-    if (queue_.empty()) return;
+    if (queue_.empty() && tile_queue_.empty()) return;
   }
 }
 
-int64_t PyramidBuilder::RowsConsumedByAll(int level) const {
+int64_t PyramidBuilder::RowsConsumedByRowSinks(int level) const {
   int64_t rows = levels_[level].announced_rows.load(std::memory_order_acquire);
-  for (const PyramidSink* sink : sinks_) rows = std::min(rows, sink->RowsConsumed(level));
+  for (const PyramidSink* sink : row_sinks_) rows = std::min(rows, sink->RowsConsumed(level));
   return rows;
 }
 
@@ -299,8 +369,30 @@ Status PyramidBuilder::WaitForSinks(int64_t max_pending_rows) {
   // would never be consumed: deliver them before waiting on the sinks.
   Deliver(/*blocking=*/true);
   const int64_t announced = levels_[0].announced_rows.load(std::memory_order_acquire);
+  const int64_t ts = tile_size();
+  const int64_t max_backlog =
+      std::max<int64_t>(1, (max_pending_rows + ts - 1) / ts) * levels_[0].canvas->tiles_x();
   while (!failed_.load(std::memory_order_acquire)) {
-    if (announced - std::min(announced, RowsConsumedByAll(0)) <= max_pending_rows) break;
+    bool done = row_sinks_.empty() ||
+                announced - std::min(announced, RowsConsumedByRowSinks(0)) <= max_pending_rows;
+    for (const PyramidSink* sink : tile_sinks_) done = done && sink->backlog() <= max_backlog;
+    if (done) break;
+    ReleaseConsumed();
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ReleaseConsumed();
+  return failed_.load(std::memory_order_acquire) ? FirstError() : Status::Ok();
+}
+
+Status PyramidBuilder::WaitForTileSinks(int64_t max_backlog) {
+  for (const PyramidSink* sink : tile_sinks_) {
+    if (!sink->reports_consumption()) return Status::Ok();
+  }
+  Deliver(/*blocking=*/true);
+  while (!failed_.load(std::memory_order_acquire)) {
+    bool done = true;
+    for (const PyramidSink* sink : tile_sinks_) done = done && sink->backlog() <= max_backlog;
+    if (done) break;
     ReleaseConsumed();
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
@@ -334,6 +426,13 @@ Status PyramidBuilder::Finish() {
       return broken;
     }
   }
+  if (bad_releases_.load() != 0) {
+    const Status broken = Status::Internal(
+        "pyramid: " + std::to_string(bad_releases_.load()) +
+        " Release() calls for tiles not announced, outside a level, or released twice");
+    Fail(broken);
+    return broken;
+  }
   for (PyramidSink* sink : sinks_) {
     Status s = sink->Finish();
     if (!s.ok()) {
@@ -350,19 +449,23 @@ Status PyramidBuilder::Read(int level, int64_t x, int64_t y, int64_t w, int64_t 
     return Status::Internal("pyramid: read of level " + std::to_string(level) + " of " +
                             std::to_string(level_count()));
   }
-  const int64_t ready = levels_[level].announced_rows.load(std::memory_order_acquire);
-  const int64_t released = levels_[level].released_rows.load(std::memory_order_acquire);
-  if (y < released) {
-    return Status::Internal("pyramid: read of rows [" + std::to_string(y) + ", " +
-                            std::to_string(y + h) + ") of level " + std::to_string(level) +
-                            " after every sink reported them consumed (" +
-                            std::to_string(released) + " rows released)");
+  const Level& l = levels_[level];
+  const TiledCanvas& canvas = *l.canvas;
+  if (x < 0 || y < 0 || w < 1 || h < 1 || x + w > canvas.width() || y + h > canvas.height()) {
+    return canvas.Read(x, y, w, h, out);  // reports the bad rectangle
   }
-  if (y + h > ready) {
-    return Status::Internal("pyramid: read of rows [" + std::to_string(y) + ", " +
-                            std::to_string(y + h) + ") of level " + std::to_string(level) +
-                            " before they were announced (" + std::to_string(ready) +
-                            " rows ready)");
+  const int64_t ts = tile_size();
+  for (int64_t ty = y / ts; ty <= (y + h - 1) / ts; ++ty) {
+    for (int64_t tx = x / ts; tx <= (x + w - 1) / ts; ++tx) {
+      const uint8_t state = l.readable[ty * canvas.tiles_x() + tx].load(std::memory_order_acquire);
+      if (state == kReadable) continue;
+      return Status::Internal(
+          "pyramid: read of [" + std::to_string(x) + ", " + std::to_string(x + w) + ") x [" +
+          std::to_string(y) + ", " + std::to_string(y + h) + ") of level " + std::to_string(level) +
+          (state == kPending ? " before tile (" : " after every sink released tile (") +
+          std::to_string(tx) + "," + std::to_string(ty) + ")" +
+          (state == kPending ? " was announced" : ""));
+    }
   }
   return levels_[level].canvas->Read(x, y, w, h, out);
 }

@@ -24,6 +24,49 @@
 namespace soffit {
 namespace {
 
+// Level-0 tiles in Z (Morton) order, so each 2x2 group of tiles (and each 2x2 group of
+// those, up the pyramid) is finished together and reduced at once: a tile waits for at most
+// three siblings per level. A grid that is not square is cut into square blocks of the
+// smaller side's power of two, visited in raster order, so a thin strip is not walked as a
+// huge mostly-empty square.
+class ZOrder {
+ public:
+  ZOrder(int64_t tiles_x, int64_t tiles_y) : tiles_x_(tiles_x), tiles_y_(tiles_y) {
+    while (side_ < std::min(tiles_x, tiles_y)) side_ *= 2;
+    blocks_x_ = (tiles_x + side_ - 1) / side_;
+  }
+  // The next tile's index (ty * tiles_x + tx); call exactly tiles_x * tiles_y times.
+  int64_t Next() {
+    while (true) {
+      const int64_t bx = block_ % blocks_x_, by = block_ / blocks_x_;
+      const int64_t tx = bx * side_ + Compact(code_), ty = by * side_ + Compact(code_ >> 1);
+      if (++code_ == static_cast<uint64_t>(side_ * side_)) {
+        code_ = 0;
+        ++block_;
+      }
+      if (tx < tiles_x_ && ty < tiles_y_) return ty * tiles_x_ + tx;
+    }
+  }
+
+ private:
+  // The even bits of `code`, packed: one coordinate of a Morton code.
+  static int64_t Compact(uint64_t code) {
+    uint64_t v = code & 0x5555555555555555ull;
+    v = (v | (v >> 1)) & 0x3333333333333333ull;
+    v = (v | (v >> 2)) & 0x0F0F0F0F0F0F0F0Full;
+    v = (v | (v >> 4)) & 0x00FF00FF00FF00FFull;
+    v = (v | (v >> 8)) & 0x0000FFFF0000FFFFull;
+    v = (v | (v >> 16)) & 0x00000000FFFFFFFFull;
+    return static_cast<int64_t>(v);
+  }
+
+  int64_t tiles_x_, tiles_y_;
+  int64_t side_ = 1;
+  int64_t blocks_x_ = 1;
+  int64_t block_ = 0;
+  uint64_t code_ = 0;
+};
+
 struct PyramidArgs {
   std::string input;
   std::string output;
@@ -74,13 +117,17 @@ void RunPyramid(const PyramidArgs& a) {
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
   info.mm_per_pixel = a.mm_per_pixel;
-  // A raster-order producer keeps about six tile rows of level 0 (and less of the levels
-  // above) in the cache: the rows being read, the row waiting for its pair to be reduced, and
-  // the writers' backlog. Take the largest cache tile for which that fits the budget, so a wide
-  // image gets shorter tile rows instead of spilling; 256 where it fits, for speed.
+  // A tiled input is produced in Z order (ZOrder below): with the writers taking tiles, the
+  // working set is a few tiles per level whatever the canvas size, so the cache tile stays at
+  // 256. An untiled input must be read top to bottom (OpenImageIO decodes it in full-width
+  // bands), and a raster-order producer keeps about six tile rows of level 0 in the cache: the
+  // rows being read, the row waiting for its pair to be reduced, and the writers' backlog. For
+  // those take the largest cache tile whose six rows fit the budget, so a wide image gets
+  // shorter tile rows instead of spilling.
+  const bool z_order = in.tiled;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
   int cache_tile = 256;
-  while (cache_tile > 64) {
+  while (!z_order && cache_tile > 64) {
     const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
     if (6 * row <= PlanMemory(budget, tile_bytes_of(cache_tile), threads).tile_cache) break;
     cache_tile /= 2;
@@ -120,12 +167,16 @@ void RunPyramid(const PyramidArgs& a) {
   std::unique_ptr<PyramidBuilder> builder =
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
-  // Raster order, so untiled inputs decode each band once; a fixed token count bounds the
-  // tiles in flight (and so the read buffers). Before each tile row the producer waits until
-  // the writers are at most a third of the tile cache behind, so their backlog never spills.
+  // A fixed token count bounds the tiles in flight (and so the read buffers). Z order: every
+  // 16 tiles the producer waits until the writers' backlog is at most a quarter of the tile
+  // cache (and at least enough to keep every thread encoding). Raster order (untiled inputs,
+  // so each band is decoded once): before each tile row the producer waits until the writers
+  // are at most a third of the tile cache behind, so their backlog never spills.
   tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
+  ZOrder z(tiles_x, tiles_y);
+  const int64_t max_backlog = std::max<int64_t>(4 * threads, plan.tile_cache / tile_bytes / 4);
   const int64_t row_bytes = tiles_x * tile_bytes;
   // At least two of the tallest bands a writer consumes at once (its tile plus overlap), or
   // the wait could never end: a writer consumes nothing until a whole band of its is ready.
@@ -142,6 +193,13 @@ void RunPyramid(const PyramidArgs& a) {
                                         if (next >= total) {
                                           fc.stop();
                                           return 0;
+                                        }
+                                        if (z_order) {
+                                          if (next % 16 == 0) {
+                                            ThrowIfError(builder->WaitForTileSinks(max_backlog));
+                                          }
+                                          ++next;
+                                          return z.Next();
                                         }
                                         if (next % tiles_x == 0) {
                                           ThrowIfError(builder->WaitForSinks(pending_rows));

@@ -4,10 +4,11 @@
 //
 // ReferencePyramid holds every level of a small synthetic image (level k+1 = 2x2 box mean of
 // level k, rounded, edge pixels replicated for odd sizes: the reduction the real builder
-// makes) and serves it through the LevelReader interface, refusing reads of rows that were
-// not announced yet. Feed() drives one or more sinks the way the builder does: level 0 in
-// bands, each reduced level announced as soon as the rows it derives from are, interleaved.
-// An error can be injected into the reads of one level.
+// makes) and serves it through the LevelReader interface, with a tile grid of its own,
+// refusing reads of tiles not announced yet or already released by every sink. Feed() drives
+// one or more tile sinks the way the builder does: level-0 tiles in Z order (or raster
+// order), each reduced tile announced as soon as its children are, and checks that every
+// sink released every tile exactly once. An error can be injected into the reads of one level.
 #pragma once
 
 #include <OpenImageIO/imageio.h>
@@ -59,8 +60,6 @@ class ReferencePyramid final : public LevelReader {
   explicit ReferencePyramid(const PyramidInfo& info) : info_(info) {
     const int n = info.level_count();
     levels_.resize(static_cast<size_t>(n));
-    announced_ = std::make_unique<std::atomic<int64_t>[]>(static_cast<size_t>(n));
-    for (int k = 0; k < n; ++k) announced_[k] = 0;
     const int64_t bpp = info.bytes_per_pixel();
     levels_[0].resize(static_cast<size_t>(info.width * info.height * bpp));
     for (int64_t y = 0; y < info.height; ++y) {
@@ -74,6 +73,7 @@ class ReferencePyramid final : public LevelReader {
       }
     }
     for (int k = 1; k < n; ++k) Reduce(k);
+    Prepare(64, 1);
   }
 
   const PyramidInfo& info() const { return info_; }
@@ -92,9 +92,21 @@ class ReferencePyramid final : public LevelReader {
     if (x < 0 || y < 0 || w < 1 || h < 1 || x + w > lw || y + h > lh) {
       return Status::Internal("read outside level " + std::to_string(level));
     }
-    if (y + h > announced_[level].load()) {
-      ++bad_reads_;
-      return Status::Internal("read of rows not announced yet at level " + std::to_string(level));
+    for (int64_t ty = y / grid_; ty <= (y + h - 1) / grid_; ++ty) {
+      for (int64_t tx = x / grid_; tx <= (x + w - 1) / grid_; ++tx) {
+        const Tiles& t = tiles_[static_cast<size_t>(level)];
+        const int64_t i = ty * t.tiles_x + tx;
+        if (!t.announced[i].load()) {
+          ++bad_reads_;
+          return Status::Internal("read of a tile not announced yet at level " +
+                                  std::to_string(level));
+        }
+        if (t.released[i].load() >= sinks_) {
+          ++bad_reads_;
+          return Status::Internal("read of a tile every sink released at level " +
+                                  std::to_string(level));
+        }
+      }
     }
     if (level == fail_level_ && reads_of_failing_level_++ >= fail_after_) {
       return Status::IoError("injected read failure at level " + std::to_string(level));
@@ -108,28 +120,91 @@ class ReferencePyramid final : public LevelReader {
     return Status::Ok();
   }
 
-  // Drives `sinks` through Begin, interleaved RowsReady calls, and Finish, stopping at the
-  // first failure as the builder does.
-  Status Feed(const std::vector<PyramidSink*>& sinks, int64_t band = 64) {
+  // A grid of `grid` pixels, nothing announced, `sinks` sinks to release each tile (Feed
+  // does this; the constructor prepares a 64-pixel grid for one sink).
+  void Prepare(int grid, int sinks) {
+    grid_ = grid;
+    sinks_ = sinks;
+    const int n = info_.level_count();
+    tiles_ = std::vector<Tiles>(static_cast<size_t>(n));
+    for (int k = 0; k < n; ++k) {
+      Tiles& t = tiles_[static_cast<size_t>(k)];
+      t.tiles_x = (info_.level_width(k) + grid - 1) / grid;
+      t.tiles_y = (info_.level_height(k) + grid - 1) / grid;
+      const size_t count = static_cast<size_t>(t.tiles_x * t.tiles_y);
+      t.announced = std::make_unique<std::atomic<bool>[]>(count);
+      t.released = std::make_unique<std::atomic<int>[]>(count);
+      t.children.assign(count, 0);
+    }
+    bad_releases_ = 0;
+  }
+
+  int tile_size() const override { return grid_; }
+  void Release(int level, int64_t tx, int64_t ty) const override {
+    const Tiles& t = tiles_[static_cast<size_t>(level)];
+    if (tx < 0 || ty < 0 || tx >= t.tiles_x || ty >= t.tiles_y ||
+        !t.announced[ty * t.tiles_x + tx]) {
+      ++bad_releases_;
+      return;
+    }
+    t.released[ty * t.tiles_x + tx].fetch_add(1);
+  }
+
+  // Drives `sinks` (tile sinks) through Begin, TileReady calls in a grid of `grid` pixels,
+  // and Finish, stopping at the first failure as the builder does. Level-0 tiles come in Z
+  // order (raster order with `raster`), each reduced tile right after its last child. After
+  // Finish, every tile must have been released once by each sink (an Internal error if not).
+  Status Feed(const std::vector<PyramidSink*>& sinks, int grid = 64, bool raster = false) {
+    Prepare(grid, static_cast<int>(sinks.size()));
+    for (PyramidSink* s : sinks) {
+      if (!s->wants_tiles()) return Status::Internal(s->name() + ": not a tile sink");
+    }
     for (PyramidSink* s : sinks) SOFFIT_RETURN_IF_ERROR(s->Begin(info_, *this));
     const int n = info_.level_count();
-    std::vector<int64_t> rows(static_cast<size_t>(n), 0);
-    auto announce = [&](int k, int64_t r) -> Status {
-      if (r <= rows[static_cast<size_t>(k)]) return Status::Ok();
-      rows[static_cast<size_t>(k)] = r;
-      announced_[k] = r;
-      for (PyramidSink* s : sinks) SOFFIT_RETURN_IF_ERROR(s->RowsReady(k, r));
-      return Status::Ok();
+    // Announces a tile, then every parent it completes.
+    auto announce = [&](int k, int64_t tx, int64_t ty) -> Status {
+      while (true) {
+        Tiles& t = tiles_[static_cast<size_t>(k)];
+        t.announced[ty * t.tiles_x + tx] = true;
+        for (PyramidSink* s : sinks) SOFFIT_RETURN_IF_ERROR(s->TileReady(k, tx, ty));
+        if (k + 1 == n) return Status::Ok();
+        Tiles& p = tiles_[static_cast<size_t>(k + 1)];
+        const int64_t px = tx / 2, py = ty / 2;
+        const int expected = (2 * px + 1 < t.tiles_x ? 2 : 1) * (2 * py + 1 < t.tiles_y ? 2 : 1);
+        if (++p.children[static_cast<size_t>(py * p.tiles_x + px)] != expected) {
+          return Status::Ok();
+        }
+        k += 1;
+        tx = px;
+        ty = py;
+      }
     };
-    while (rows[0] < info_.height) {
-      SOFFIT_RETURN_IF_ERROR(announce(0, std::min(info_.height, rows[0] + band)));
-      for (int k = 1; k < n; ++k) {
-        const int64_t above = rows[static_cast<size_t>(k - 1)];
-        const int64_t r = above == info_.level_height(k - 1) ? info_.level_height(k) : above / 2;
-        SOFFIT_RETURN_IF_ERROR(announce(k, r));
+    const Tiles& base = tiles_[0];
+    if (raster) {
+      for (int64_t ty = 0; ty < base.tiles_y; ++ty) {
+        for (int64_t tx = 0; tx < base.tiles_x; ++tx) SOFFIT_RETURN_IF_ERROR(announce(0, tx, ty));
+      }
+    } else {
+      int64_t side = 1;
+      while (side < std::max(base.tiles_x, base.tiles_y)) side *= 2;
+      for (int64_t code = 0; code < side * side; ++code) {
+        int64_t tx = 0, ty = 0;
+        for (int b = 0; b < 31 && (code >> (2 * b)) != 0; ++b) {
+          tx |= ((code >> (2 * b)) & 1) << b;
+          ty |= ((code >> (2 * b + 1)) & 1) << b;
+        }
+        if (tx < base.tiles_x && ty < base.tiles_y) SOFFIT_RETURN_IF_ERROR(announce(0, tx, ty));
       }
     }
     for (PyramidSink* s : sinks) SOFFIT_RETURN_IF_ERROR(s->Finish());
+    int64_t wrong = bad_releases_.load();
+    for (const Tiles& t : tiles_) {
+      for (int64_t i = 0; i < t.tiles_x * t.tiles_y; ++i) wrong += t.released[i] != sinks_;
+    }
+    if (wrong != 0) {
+      return Status::Internal(std::to_string(wrong) +
+                              " tiles not released exactly once by every sink");
+    }
     return Status::Ok();
   }
 
@@ -200,9 +275,20 @@ class ReferencePyramid final : public LevelReader {
     }
   }
 
+  struct Tiles {
+    int64_t tiles_x = 0;
+    int64_t tiles_y = 0;
+    std::unique_ptr<std::atomic<bool>[]> announced;
+    std::unique_ptr<std::atomic<int>[]> released;
+    std::vector<int> children;  // of this level's tiles announced so far
+  };
+
   PyramidInfo info_;
   std::vector<std::vector<uint8_t>> levels_;
-  std::unique_ptr<std::atomic<int64_t>[]> announced_;
+  int grid_ = 64;
+  int sinks_ = 0;
+  std::vector<Tiles> tiles_;
+  mutable std::atomic<int64_t> bad_releases_{0};
   int fail_level_ = -1;
   int fail_after_ = 0;
   mutable std::atomic<int> reads_of_failing_level_{0};

@@ -398,19 +398,53 @@ TEST(TiffPyramidWriterTest, UnwritableDestinationFailsCleanly) {
 
 TEST(TiffPyramidWriterTest, CallsOutOfOrderAreInternalErrorsAndLeaveNothing) {
   TempDir dir;
-  ReferencePyramid ref(MakeInfo(300, 300, 3));
+  ReferencePyramid ref(MakeInfo(300, 300, 3));  // a 64-pixel grid: 5 x 5 tiles at level 0
   TiffPyramidWriter writer(dir.path() / "out.tif");
-  EXPECT_EQ(writer.RowsReady(0, 10).code(), StatusCode::kInternal);
+  EXPECT_EQ(writer.TileReady(0, 0, 0).code(), StatusCode::kInternal);
   ASSERT_TRUE(writer.Begin(ref.info(), ref).ok());
   EXPECT_EQ(writer.Begin(ref.info(), ref).code(), StatusCode::kInternal);
-  EXPECT_EQ(writer.RowsReady(0, 301).code(), StatusCode::kInternal);
-  EXPECT_EQ(writer.RowsReady(10, 1).code(), StatusCode::kInternal);  // 300 px: levels 0..9
-  EXPECT_TRUE(writer.RowsReady(5, 1).ok());  // below the one-tile level: not stored, ignored
-  const Status finish = writer.Finish();     // no rows announced
+  EXPECT_EQ(writer.TileReady(0, 5, 0).code(), StatusCode::kInternal);
+  EXPECT_EQ(writer.TileReady(0, 0, -1).code(), StatusCode::kInternal);
+  EXPECT_EQ(writer.TileReady(10, 0, 0).code(), StatusCode::kInternal);  // 300 px: levels 0..9
+  EXPECT_TRUE(writer.TileReady(5, 0, 0).ok());  // below the one-tile level: not stored
+  EXPECT_EQ(writer.TileReady(5, 0, 0).code(), StatusCode::kInternal);  // announced twice
+  const Status finish = writer.Finish();                               // level 0 never announced
   EXPECT_EQ(finish.code(), StatusCode::kInternal);
-  EXPECT_NE(finish.message().find("before level 0 was complete"), std::string::npos)
+  EXPECT_NE(finish.message().find("TIFF tiles not complete"), std::string::npos)
       << finish.message();
   EXPECT_FALSE(fs::exists(dir.path() / "out.tif"));
+}
+
+TEST(TiffPyramidWriterTest, AnyTileOrderAndGridGiveTheSameFile) {
+  // The writer's own 256-pixel tiles from grids that divide them, straddle them, or are
+  // bigger, in Z or raster order: the decoded levels are the same.
+  TempDir dir;
+  const PyramidInfo info = MakeInfo(700, 530, 3);
+  TiffPyramidOptions options;
+  options.compression = TiffCompression::kDeflate;
+  std::vector<std::vector<uint8_t>> first;
+  for (const auto& [grid, raster] : std::vector<std::pair<int, bool>>{
+           {64, false}, {64, true}, {100, false}, {37, true}, {512, false}}) {
+    SCOPED_TRACE("grid " + std::to_string(grid) + (raster ? " raster" : " Z order"));
+    ReferencePyramid ref(info);
+    const fs::path path = dir.path() / "out.tif";
+    {
+      TiffPyramidWriter writer(path, options);
+      const Status status = ref.Feed({&writer}, grid, raster);
+      ASSERT_TRUE(status.ok()) << status.message();
+    }
+    EXPECT_EQ(ref.bad_reads(), 0);
+    std::vector<std::vector<uint8_t>> levels;
+    for (int k = 0; k < OiioSubimages(path.string()); ++k) {
+      const DecodedImage image = ReadWithOiio(path.string(), k);
+      ASSERT_TRUE(image.error.empty()) << image.error;
+      EXPECT_EQ(image.pixels, ref.level(k)) << "level " << k;
+      levels.push_back(image.pixels);
+    }
+    EXPECT_EQ(levels.size(), 3u);
+    if (first.empty()) first = levels;
+    EXPECT_EQ(levels, first);
+  }
 }
 
 TEST(TiffPyramidWriterTest, ReaderErrorLeavesNoFileAndKeepsThePreviousOne) {

@@ -580,6 +580,174 @@ TEST_F(PyramidErrors, BadInfoIsRejected) {
   EXPECT_FALSE(PyramidBuilder::Create(cache_.get(), info_, {&sink}, odd).ok());
 }
 
+// A tile sink: checks the tile half of the io/pyramid_sink.h contract (each tile once,
+// children before parent), copies each tile through the LevelReader as it is announced and
+// releases it at once, as the writers do once they have read a tile.
+class TileRecordingSink : public PyramidSink {
+ public:
+  bool wants_tiles() const override { return true; }
+  bool reports_consumption() const override { return true; }
+  Status Begin(const PyramidInfo& info, const LevelReader& reader) override {
+    reader_ = &reader;
+    ts_ = reader.tile_size();
+    EXPECT_GT(ts_, 0);
+    for (int k = 0; k < info.level_count(); ++k) {
+      levels_.emplace_back(info.level_width(k), info.level_height(k), info.bytes_per_pixel());
+      const int64_t tx = (info.level_width(k) + ts_ - 1) / ts_;
+      const int64_t ty = (info.level_height(k) + ts_ - 1) / ts_;
+      seen_.emplace_back(static_cast<size_t>(tx * ty), false);
+      tiles_x_.push_back(tx);
+    }
+    return Status::Ok();
+  }
+  Status TileReady(int level, int64_t tx, int64_t ty) override {
+    Raster& r = levels_[static_cast<size_t>(level)];
+    EXPECT_FALSE(seen_[static_cast<size_t>(level)][static_cast<size_t>(ty * tiles_x_[level] + tx)])
+        << "level " << level << " tile announced twice";
+    seen_[static_cast<size_t>(level)][static_cast<size_t>(ty * tiles_x_[level] + tx)] = true;
+    if (level > 0) {
+      // The first child; the others are checked by the producer orders of the tests.
+      const size_t child = static_cast<size_t>(2 * ty * tiles_x_[level - 1] + 2 * tx);
+      EXPECT_TRUE(seen_[static_cast<size_t>(level - 1)][child])
+          << "level " << level << " announced before its children";
+    }
+    const int64_t x = tx * ts_, y = ty * ts_;
+    const int64_t w = std::min<int64_t>(ts_, r.w - x), h = std::min<int64_t>(ts_, r.h - y);
+    std::vector<std::byte> tile(static_cast<size_t>(w * h * r.bpp));
+    Status read = reader_->Read(level, x, y, w, h, tile.data());
+    EXPECT_TRUE(read.ok()) << read.message();
+    for (int64_t row = 0; row < h; ++row) {
+      std::memcpy(r.at(x, y + row), tile.data() + row * w * r.bpp, static_cast<size_t>(w * r.bpp));
+    }
+    reader_->Release(level, tx, ty);
+    return Status::Ok();
+  }
+  Status Finish() override {
+    for (const auto& level : seen_) {
+      EXPECT_EQ(std::count(level.begin(), level.end(), false), 0) << "a tile never announced";
+    }
+    finished_ = true;
+    return Status::Ok();
+  }
+  std::string name() const override { return "tile recording sink"; }
+  const std::vector<Raster>& levels() const { return levels_; }
+  bool finished() const { return finished_; }
+
+ private:
+  const LevelReader* reader_ = nullptr;
+  int ts_ = 0;
+  std::vector<Raster> levels_;
+  std::vector<std::vector<bool>> seen_;
+  std::vector<int64_t> tiles_x_;
+  bool finished_ = false;
+};
+
+// Level-0 tile coordinates of a tiles_x x tiles_y grid in Z order.
+std::vector<std::pair<int64_t, int64_t>> ZOrderTiles(int64_t tiles_x, int64_t tiles_y) {
+  std::vector<std::pair<int64_t, int64_t>> order;
+  int64_t side = 1;
+  while (side < std::max(tiles_x, tiles_y)) side *= 2;
+  for (int64_t code = 0; code < side * side; ++code) {
+    int64_t x = 0, y = 0;
+    for (int b = 0; b < 31 && (code >> (2 * b)) != 0; ++b) {
+      x |= ((code >> (2 * b)) & 1) << b;
+      y |= ((code >> (2 * b + 1)) & 1) << b;
+    }
+    if (x < tiles_x && y < tiles_y) order.emplace_back(x, y);
+  }
+  return order;
+}
+
+struct TileBuilt {
+  std::vector<Raster> levels;
+  std::vector<Raster> row_levels;  // from the row sink, when there was one
+  TileCacheStats stats;
+};
+
+// One tile sink (and optionally a row sink beside it), level 0 from one producer thread.
+TileBuilt BuildForTileSink(const PyramidInfo& info, const Raster& base, int ts, int64_t budget,
+                           bool z_order, bool with_row_sink) {
+  TileCacheOptions options;
+  options.budget_bytes = budget;
+  options.store.scratch_dir = std::filesystem::temp_directory_path();
+  options.store.disk_limit_bytes = -1;
+  auto cache = std::move(TileCache::Create(options)).value();
+  TileRecordingSink tiles;
+  RecordingSink rows(-1, /*consume=*/true);
+  std::vector<PyramidSink*> sinks = {&tiles};
+  if (with_row_sink) sinks.push_back(&rows);
+  PyramidBuilderOptions bo;
+  bo.tile_size = ts;
+  auto builder = std::move(PyramidBuilder::Create(cache.get(), info, sinks, bo)).value();
+  const int64_t tiles_x = builder->tiles_x(0), tiles_y = builder->tiles_y(0);
+  std::vector<std::pair<int64_t, int64_t>> order;
+  if (z_order) {
+    order = ZOrderTiles(tiles_x, tiles_y);
+  } else {
+    for (int64_t ty = 0; ty < tiles_y; ++ty) {
+      for (int64_t tx = 0; tx < tiles_x; ++tx) order.emplace_back(tx, ty);
+    }
+  }
+  EXPECT_EQ(static_cast<int64_t>(order.size()), tiles_x * tiles_y);
+  for (const auto& [tx, ty] : order) {
+    Status s = builder->AddTile(tx, ty, base.at(tx * ts, ty * ts), base.w * base.bpp);
+    EXPECT_TRUE(s.ok()) << s.message();
+  }
+  Status finished = builder->Finish();
+  EXPECT_TRUE(finished.ok()) << finished.message();
+  EXPECT_TRUE(tiles.finished());
+  TileBuilt built{tiles.levels(), with_row_sink ? rows.levels() : std::vector<Raster>{},
+                  cache->stats()};
+  return built;
+}
+
+TEST(PyramidBuilderTest, TileSinksInZOrderNeedACacheThatDoesNotGrowWithWidth) {
+  // Two canvases, one four times as wide. With a tile sink that releases each tile once read
+  // and a Z-order producer, the cache's peak is a few tiles per level: the same for both up
+  // to the wide one's two extra levels, and far below one tile row of the wide canvas, so
+  // nothing spills although the budget could not hold two rows.
+  const int ts = 32;
+  const PyramidInfo narrow = Info(2048, 512, 3, SampleType::kUint8);
+  const PyramidInfo wide = Info(8192, 512, 3, SampleType::kUint8);
+  const int64_t tile_bytes = int64_t{ts} * ts * narrow.bytes_per_pixel();
+  const int64_t budget = 100 * tile_bytes;  // the wide canvas's tile row is 256 tiles
+  const int threads = tbb::this_task_arena::max_concurrency() + 1;
+  int64_t peaks[2];
+  for (int i = 0; i < 2; ++i) {
+    const PyramidInfo& info = i == 0 ? narrow : wide;
+    const Raster base = MakeBase(info, 31 + i);
+    TileBuilt built = BuildForTileSink(info, base, ts, budget, /*z_order=*/true, false);
+    SCOPED_TRACE(built.stats.ToString());
+    ExpectSameLevels(built.levels, ReferencePyramid(info, base, true));
+    EXPECT_EQ(built.stats.bytes_spilled, 0);
+    EXPECT_EQ(built.stats.dirty_evictions, 0);
+    peaks[i] = built.stats.peak_bytes;
+  }
+  std::printf("peak cache: narrow %lld tiles, wide %lld tiles\n",
+              static_cast<long long>(peaks[0] / tile_bytes),
+              static_cast<long long>(peaks[1] / tile_bytes));
+  // Two more levels, each with at most three tiles waiting for a sibling, plus what the
+  // threads pin.
+  EXPECT_LE(peaks[1], peaks[0] + (2 * 3 + 5 * threads) * tile_bytes);
+  EXPECT_LT(peaks[1], 2 * 256 * tile_bytes / 4);
+  // The same budget in raster order: a tile row waits for the next one, and that spills.
+  const Raster base = MakeBase(wide, 32);
+  TileBuilt raster = BuildForTileSink(wide, base, ts, budget, /*z_order=*/false, false);
+  ExpectSameLevels(raster.levels, ReferencePyramid(wide, base, true));
+  EXPECT_GT(raster.stats.bytes_spilled, 0) << "the budget was meant to be below a tile row";
+}
+
+TEST(PyramidBuilderTest, TileAndRowSinksTogetherSeeTheSamePyramid) {
+  const PyramidInfo info = Info(333, 210, 4, SampleType::kUint8);
+  const Raster base = MakeBase(info, 41);
+  for (const bool z_order : {true, false}) {
+    TileBuilt built = BuildForTileSink(info, base, 16, int64_t{8} << 20, z_order, true);
+    const std::vector<Raster> want = ReferencePyramid(info, base, true);
+    ExpectSameLevels(built.levels, want);
+    ExpectSameLevels(built.row_levels, want);
+  }
+}
+
 TEST(PyramidBuilderTest, BudgetHelpersScaleWithThreadsAndWidth) {
   const PyramidInfo info = Info(100000, 100000, 3, SampleType::kUint8);
   const int64_t tile = 256 * 256 * 3;
