@@ -211,11 +211,23 @@ void RunPyramid(const PyramidArgs& a) {
             const int64_t x = tx * cache_tile, y = ty * cache_tile;
             const int64_t w = std::min<int64_t>(cache_tile, info.width - x);
             const int64_t h = std::min<int64_t>(cache_tile, info.height - y);
-            std::vector<uint8_t>& buf = buffers.local();
-            buf.resize(static_cast<size_t>(w * h * info.bytes_per_pixel()));
-            ThrowIfError(
-                reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample, buf.data()));
-            ThrowIfError(builder->AddTile(tx, ty, buf.data()));
+            if (w == cache_tile && h == cache_tile) {
+              // A whole tile is decoded straight into the cache: one copy of every pixel
+              // fewer than through a buffer and AddTile.
+              {
+                TileHandle tile = ValueOrThrow(
+                    builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                ThrowIfError(reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample,
+                                         tile.mutable_data()));
+              }
+              ThrowIfError(builder->TileDone(tx, ty));
+            } else {
+              std::vector<uint8_t>& buf = buffers.local();
+              buf.resize(static_cast<size_t>(w * h * info.bytes_per_pixel()));
+              ThrowIfError(
+                  reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample, buf.data()));
+              ThrowIfError(builder->AddTile(tx, ty, buf.data()));
+            }
             progress.Advance();
           }));
   ThrowIfError(builder->Finish());
