@@ -16,6 +16,7 @@
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
+#include "tiles/z_order.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
 #include "tools/memory_plan.h"
@@ -23,49 +24,6 @@
 
 namespace soffit {
 namespace {
-
-// Level-0 tiles in Z (Morton) order, so each 2x2 group of tiles (and each 2x2 group of
-// those, up the pyramid) is finished together and reduced at once: a tile waits for at most
-// three siblings per level. A grid that is not square is cut into square blocks of the
-// smaller side's power of two, visited in raster order, so a thin strip is not walked as a
-// huge mostly-empty square.
-class ZOrder {
- public:
-  ZOrder(int64_t tiles_x, int64_t tiles_y) : tiles_x_(tiles_x), tiles_y_(tiles_y) {
-    while (side_ < std::min(tiles_x, tiles_y)) side_ *= 2;
-    blocks_x_ = (tiles_x + side_ - 1) / side_;
-  }
-  // The next tile's index (ty * tiles_x + tx); call exactly tiles_x * tiles_y times.
-  int64_t Next() {
-    while (true) {
-      const int64_t bx = block_ % blocks_x_, by = block_ / blocks_x_;
-      const int64_t tx = bx * side_ + Compact(code_), ty = by * side_ + Compact(code_ >> 1);
-      if (++code_ == static_cast<uint64_t>(side_ * side_)) {
-        code_ = 0;
-        ++block_;
-      }
-      if (tx < tiles_x_ && ty < tiles_y_) return ty * tiles_x_ + tx;
-    }
-  }
-
- private:
-  // The even bits of `code`, packed: one coordinate of a Morton code.
-  static int64_t Compact(uint64_t code) {
-    uint64_t v = code & 0x5555555555555555ull;
-    v = (v | (v >> 1)) & 0x3333333333333333ull;
-    v = (v | (v >> 2)) & 0x0F0F0F0F0F0F0F0Full;
-    v = (v | (v >> 4)) & 0x00FF00FF00FF00FFull;
-    v = (v | (v >> 8)) & 0x0000FFFF0000FFFFull;
-    v = (v | (v >> 16)) & 0x00000000FFFFFFFFull;
-    return static_cast<int64_t>(v);
-  }
-
-  int64_t tiles_x_, tiles_y_;
-  int64_t side_ = 1;
-  int64_t blocks_x_ = 1;
-  int64_t block_ = 0;
-  uint64_t code_ = 0;
-};
 
 struct PyramidArgs {
   std::string input;
