@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstring>
 #include <type_traits>
+#include <vector>
 
 namespace soffit {
 namespace {
@@ -72,7 +73,43 @@ void Kernel(const DownsampleQuad& q, int ts, std::byte* dst, int row_begin, int 
       const T* top = tile + ly0 * stride;
       const T* bottom = tile + ly1 * stride;
       const int64_t col_origin = int64_t{tile_col} * ts;
-      for (int64_t x = x_begin; x < x_end; ++x) {
+      int64_t x = x_begin;
+      if constexpr (std::is_integral_v<T> && !kAlpha) {
+        // Where both source columns are inside the level (all but an odd level's last pixel),
+        // in loops the compiler vectorises: vertical sums, then each sum plus the one a pixel
+        // to its right, rounded (the same (a + b + c + d + 2) >> 2 as Combine), of which every
+        // other pixel is an output pixel.
+        const int64_t fast_end = std::min<int64_t>(x_end, q.src_width / 2);
+        if (x < fast_end) {
+          // Four 8-bit samples sum below 2^16: 16-bit lanes, twice as many per vector.
+          using W = std::conditional_t<std::is_same_v<T, uint8_t>, uint16_t, uint32_t>;
+          static thread_local std::vector<W> sums;
+          static thread_local std::vector<T> pairs;
+          const int64_t pixels = fast_end - x;
+          const int64_t n = 2 * pixels * C;
+          if (static_cast<int64_t>(sums.size()) < n) {
+            sums.resize(static_cast<size_t>(n));
+            pairs.resize(static_cast<size_t>(n));
+          }
+          const T* t = top + (2 * x - col_origin) * C;
+          const T* b = bottom + (2 * x - col_origin) * C;
+          W* v = sums.data();
+          T* h = pairs.data();
+          for (int64_t j = 0; j < n; ++j) v[j] = static_cast<W>(t[j] + b[j]);
+          for (int64_t j = 0; j < n - C; ++j) {
+            h[j] = static_cast<T>(static_cast<W>(v[j] + v[j + C] + 2) >> 2);
+          }
+          T* o = out + x * C;
+          int64_t p = 0;
+          if constexpr (sizeof(T) * C == 3) {
+            // RGB: four bytes a pixel, the fourth overwritten by the next pixel.
+            for (; p + 1 < pixels; ++p) std::memcpy(o + p * C, h + 2 * p * C, 4);
+          }
+          for (; p < pixels; ++p) std::memcpy(o + p * C, h + 2 * p * C, sizeof(T) * C);
+          x = fast_end;
+        }
+      }
+      for (; x < x_end; ++x) {
         const int64_t sx0 = 2 * x;
         const int64_t sx1 = std::min<int64_t>(sx0 + 1, q.src_width - 1);
         const int64_t l0 = (sx0 - col_origin) * C;

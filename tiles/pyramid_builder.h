@@ -16,10 +16,10 @@
 // row sink hears RowsReady(level, r) once every tile row covering rows [0, r), and every row
 // above, is complete (so a row of level k+1 is announced only after the two tile rows of
 // level k beneath it were), with r strictly increasing and ending at the level's height.
-// Calls into sinks are serialised: whichever worker finds new rows and wins a
+// Calls into sinks are serialised: whichever worker finds new tiles or rows and wins a
 // try-lock delivers them, so the other workers never wait for a writer. Sink calls run inside
 // tbb::this_task_arena::isolate, so a sink may use TBB inside a call without picking up (and
-// re-entering the builder through) a producer's work. Finish() delivers the last rows and
+// re-entering the builder through) a producer's work. Finish() delivers what is left and
 // calls Finish() on every sink. After the first failure (a reduction, a tile load, a sink
 // call) no sink is called again; the failure is returned from the next TileDone/AddTile and
 // from Finish().

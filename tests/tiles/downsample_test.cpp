@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <random>
 #include <vector>
 
 namespace soffit {
@@ -90,6 +92,57 @@ TEST(DownsampleTest, AlphaWeightedRgbaUint16AndFloat) {
   EXPECT_FLOAT_EQ(df[0], 2.0f / 2.5f);
   EXPECT_FLOAT_EQ(df[1], 0.5f / 2.5f);
   EXPECT_FLOAT_EQ(df[3], 2.5f / 4);
+}
+
+template <typename T>
+void ExpectRandomQuadMatchesPerPixelMean(int channels, int64_t sw, int64_t sh) {
+  // Four random tiles, every integer rounding case: each output sample against the plain
+  // formula, computed here pixel by pixel.
+  const int ts = 32;
+  std::mt19937 rng(static_cast<uint32_t>(channels * 1000 + sw));
+  std::vector<T> tiles[2][2];
+  DownsampleQuad quad;
+  for (int r = 0; r < 2; ++r) {
+    for (int c = 0; c < 2; ++c) {
+      tiles[r][c].resize(static_cast<size_t>(ts * ts * channels));
+      for (T& v : tiles[r][c]) v = static_cast<T>(rng());
+      quad.src[r][c] = reinterpret_cast<const std::byte*>(tiles[r][c].data());
+    }
+  }
+  quad.src_width = sw;
+  quad.src_height = sh;
+  DownsampleFormat format;
+  format.tile_size = ts;
+  format.channels = channels;
+  format.sample = sizeof(T) == 1 ? SampleType::kUint8 : SampleType::kUint16;
+  std::vector<T> dst(static_cast<size_t>(ts * ts * channels));
+  Downsample2x2(quad, format, reinterpret_cast<std::byte*>(dst.data()), 0, ts);
+  auto at = [&](int64_t x, int64_t y, int c) -> int64_t {
+    x = std::min(x, sw - 1);
+    y = std::min(y, sh - 1);
+    return tiles[y / ts][x / ts][static_cast<size_t>(((y % ts) * ts + x % ts) * channels + c)];
+  };
+  for (int64_t y = 0; y < (sh + 1) / 2; ++y) {
+    for (int64_t x = 0; x < (sw + 1) / 2; ++x) {
+      for (int c = 0; c < channels; ++c) {
+        const int64_t want = (at(2 * x, 2 * y, c) + at(2 * x + 1, 2 * y, c) +
+                              at(2 * x, 2 * y + 1, c) + at(2 * x + 1, 2 * y + 1, c) + 2) >>
+                             2;
+        ASSERT_EQ(dst[static_cast<size_t>((y * ts + x) * channels + c)], want)
+            << "pixel (" << x << "," << y << ") channel " << c << " of " << channels << ", source "
+            << sw << "x" << sh;
+      }
+    }
+  }
+}
+
+TEST(DownsampleTest, RandomIntegerQuadsMatchThePerPixelMean) {
+  for (int channels = 1; channels <= 4; ++channels) {
+    for (const int64_t sw : {64, 63, 33, 32, 31, 2, 1}) {
+      ExpectRandomQuadMatchesPerPixelMean<uint8_t>(channels, sw, 64);
+      ExpectRandomQuadMatchesPerPixelMean<uint16_t>(channels, sw, 61);
+    }
+  }
 }
 
 TEST(DownsampleTest, QuadOfFourTiles) {
