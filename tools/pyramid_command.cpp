@@ -14,6 +14,7 @@
 #include "io/byte_size.h"
 #include "io/image_reader.h"
 #include "io/progress.h"
+#include "io/tiff_tile_reader.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
 #include "tiles/z_order.h"
@@ -41,15 +42,19 @@ PyramidInfo ChooseLayout(const ImageInfo& in, const OutputOptions& out, int* cha
   PyramidInfo info;
   info.width = in.width;
   info.height = in.height;
-  if (in.channels >= 4 && in.alpha_channel == 3) info.channels = 4;
-  else if (in.channels >= 3) info.channels = 3;
-  else if (in.channels == 2 && in.alpha_channel == 1) info.channels = 2;
-  else info.channels = 1;
+  if (in.channels >= 4 && in.alpha_channel == 3)
+    info.channels = 4;
+  else if (in.channels >= 3)
+    info.channels = 3;
+  else if (in.channels == 2 && in.alpha_channel == 1)
+    info.channels = 2;
+  else
+    info.channels = 1;
   *channel_end = info.channels;
   const bool lossless_tiff = !out.tiff() || out.compression != "jpeg";
   const bool png_dzi = !out.dzi() || out.dzi_format == "png";
   info.sample = in.sample == SampleType::kUint16 && lossless_tiff && png_dzi ? SampleType::kUint16
-                                                                            : SampleType::kUint8;
+                                                                             : SampleType::kUint8;
   return info;
 }
 
@@ -92,6 +97,12 @@ void RunPyramid(const PyramidArgs& a) {
   }
   const int64_t tile_bytes = tile_bytes_of(cache_tile);
   plan = PlanMemory(budget, tile_bytes, threads);
+  // A tiled TIFF whose tiles are the cache's is decoded by libtiff straight into the cache
+  // (io/tiff_tile_reader.h); anything else goes through OpenImageIO's ImageCache.
+  std::unique_ptr<TiffTileReader> tiff_tiles =
+      z_order && in.channels == info.channels && in.sample == info.sample
+          ? TiffTileReader::Open(a.input, cache_tile, info.channels, info.sample)
+          : nullptr;
   const int64_t smallest = MinimumBudget(
       std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20),
       tile_bytes, threads);
@@ -141,9 +152,8 @@ void RunPyramid(const PyramidArgs& a) {
   const int64_t writer_band =
       std::max<int64_t>(a.out.tiff() ? a.out.tile_size : 0,
                         a.out.dzi() ? a.out.dzi_tile_size + 2 * a.out.dzi_overlap : 0);
-  const int64_t pending_rows =
-      std::max({int64_t{2} * cache_tile, 2 * writer_band + cache_tile,
-                plan.tile_cache / row_bytes / 3 * cache_tile});
+  const int64_t pending_rows = std::max({int64_t{2} * cache_tile, 2 * writer_band + cache_tile,
+                                         plan.tile_cache / row_bytes / 3 * cache_tile});
   tbb::parallel_pipeline(
       static_cast<size_t>(2 * threads),
       tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
@@ -169,12 +179,28 @@ void RunPyramid(const PyramidArgs& a) {
             const int64_t x = tx * cache_tile, y = ty * cache_tile;
             const int64_t w = std::min<int64_t>(cache_tile, info.width - x);
             const int64_t h = std::min<int64_t>(cache_tile, info.height - y);
-            if (w == cache_tile && h == cache_tile) {
+            if (tiff_tiles != nullptr) {
+              if (w == cache_tile && h == cache_tile) {
+                {
+                  TileHandle tile =
+                      ValueOrThrow(builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                  ThrowIfError(tiff_tiles->ReadTile(tx, ty, tile.mutable_data()));
+                }
+                ThrowIfError(builder->TileDone(tx, ty));
+              } else {
+                // An edge tile is stored whole in the file: keep the part inside the image.
+                std::vector<uint8_t>& buf = buffers.local();
+                buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+                ThrowIfError(tiff_tiles->ReadTile(tx, ty, buf.data()));
+                ThrowIfError(builder->AddTile(tx, ty, buf.data(),
+                                              int64_t{cache_tile} * info.bytes_per_pixel()));
+              }
+            } else if (w == cache_tile && h == cache_tile) {
               // A whole tile is decoded straight into the cache: one copy of every pixel
               // fewer than through a buffer and AddTile.
               {
-                TileHandle tile = ValueOrThrow(
-                    builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                TileHandle tile =
+                    ValueOrThrow(builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
                 ThrowIfError(reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample,
                                          tile.mutable_data()));
               }
