@@ -110,5 +110,4 @@ if [ "$BIG_SIDE" -gt 0 ]; then
   run "soffit dzi (big)" $((BIG_SIDE * BIG_SIDE)) "$SOFFIT" --quiet pyramid "$BIG" -o "$WORK/out/s" --format dzi --memory "$MEMORY" --scratch "$WORK/out"
 fi
 
-echo "raw rows: $RESULTS"
 summary
