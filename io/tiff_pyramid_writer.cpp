@@ -251,6 +251,10 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   TIFF* tif_ = nullptr;
   int spool_fd_ = -1;
   uint64_t spool_end_ = 0;  // touched by WriteTile (serial) and Finish (after Drain)
+  // Level-0 tiles go into the file in index order, so the bytes do not depend on the order
+  // tiles complete in: the next index due, and tiles that came early wait in the spool.
+  int64_t next_level0_ = 0;
+  std::vector<uint8_t> early_;  // read-back buffer for those, WriteTile only
   std::mutex tiff_error_mu_;
   std::string tiff_error_;
 
@@ -303,7 +307,7 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
     l.height = info.level_height(static_cast<int>(k));
     l.tiles_x = (l.width + ts - 1) / ts;
     l.tiles_y = (l.height + ts - 1) / ts;
-    if (k > 0) l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
+    l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
   }
   std::vector<std::pair<int64_t, int64_t>> sizes;
   for (int k = 0; k < info.level_count(); ++k) {
@@ -339,7 +343,7 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
   TIFFOpenOptionsFree(open_options);
   if (tif_ == nullptr) return TiffFailure("cannot create the output file");
 
-  if (levels_.size() > 1) {
+  {
     // The spool is unlinked at once: it vanishes with the process whatever happens.
     const std::string spool_path = file_->temp_path().string() + ".levels";
     spool_fd_ = ::open(spool_path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
@@ -492,14 +496,29 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
 Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<uint8_t>& encoded) {
   LevelState& l = levels_[static_cast<size_t>(job.level)];
   const int64_t index = job.row * l.tiles_x + job.col;
-  if (job.level == 0) {
+  if (job.level == 0 && index == next_level0_) {
     const tmsize_t size = static_cast<tmsize_t>(encoded.size());
     if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(index), const_cast<uint8_t*>(encoded.data()),
                          size) != size) {
       return TiffFailure("cannot write a level-0 tile");
     }
+    // Then the tiles that came early and waited for this one.
+    for (++next_level0_; next_level0_ < static_cast<int64_t>(l.spool.size()); ++next_level0_) {
+      const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
+      if (e.size == 0) break;
+      early_.resize(e.size);
+      Status status = ReadAll(spool_fd_, early_.data(), e.size, e.offset);
+      if (!status.ok()) {
+        return Status::IoError(path_.string() + ": level spool: " + status.message());
+      }
+      if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(next_level0_), early_.data(),
+                           static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
+        return TiffFailure("cannot write a level-0 tile");
+      }
+    }
     return Status::Ok();
   }
+  // A reduced level's tile, or a level-0 tile that came before its turn.
   Status status = WriteAll(spool_fd_, encoded.data(), encoded.size(), spool_end_);
   if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
   l.spool[static_cast<size_t>(index)] = {spool_end_, static_cast<uint32_t>(encoded.size())};
@@ -539,6 +558,10 @@ Status TiffPyramidWriter::Impl::Finish() {
   }
   SOFFIT_RETURN_IF_ERROR(runner_->Drain());
   runner_.reset();
+  if (next_level0_ != static_cast<int64_t>(levels_[0].spool.size())) {
+    return Status::Internal(where + "Finish() with level-0 tile " + std::to_string(next_level0_) +
+                            " never written");
+  }
   if (!TIFFWriteDirectory(tif_)) return TiffFailure("cannot write the directory of level 0");
   for (int level = 1; level < levels(); ++level) SOFFIT_RETURN_IF_ERROR(CopySpooledLevel(level));
   TIFFClose(tif_);

@@ -21,9 +21,10 @@
 // in the background as soon as the grid tiles it covers are announced (TileReady returns at
 // once, see tile_job_runner.h and tile_grid_tracker.h), in whatever order they come, so
 // encoding overlaps the pyramid computation and the producer's order is free. Level 0's
-// tiles go straight into the output file, in the order they complete (a TIFF's tile index
-// makes any order valid); the reduced levels, produced interleaved with level 0, go to an
-// unlinked spool file of compressed tiles next to the output. Finish() writes level 0's directory and then copies
+// tiles go straight into the output file in index order (one that completes before its turn
+// waits in the spool, so the bytes never depend on the completion order); the reduced levels,
+// produced interleaved with level 0, go to an unlinked spool file of compressed tiles next to
+// the output. Finish() writes level 0's directory and then copies
 // each reduced level's compressed tiles into its own directory (TIFFWriteRawTile), so no
 // tile is ever encoded or decoded twice. Everything is written under a temporary name
 // (AtomicFile) and renamed at the end of Finish(); a failed or abandoned writer removes it.
@@ -34,7 +35,8 @@
 // TileReady() or Finish() call that follows them.
 // Memory: about tokens x 2 tiles of buffers, plus 12-16 bytes of index and 8 bytes of
 // bookkeeping per tile; no level is ever held. Disk: the spool holds the reduced levels'
-// compressed tiles (about a third of the output) until Finish().
+// compressed tiles (about a third of the output) until Finish(), plus the level-0 tiles that
+// came early (up to the rest of the output with a Z-order producer).
 #pragma once
 
 #include <array>

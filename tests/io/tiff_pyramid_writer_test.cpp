@@ -417,12 +417,14 @@ TEST(TiffPyramidWriterTest, CallsOutOfOrderAreInternalErrorsAndLeaveNothing) {
 
 TEST(TiffPyramidWriterTest, AnyTileOrderAndGridGiveTheSameFile) {
   // The writer's own 256-pixel tiles from grids that divide them, straddle them, or are
-  // bigger, in Z or raster order: the decoded levels are the same.
+  // bigger, in Z or raster order: the decoded levels are the same, and so is every byte of the
+  // file (level-0 tiles are placed in index order whatever order they complete in).
   TempDir dir;
   const PyramidInfo info = MakeInfo(700, 530, 3);
   TiffPyramidOptions options;
   options.compression = TiffCompression::kDeflate;
   std::vector<std::vector<uint8_t>> first;
+  std::string first_bytes;
   for (const auto& [grid, raster] : std::vector<std::pair<int, bool>>{
            {64, false}, {64, true}, {100, false}, {37, true}, {512, false}}) {
     SCOPED_TRACE("grid " + std::to_string(grid) + (raster ? " raster" : " Z order"));
@@ -444,6 +446,10 @@ TEST(TiffPyramidWriterTest, AnyTileOrderAndGridGiveTheSameFile) {
     EXPECT_EQ(levels.size(), 3u);
     if (first.empty()) first = levels;
     EXPECT_EQ(levels, first);
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (first_bytes.empty()) first_bytes = bytes;
+    EXPECT_TRUE(bytes == first_bytes) << "the file's bytes depend on the announcement order";
   }
 }
 
