@@ -18,6 +18,7 @@
 
 #include "io/atomic_file.h"
 #include "io/jpeg_codec.h"
+#include "io/tile_grid_tracker.h"
 #include "io/tile_job_runner.h"
 #include "io/tile_pixels.h"
 
@@ -37,8 +38,6 @@ struct LevelState {
   int64_t height = 0;
   int64_t tiles_x = 0;
   int64_t tiles_y = 0;
-  int64_t rows_announced = 0;
-  int64_t tile_rows_queued = 0;
   std::vector<SpoolEntry> spool;  // reduced levels: where each tile's bytes wait
 };
 
@@ -190,7 +189,7 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   }
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader);
-  Status RowsReady(int level, int64_t rows);
+  Status TileReady(int level, int64_t tx, int64_t ty);
   Status Finish();
 
   Status EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) override;
@@ -209,11 +208,7 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   static int OnTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
   const std::filesystem::path& path() const { return path_; }
-  int64_t RowsConsumed(int level) const {
-    if (!begun_ || runner_ == nullptr) return 0;
-    if (level >= levels()) return info_.level_height(level);
-    return runner_->rows_released(level);
-  }
+  int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
   bool bigtiff() const { return bigtiff_; }
   int levels() const { return static_cast<int>(levels_.size()); }
 
@@ -247,12 +242,19 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   bool begun_ = false;
   bool finished_ = false;
   std::vector<LevelState> levels_;
+  std::unique_ptr<TileGridTracker> tracker_;  // output level k = pyramid level k
+  std::vector<OutputTile> ready_;             // scratch of TileReady
+  std::vector<TileJob> jobs_;                 // scratch of TileReady
   std::vector<uint8_t> jpeg_tables_;
 
   std::unique_ptr<AtomicFile> file_;
   TIFF* tif_ = nullptr;
   int spool_fd_ = -1;
   uint64_t spool_end_ = 0;  // touched by WriteTile (serial) and Finish (after Drain)
+  // Level-0 tiles go into the file in index order, so the bytes do not depend on the order
+  // tiles complete in: the next index due, and tiles that came early wait in the spool.
+  int64_t next_level0_ = 0;
+  std::vector<uint8_t> early_;  // read-back buffer for those, WriteTile only
   std::mutex tiff_error_mu_;
   std::string tiff_error_;
 
@@ -279,6 +281,9 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
                            "compression: JPEG stores 8-bit samples only; use deflate, "
                            "zstd or none for 16-bit or float images");
   }
+  if (reader.tile_size() < 1) {
+    return Status::Internal(where + "the level reader has no tile grid (tile_size() == 0)");
+  }
   info_ = info;
   reader_ = &reader;
 
@@ -302,8 +307,14 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
     l.height = info.level_height(static_cast<int>(k));
     l.tiles_x = (l.width + ts - 1) / ts;
     l.tiles_y = (l.height + ts - 1) / ts;
-    if (k > 0) l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
+    l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
   }
+  std::vector<std::pair<int64_t, int64_t>> sizes;
+  for (int k = 0; k < info.level_count(); ++k) {
+    sizes.emplace_back(info.level_width(k), info.level_height(k));
+  }
+  tracker_ = std::make_unique<TileGridTracker>(reader.tile_size(), sizes);
+  for (int k = 0; k < levels(); ++k) tracker_->AddOutput(k, options_.tile_size, 0);
 
   switch (options_.bigtiff) {
     case TiffPyramidOptions::BigTiff::kAlways:
@@ -332,7 +343,7 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
   TIFFOpenOptionsFree(open_options);
   if (tif_ == nullptr) return TiffFailure("cannot create the output file");
 
-  if (levels_.size() > 1) {
+  {
     // The spool is unlinked at once: it vanishes with the process whatever happens.
     const std::string spool_path = file_->temp_path().string() + ".levels";
     spool_fd_ = ::open(spool_path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
@@ -429,33 +440,19 @@ std::string TiffPyramidWriter::Impl::OmeXml() const {
   return xml.str();
 }
 
-Status TiffPyramidWriter::Impl::RowsReady(int level, int64_t rows) {
-  const std::string where = path_.string() + ": ";
+Status TiffPyramidWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
   if (!begun_ || finished_ || runner_ == nullptr) {
-    return Status::Internal(where + "RowsReady() outside Begin()..Finish()");
+    return Status::Internal(path_.string() + ": TileReady() outside Begin()..Finish()");
   }
-  if (level < 0 || level >= info_.level_count()) {
-    return Status::Internal(where + "RowsReady(): no level " + std::to_string(level));
-  }
-  if (level >= levels()) return Status::Ok();  // below the one-tile level: not stored
-  LevelState& l = levels_[static_cast<size_t>(level)];
-  if (rows <= l.rows_announced || rows > l.height) {
-    return Status::Internal(where + "RowsReady(): level " + std::to_string(level) + " rows " +
-                            std::to_string(rows) + " after " + std::to_string(l.rows_announced) +
-                            " of " + std::to_string(l.height));
-  }
-  l.rows_announced = rows;
-  const int64_t ready = rows == l.height ? l.tiles_y : rows / options_.tile_size;
-  std::vector<TileJob> jobs;
-  jobs.reserve(static_cast<size_t>((ready - l.tile_rows_queued) * l.tiles_x));
-  for (; l.tile_rows_queued < ready; ++l.tile_rows_queued) {
-    for (int64_t col = 0; col < l.tiles_x; ++col) jobs.push_back({level, col, l.tile_rows_queued});
-    // The last tile of a row frees the row: no later tile reads above its bottom edge.
-    jobs.back().release_level = level;
-    jobs.back().release_rows =
-        std::min(l.height, (l.tile_rows_queued + 1) * int64_t{options_.tile_size});
-  }
-  return runner_->Submit(jobs);
+  ready_.clear();
+  bool unused = false;
+  SOFFIT_RETURN_IF_ERROR(tracker_->GridTileReady(path_.string(), level, tx, ty, &ready_, &unused));
+  // Below the one-tile level nothing is stored: the tile is free at once.
+  if (unused) reader_->Release(level, tx, ty);
+  if (ready_.empty()) return Status::Ok();
+  jobs_.clear();
+  for (const OutputTile& t : ready_) jobs_.push_back({t.output, t.col, t.row});
+  return runner_->Submit(jobs_);
 }
 
 Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
@@ -479,6 +476,10 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
     return Status(read.code(), path_.string() + ": reading level " + std::to_string(job.level) +
                                    ": " + read.message());
   }
+  // Read once: the grid tiles no other TIFF tile needs are free while this one encodes.
+  tracker_->OutputTileRead(
+      {job.level, job.col, job.row},
+      [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
   if (!whole) {
     if (flatten_alpha_) {
       FlattenAlpha(s.read.data(), int64_t{w} * h, info_.channels, options_.background,
@@ -495,14 +496,29 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
 Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<uint8_t>& encoded) {
   LevelState& l = levels_[static_cast<size_t>(job.level)];
   const int64_t index = job.row * l.tiles_x + job.col;
-  if (job.level == 0) {
+  if (job.level == 0 && index == next_level0_) {
     const tmsize_t size = static_cast<tmsize_t>(encoded.size());
     if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(index), const_cast<uint8_t*>(encoded.data()),
                          size) != size) {
       return TiffFailure("cannot write a level-0 tile");
     }
+    // Then the tiles that came early and waited for this one.
+    for (++next_level0_; next_level0_ < static_cast<int64_t>(l.spool.size()); ++next_level0_) {
+      const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
+      if (e.size == 0) break;
+      early_.resize(e.size);
+      Status status = ReadAll(spool_fd_, early_.data(), e.size, e.offset);
+      if (!status.ok()) {
+        return Status::IoError(path_.string() + ": level spool: " + status.message());
+      }
+      if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(next_level0_), early_.data(),
+                           static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
+        return TiffFailure("cannot write a level-0 tile");
+      }
+    }
     return Status::Ok();
   }
+  // A reduced level's tile, or a level-0 tile that came before its turn.
   Status status = WriteAll(spool_fd_, encoded.data(), encoded.size(), spool_end_);
   if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
   l.spool[static_cast<size_t>(index)] = {spool_end_, static_cast<uint32_t>(encoded.size())};
@@ -536,14 +552,16 @@ Status TiffPyramidWriter::Impl::Finish() {
     return Status::Internal(where + "Finish() outside Begin()..Finish()");
   }
   finished_ = true;
-  for (size_t k = 0; k < levels_.size(); ++k) {
-    if (levels_[k].rows_announced != levels_[k].height) {
-      return Status::Internal(where + "Finish() before level " + std::to_string(k) +
-                              " was complete");
-    }
+  if (tracker_->outstanding() != 0) {
+    return Status::Internal(where + "Finish() with " + std::to_string(tracker_->outstanding()) +
+                            " TIFF tiles not complete");
   }
   SOFFIT_RETURN_IF_ERROR(runner_->Drain());
   runner_.reset();
+  if (next_level0_ != static_cast<int64_t>(levels_[0].spool.size())) {
+    return Status::Internal(where + "Finish() with level-0 tile " + std::to_string(next_level0_) +
+                            " never written");
+  }
   if (!TIFFWriteDirectory(tif_)) return TiffFailure("cannot write the directory of level 0");
   for (int level = 1; level < levels(); ++level) SOFFIT_RETURN_IF_ERROR(CopySpooledLevel(level));
   TIFFClose(tif_);
@@ -570,14 +588,14 @@ Status TiffPyramidWriter::Begin(const PyramidInfo& info, const LevelReader& read
   return impl_->Begin(info, reader);
 }
 
-Status TiffPyramidWriter::RowsReady(int level, int64_t rows) {
-  return impl_->RowsReady(level, rows);
+Status TiffPyramidWriter::TileReady(int level, int64_t tx, int64_t ty) {
+  return impl_->TileReady(level, tx, ty);
 }
 
 Status TiffPyramidWriter::Finish() { return impl_->Finish(); }
 
 std::string TiffPyramidWriter::name() const { return impl_->path().string(); }
-int64_t TiffPyramidWriter::RowsConsumed(int level) const { return impl_->RowsConsumed(level); }
+int64_t TiffPyramidWriter::backlog() const { return impl_->backlog(); }
 
 bool TiffPyramidWriter::is_bigtiff() const { return impl_->bigtiff(); }
 

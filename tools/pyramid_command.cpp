@@ -14,8 +14,10 @@
 #include "io/byte_size.h"
 #include "io/image_reader.h"
 #include "io/progress.h"
+#include "io/tiff_tile_reader.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
+#include "tiles/z_order.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
 #include "tools/memory_plan.h"
@@ -40,15 +42,19 @@ PyramidInfo ChooseLayout(const ImageInfo& in, const OutputOptions& out, int* cha
   PyramidInfo info;
   info.width = in.width;
   info.height = in.height;
-  if (in.channels >= 4 && in.alpha_channel == 3) info.channels = 4;
-  else if (in.channels >= 3) info.channels = 3;
-  else if (in.channels == 2 && in.alpha_channel == 1) info.channels = 2;
-  else info.channels = 1;
+  if (in.channels >= 4 && in.alpha_channel == 3)
+    info.channels = 4;
+  else if (in.channels >= 3)
+    info.channels = 3;
+  else if (in.channels == 2 && in.alpha_channel == 1)
+    info.channels = 2;
+  else
+    info.channels = 1;
   *channel_end = info.channels;
   const bool lossless_tiff = !out.tiff() || out.compression != "jpeg";
   const bool png_dzi = !out.dzi() || out.dzi_format == "png";
   info.sample = in.sample == SampleType::kUint16 && lossless_tiff && png_dzi ? SampleType::kUint16
-                                                                            : SampleType::kUint8;
+                                                                             : SampleType::kUint8;
   return info;
 }
 
@@ -74,19 +80,29 @@ void RunPyramid(const PyramidArgs& a) {
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
   info.mm_per_pixel = a.mm_per_pixel;
-  // A raster-order producer keeps about six tile rows of level 0 (and less of the levels
-  // above) in the cache: the rows being read, the row waiting for its pair to be reduced, and
-  // the writers' backlog. Take the largest cache tile for which that fits the budget, so a wide
-  // image gets shorter tile rows instead of spilling; 256 where it fits, for speed.
+  // A tiled input is produced in Z order (ZOrder below): with the writers taking tiles, the
+  // working set is a few tiles per level whatever the canvas size, so the cache tile stays at
+  // 256. An untiled input must be read top to bottom (OpenImageIO decodes it in full-width
+  // bands), and a raster-order producer keeps about six tile rows of level 0 in the cache: the
+  // rows being read, the row waiting for its pair to be reduced, and the writers' backlog. For
+  // those take the largest cache tile whose six rows fit the budget, so a wide image gets
+  // shorter tile rows instead of spilling.
+  const bool z_order = in.tiled;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
   int cache_tile = 256;
-  while (cache_tile > 64) {
+  while (!z_order && cache_tile > 64) {
     const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
     if (6 * row <= PlanMemory(budget, tile_bytes_of(cache_tile), threads).tile_cache) break;
     cache_tile /= 2;
   }
   const int64_t tile_bytes = tile_bytes_of(cache_tile);
   plan = PlanMemory(budget, tile_bytes, threads);
+  // A tiled TIFF whose tiles are the cache's is decoded by libtiff straight into the cache
+  // (io/tiff_tile_reader.h); anything else goes through OpenImageIO's ImageCache.
+  std::unique_ptr<TiffTileReader> tiff_tiles =
+      z_order && in.channels == info.channels && in.sample == info.sample
+          ? TiffTileReader::Open(a.input, cache_tile, info.channels, info.sample)
+          : nullptr;
   const int64_t smallest = MinimumBudget(
       std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20),
       tile_bytes, threads);
@@ -120,21 +136,24 @@ void RunPyramid(const PyramidArgs& a) {
   std::unique_ptr<PyramidBuilder> builder =
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
-  // Raster order, so untiled inputs decode each band once; a fixed token count bounds the
-  // tiles in flight (and so the read buffers). Before each tile row the producer waits until
-  // the writers are at most a third of the tile cache behind, so their backlog never spills.
+  // A fixed token count bounds the tiles in flight (and so the read buffers). Z order: every
+  // 16 tiles the producer waits until the writers' backlog is at most a quarter of the tile
+  // cache (and at least enough to keep every thread encoding). Raster order (untiled inputs,
+  // so each band is decoded once): before each tile row the producer waits until the writers
+  // are at most a third of the tile cache behind, so their backlog never spills.
   tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
+  ZOrder z(tiles_x, tiles_y);
+  const int64_t max_backlog = std::max<int64_t>(4 * threads, plan.tile_cache / tile_bytes / 4);
   const int64_t row_bytes = tiles_x * tile_bytes;
   // At least two of the tallest bands a writer consumes at once (its tile plus overlap), or
   // the wait could never end: a writer consumes nothing until a whole band of its is ready.
   const int64_t writer_band =
       std::max<int64_t>(a.out.tiff() ? a.out.tile_size : 0,
                         a.out.dzi() ? a.out.dzi_tile_size + 2 * a.out.dzi_overlap : 0);
-  const int64_t pending_rows =
-      std::max({int64_t{2} * cache_tile, 2 * writer_band + cache_tile,
-                plan.tile_cache / row_bytes / 3 * cache_tile});
+  const int64_t pending_rows = std::max({int64_t{2} * cache_tile, 2 * writer_band + cache_tile,
+                                         plan.tile_cache / row_bytes / 3 * cache_tile});
   tbb::parallel_pipeline(
       static_cast<size_t>(2 * threads),
       tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
@@ -142,6 +161,13 @@ void RunPyramid(const PyramidArgs& a) {
                                         if (next >= total) {
                                           fc.stop();
                                           return 0;
+                                        }
+                                        if (z_order) {
+                                          if (next % 16 == 0) {
+                                            ThrowIfError(builder->WaitForTileSinks(max_backlog));
+                                          }
+                                          ++next;
+                                          return z.Next();
                                         }
                                         if (next % tiles_x == 0) {
                                           ThrowIfError(builder->WaitForSinks(pending_rows));
@@ -153,11 +179,39 @@ void RunPyramid(const PyramidArgs& a) {
             const int64_t x = tx * cache_tile, y = ty * cache_tile;
             const int64_t w = std::min<int64_t>(cache_tile, info.width - x);
             const int64_t h = std::min<int64_t>(cache_tile, info.height - y);
-            std::vector<uint8_t>& buf = buffers.local();
-            buf.resize(static_cast<size_t>(w * h * info.bytes_per_pixel()));
-            ThrowIfError(
-                reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample, buf.data()));
-            ThrowIfError(builder->AddTile(tx, ty, buf.data()));
+            if (tiff_tiles != nullptr) {
+              if (w == cache_tile && h == cache_tile) {
+                {
+                  TileHandle tile =
+                      ValueOrThrow(builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                  ThrowIfError(tiff_tiles->ReadTile(tx, ty, tile.mutable_data()));
+                }
+                ThrowIfError(builder->TileDone(tx, ty));
+              } else {
+                // An edge tile is stored whole in the file: keep the part inside the image.
+                std::vector<uint8_t>& buf = buffers.local();
+                buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+                ThrowIfError(tiff_tiles->ReadTile(tx, ty, buf.data()));
+                ThrowIfError(builder->AddTile(tx, ty, buf.data(),
+                                              int64_t{cache_tile} * info.bytes_per_pixel()));
+              }
+            } else if (w == cache_tile && h == cache_tile) {
+              // A whole tile is decoded straight into the cache: one copy of every pixel
+              // fewer than through a buffer and AddTile.
+              {
+                TileHandle tile =
+                    ValueOrThrow(builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                ThrowIfError(reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample,
+                                         tile.mutable_data()));
+              }
+              ThrowIfError(builder->TileDone(tx, ty));
+            } else {
+              std::vector<uint8_t>& buf = buffers.local();
+              buf.resize(static_cast<size_t>(w * h * info.bytes_per_pixel()));
+              ThrowIfError(
+                  reader.Read(a.input, x, y, w, h, 0, channel_end, info.sample, buf.data()));
+              ThrowIfError(builder->AddTile(tx, ty, buf.data()));
+            }
             progress.Advance();
           }));
   ThrowIfError(builder->Finish());
