@@ -28,6 +28,8 @@ struct RenderArgs {
   int threads = 0;
   int tokens = 0;
   int bands = -1;
+  std::string seams = "nearest";
+  int seam_scale = 0;
   bool no_prefilter = false;
   SurveyInputOptions input;
   OutputOptions out;
@@ -66,6 +68,8 @@ void RunRender(const RenderArgs& a) {
   o.tokens = a.tokens;
   o.scratch_dir = a.scratch;
   o.bands = a.bands;
+  o.seams = a.seams;
+  o.graph_cut.scale = a.seam_scale;
   o.photometric = a.photometric;
   o.mip_prefilter = !a.no_prefilter;
   const RenderJobReport r = ValueOrThrow(RunRenderJob(survey, alignment, o));
@@ -88,7 +92,17 @@ void RunRender(const RenderArgs& a) {
                 r.photometric_summary.pairs, static_cast<long long>(r.photometric_summary.points),
                 r.photometric_summary.rms_before, r.photometric_summary.rms_after);
   }
-  std::printf("blend    %s, nearest-feature seams\n", r.blender.c_str());
+  if (r.seams == "graphcut") {
+    const GraphCutSeamSummary& g = r.graph_cut;
+    std::printf(
+        "blend    %s, graph-cut seams (cells of %d px, %lld x %lld; %d of %d pairs cut, "
+        "%lld relabels, %s of labels, %.2f s)\n",
+        r.blender.c_str(), g.scale, static_cast<long long>(g.cells_x),
+        static_cast<long long>(g.cells_y), g.pairs_cut, g.pairs,
+        static_cast<long long>(g.relabels), Bytes(g.label_bytes).c_str(), g.seconds);
+  } else {
+    std::printf("blend    %s, nearest-feature seams\n", r.blender.c_str());
+  }
   for (const std::string& out : r.outputs) std::printf("wrote    %s\n", out.c_str());
   std::printf(
       "memory   peak RSS %s of --memory %s; image cache peak %s of %s; tile cache peak %s "
@@ -127,6 +141,14 @@ void AddRenderCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--bands", args->bands,
                   "Multi-band blending bands (0: plain; default: from the overlap width)")
       ->check(CLI::Range(0, 10));
+  cmd->add_option("--seams", args->seams,
+                  "Seam placement: nearest (midway through overlaps) or graphcut (minimum cuts "
+                  "on a reduced canvas that avoid cracks, edges and colour differences)")
+      ->check(CLI::IsMember({"nearest", "graphcut"}))
+      ->capture_default_str();
+  cmd->add_option("--seam-scale", args->seam_scale,
+                  "Canvas pixels per graph-cut cell, a power of two (0: from the overlap width)")
+      ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256}));
   cmd->add_option("--photometric", args->photometric,
                   "Exposure and vignetting correction: auto (reuse OUT.photometric.json when it "
                   "matches), estimate, off")

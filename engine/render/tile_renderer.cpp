@@ -10,8 +10,12 @@
 namespace soffit {
 
 TileRenderer::TileRenderer(const FootprintIndex* footprints, const TileWarper* warper,
-                           const RegionBlender* blender)
-    : footprints_(footprints), warper_(warper), blender_(blender), seams_(footprints) {}
+                           const RegionBlender* blender, const SeamLabels* labels)
+    : footprints_(footprints),
+      warper_(warper),
+      blender_(blender),
+      labels_(labels),
+      seams_(footprints) {}
 
 PixelRect TileRenderer::BlendRegion(const RegionBlender& blender, const PixelRect& tile) {
   return tile.Grown(blender.halo()).WithAlignedOrigin(blender.origin_multiple());
@@ -64,6 +68,7 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   for (size_t l = 0; l < layers; ++l) valid[l] = s->layers[l].valid.data();
   s->owner.resize(static_cast<size_t>(n));
   seams_.Assign(region, s->images, valid, &s->seams, s->owner.data());
+  if (labels_ != nullptr) labels_->Apply(region, s->images, valid, s->owner.data());
 
   if (s->weights.size() < layers) s->weights.resize(layers);
   std::vector<BlendLayer> blend(layers);

@@ -6,8 +6,9 @@
 //      multiple of the blender's origin_multiple() (engine/render/region_blender.h);
 //   3. warp every image touching the region (engine/render/tile_warper.h: resampling and the
 //      photometric correction), dropping those with no valid sample;
-//   4. seam owners by the nearest-feature rule (engine/render/seam_owner.h): weight 1 for the
-//      owner, 0 for the others;
+//   4. seam owners by the nearest-feature rule (engine/render/seam_owner.h), or, given a
+//      label layer (engine/render/seam_labels.h, e.g. graph-cut seams), by its labels where
+//      they name a valid image: weight 1 for the owner, 0 for the others;
 //   5. blend (RegionBlender) and keep the tile's pixels: linear RGB and coverage, or 8-bit
 //      sRGB RGBA with alpha 255 where covered and 0 (no data, colour 0) elsewhere.
 // Every step reads only absolute canvas coordinates and global inputs (alignment,
@@ -26,6 +27,7 @@
 #include "engine/render/footprint_index.h"
 #include "engine/render/pixel_rect.h"
 #include "engine/render/region_blender.h"
+#include "engine/render/seam_labels.h"
 #include "engine/render/seam_owner.h"
 #include "engine/render/tile_warper.h"
 #include "io/status.h"
@@ -49,9 +51,10 @@ class TileRenderer {
     std::vector<float> rgb, alpha;
   };
 
-  // Every pointer is borrowed and must outlive the renderer.
+  // Every pointer is borrowed and must outlive the renderer. `labels` may be null: the
+  // nearest-feature seams.
   TileRenderer(const FootprintIndex* footprints, const TileWarper* warper,
-               const RegionBlender* blender);
+               const RegionBlender* blender, const SeamLabels* labels = nullptr);
 
   // The region blended for `tile`: grown by the blender's halo, origin aligned.
   PixelRect BlendRegion(const PixelRect& tile) const { return BlendRegion(*blender_, tile); }
@@ -79,6 +82,7 @@ class TileRenderer {
   const FootprintIndex* footprints_;
   const TileWarper* warper_;
   const RegionBlender* blender_;
+  const SeamLabels* labels_;
   SeamOwner seams_;
 };
 

@@ -111,6 +111,25 @@ TEST_F(RenderCommandTest, TileSizeAndThreadsDoNotChangeTheCanvas) {
   EXPECT_LE(diff, 1);
 }
 
+TEST_F(RenderCommandTest, GraphCutSeamsDoNotDependOnTileSizeOrThreads) {
+  const auto a = Render("g256", "--seams graphcut --tile-size 256 --threads 1");
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  const auto b = Render("g1024", "--seams graphcut --tile-size 1024 --threads 2 --memory 3GiB");
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const Json seams = ReadJson(root_ / "g256.render.json")["seams"];
+  EXPECT_EQ(seams["rule"], "graphcut");
+  EXPECT_EQ(seams["scale"], 8);  // from the 148-pixel overlap
+  EXPECT_GT(seams["pairs_cut"].get<int>(), 10);
+  EXPECT_GT(seams["relabels"].get<int64_t>(), 0);
+  EXPECT_GT(ReadJson(root_ / "g256.render.json")["memory"]["seam_labels"].get<int64_t>(), 0);
+  const int diff = MaxDifference(ReadImageFile(root_ / "g256.tif").value(),
+                                 ReadImageFile(root_ / "g1024.tif").value());
+  std::printf("render --seams graphcut: 256-pixel tiles on 1 thread vs 1024 on 2: max difference "
+              "%d grey levels\n",
+              diff);
+  EXPECT_LE(diff, 1);
+}
+
 TEST_F(RenderCommandTest, TheCanvasMatchesTheTrueTexture) {
   const auto r = Render("psnr", "--tile-size 512 --interpolation bicubic");
   ASSERT_EQ(r.exit_code, 0) << r.err;

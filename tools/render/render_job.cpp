@@ -126,6 +126,18 @@ std::string RenderJobReport::ToJson() const {
            {"bands_requested", bands_requested},
            {"overlap_px", overlap_px},
            {"interpolation", interpolation},
+           {"seams",
+            seams == "graphcut"
+                ? J{{"rule", seams},
+                    {"scale", graph_cut.scale},
+                    {"cells", {graph_cut.cells_x, graph_cut.cells_y}},
+                    {"pairs", graph_cut.pairs},
+                    {"pairs_cut", graph_cut.pairs_cut},
+                    {"free_cells", graph_cut.free_cells},
+                    {"relabels", graph_cut.relabels},
+                    {"label_bytes", graph_cut.label_bytes},
+                    {"seconds", graph_cut.seconds}}
+                : J{{"rule", seams}}},
            {"prefilter_fallbacks", prefilter_fallbacks},
            {"photometric",
             {{"mode", photometric},
@@ -139,6 +151,7 @@ std::string RenderJobReport::ToJson() const {
              {"minimum_budget", plan.minimum_budget},
              {"fixed_overhead", kFixedOverheadBytes},
              {"render_scratch", plan.render_scratch},
+             {"seam_labels", graph_cut.label_bytes},
              {"writer_scratch", plan.base.scratch},
              {"image_cache_budget", image_cache_budget},
              {"image_cache_peak", image_cache_peak},
@@ -195,6 +208,20 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     report.blender = blender->name();
     report.bands = blender->bands();
     report.bands_requested = o.bands;
+    if (o.seams != "nearest" && o.seams != "graphcut") {
+      return Status::Invalid("--seams: expected nearest or graphcut, got \"" + o.seams + "\"");
+    }
+    report.seams = o.seams;
+    int seam_scale = 0;
+    int64_t label_budget = 0;  // the label layer's most, taken from the budget up front
+    if (o.seams == "graphcut") {
+      const Status s = o.graph_cut.Check();
+      if (!s.ok()) return Status::Invalid("--seam-scale: " + s.message());
+      seam_scale = o.graph_cut.scale > 0 ? o.graph_cut.scale
+                                         : AutoSeamScale(report.overlap_px, canvas.width,
+                                                         canvas.height, o.graph_cut);
+      label_budget = SeamLabels::MaxBytes(canvas.width, canvas.height, seam_scale);
+    }
     // The most images one tile's blend region touches: what the per-thread scratch must hold.
     {
       std::vector<int> near;
@@ -216,9 +243,12 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                           o.out.dzi() ? o.out.dzi_tile_size + 2 * o.out.dzi_overlap : 0);
     const int64_t backlog_rows = 2 * writer_band + ts;
     Result<RenderMemoryPlan> plan_or =
-        PlanRenderMemory(o.memory_budget, canvas.width, ts, threads, per_thread, backlog_rows);
+        PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads, per_thread,
+                         backlog_rows);
     if (!plan_or.ok()) return plan_or.status();
     report.plan = *plan_or;
+    report.plan.base.total = o.memory_budget;
+    report.plan.minimum_budget += label_budget;
     if (o.image_cache_bytes > 0) report.plan.base.image_cache = o.image_cache_bytes;
     if (o.tile_cache_bytes > 0) report.plan.base.tile_cache = o.tile_cache_bytes;
     report.image_cache_budget = report.plan.base.image_cache;
@@ -291,7 +321,35 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     if (!warper_or.ok()) return warper_or.status();
     const std::unique_ptr<TileWarper> warper = std::move(warper_or).value();
     report.prefilter_fallbacks = warper->prefilter_fallbacks();
-    const TileRenderer renderer(&index, warper.get(), blender.get());
+    // Graph-cut seams: the label layer, once, from the images warped onto the reduced canvas
+    // (their MIP levels for that scale) with the same photometric correction.
+    SeamLabels labels;
+    if (o.seams == "graphcut") {
+      // One warper per scale the finder asks for (its own and half of it), made on first use.
+      std::vector<std::pair<int, std::unique_ptr<TileWarper>>> reduced;
+      TileWarper::Scratch warp_scratch;
+      const ReducedWarp warp = [&](int image, int scale, const PixelRect& cells,
+                                   WarpedLayer* out) -> Status {
+        auto it = std::find_if(reduced.begin(), reduced.end(),
+                               [&](const auto& r) { return r.first == scale; });
+        if (it == reduced.end()) {
+          Result<std::unique_ptr<TileWarper>> made =
+              TileWarper::Create(ScaledAlignment(alignment, scale), survey.cameras, files,
+                                 &reader, report.photometric == "off" ? nullptr : &photometric,
+                                 warp_options);
+          if (!made.ok()) return made.status();
+          reduced.emplace_back(scale, std::move(made).value());
+          it = reduced.end() - 1;
+        }
+        return it->second->Warp(image, cells, &warp_scratch, out);
+      };
+      Result<SeamLabels> labels_or = FindGraphCutSeams(alignment, survey.cameras, seam_scale,
+                                                       warp, o.graph_cut, &report.graph_cut);
+      if (!labels_or.ok()) return labels_or.status();
+      labels = std::move(labels_or).value();
+    }
+    const TileRenderer renderer(&index, warper.get(), blender.get(),
+                                o.seams == "graphcut" ? &labels : nullptr);
 
     TileCacheOptions cache_options;
     cache_options.budget_bytes = report.plan.base.tile_cache;

@@ -9,7 +9,8 @@
 // (alpha 0: no data), costing no reads and no scratch disk.
 //
 // Memory: one budget for the run (`memory_budget`), split by PlanRenderMemory into the fixed
-// overhead of the libraries, the per-thread render scratch, OpenImageIO's ImageCache (the
+// overhead of the libraries, the graph-cut label layer (when asked for), the per-thread render
+// scratch, OpenImageIO's ImageCache (the
 // sources) and the TileCache (the pyramid), so peak RSS stays near the budget whatever the
 // canvas size. The report gives each part's planned size and measured peak.
 //
@@ -23,6 +24,7 @@
 #include <vector>
 
 #include "engine/align/alignment.h"
+#include "engine/render/graph_cut_seams.h"
 #include "engine/render/photometric.h"
 #include "engine/render/tile_warper.h"
 #include "io/status.h"
@@ -48,6 +50,10 @@ struct RenderJobOptions {
   Interpolation interpolation = Interpolation::kBilinear;
   bool mip_prefilter = true;
   int bands = -1;                    // blend bands; < 0: from the overlap width
+  // Seams: "nearest" (the nearest-feature rule) or "graphcut" (minimum cuts on a reduced
+  // canvas, engine/render/graph_cut_seams.h, with `graph_cut`'s scale and weights).
+  std::string seams = "nearest";
+  GraphCutSeamOptions graph_cut;
   std::string photometric = "auto";  // auto (reuse when it matches), estimate, off
   PhotometricOptions photometric_options;
   bool write_report = true;  // BASE.render.json
@@ -72,6 +78,8 @@ struct RenderJobReport {
   int bands_requested = -1;
   double overlap_px = 0;  // the overlap width the automatic band count is chosen from
   std::string interpolation;
+  std::string seams;                 // "nearest" or "graphcut"
+  GraphCutSeamSummary graph_cut;     // graphcut only
   int prefilter_fallbacks = 0;
   std::string photometric;  // "estimated", "reused" or "off"
   std::filesystem::path photometric_file;

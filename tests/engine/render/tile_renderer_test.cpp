@@ -15,6 +15,8 @@
 #include <memory>
 #include <vector>
 
+#include "engine/render/graph_cut_seams.h"
+#include "engine/render/multiband_region_blender.h"
 #include "engine/render/reference_blend.h"
 #include "engine/render/srgb_transfer.h"
 #include "io/survey_json.h"
@@ -103,6 +105,24 @@ class TileRendererTest : public ::testing::Test {
     return TileWarper::Create(*alignment_, survey_->cameras, files_, reader_,
                               photometric ? photometric_ : nullptr, o)
         .value();
+  }
+
+  // Graph-cut seam labels at `scale`, from the images warped onto the reduced canvases as
+  // `soffit render` does it.
+  static SeamLabels GraphCutLabels(int scale, GraphCutSeamSummary* summary) {
+    std::vector<std::pair<int, std::unique_ptr<TileWarper>>> warpers;
+    TileWarper::Scratch scratch;
+    const ReducedWarp warp = [&](int image, int s, const PixelRect& cells, WarpedLayer* out) {
+      for (auto& w : warpers) {
+        if (w.first == s) return w.second->Warp(image, cells, &scratch, out);
+      }
+      warpers.emplace_back(s, TileWarper::Create(ScaledAlignment(*alignment_, s),
+                                                 survey_->cameras, files_, reader_,
+                                                 photometric_, {})
+                                  .value());
+      return warpers.back().second->Warp(image, cells, &scratch, out);
+    };
+    return FindGraphCutSeams(*alignment_, survey_->cameras, scale, warp, {}, summary).value();
   }
 
   // The whole canvas, RGBA8, rendered in tiles of `ts` on `threads` threads.
@@ -200,10 +220,37 @@ TEST_F(TileRendererTest, TheCanvasDoesNotDependOnTileSizeOrThreads) {
   EXPECT_GT(MaxDifference(a, d), 10);
 }
 
+TEST_F(TileRendererTest, GraphCutSeamsDoNotDependOnTileSizeOrThreads) {
+  // Multi-band blending (its halo) over graph-cut owners.
+  const auto warper = Warper(true);
+  GraphCutSeamSummary summary;
+  const SeamLabels labels = GraphCutLabels(8, &summary);
+  std::printf("graph cut: %d of %d pairs cut, %lld free cells, %lld relabels, %.3f s\n",
+              summary.pairs_cut, summary.pairs, static_cast<long long>(summary.free_cells),
+              static_cast<long long>(summary.relabels), summary.seconds);
+  EXPECT_GT(summary.pairs_cut, 10);
+  EXPECT_GT(summary.relabels, 0);
+  const MultiBandRegionBlender multiband(4);
+  const TileRenderer renderer(index_, warper.get(), &multiband, &labels);
+  const std::vector<uint8_t> a = RenderCanvas(renderer, 256, 1);
+  const std::vector<uint8_t> b = RenderCanvas(renderer, 1024, 2);
+  const std::vector<uint8_t> c = RenderCanvas(renderer, 96, 2);
+  std::printf("graph cut, 4 bands: max difference 256/1 thread vs 1024/2 threads %d, vs 96/2 %d\n",
+              MaxDifference(a, b), MaxDifference(a, c));
+  EXPECT_LE(MaxDifference(a, b), 1);
+  EXPECT_LE(MaxDifference(a, c), 1);
+  // The labels are in effect: the canvas differs from the nearest-feature one.
+  const TileRenderer nearest(index_, warper.get(), &multiband);
+  EXPECT_GT(MaxDifference(a, RenderCanvas(nearest, 512, 2)), 0);
+}
+
 TEST_F(TileRendererTest, OwnersPartitionTheCoveredPixels) {
   const auto warper = Warper(true);
   const ReferenceBlender reference;
-  const TileRenderer renderer(index_, warper.get(), &reference);
+  const SeamLabels labels = GraphCutLabels(8, nullptr);
+  for (const SeamLabels* seams : {static_cast<const SeamLabels*>(nullptr), &labels}) {
+  SCOPED_TRACE(seams == nullptr ? "nearest-feature seams" : "graph-cut seams");
+  const TileRenderer renderer(index_, warper.get(), &reference, seams);
   const int64_t w = alignment_->canvas.width, h = alignment_->canvas.height;
   std::vector<ImageMapping> maps;
   for (const AlignedImage& im : alignment_->images) {
@@ -242,6 +289,7 @@ TEST_F(TileRendererTest, OwnersPartitionTheCoveredPixels) {
     }
   }
   EXPECT_GT(covered, w * h / 2);
+  }
 }
 
 TEST_F(TileRendererTest, TheCanvasMatchesTheTrueTexture) {
