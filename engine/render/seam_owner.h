@@ -18,8 +18,8 @@
 // minimum over the kept edges is exactly the minimum over all of them, so the selection never
 // changes a result.
 //
-// Graph-cut seams (a cut through the overlaps that avoids strong gradients such as cracks) are
-// not implemented; see docs/rendering.md.
+// Graph-cut seams (engine/render/graph_cut_seams.h) start from this rule on a reduced canvas
+// and, at full resolution, fall back to it where their labels name no valid image.
 //
 // Thread safety: immutable; Assign is const and may run on any number of threads, each with
 // its own Scratch. Memory: the Scratch (the kept edges, a few per image).

@@ -244,6 +244,51 @@ TEST_F(TileRendererTest, GraphCutSeamsDoNotDependOnTileSizeOrThreads) {
   EXPECT_GT(MaxDifference(a, RenderCanvas(nearest, 512, 2)), 0);
 }
 
+TEST_F(TileRendererTest, GraphCutSeamsCrossFewerCracks) {
+  // Seam pixels (a right or lower neighbour with another owner) on the true crack mask, grown
+  // by one pixel, with nearest-feature and with graph-cut seams.
+  const auto warper = Warper(true);
+  const ReferenceBlender reference;
+  const SeamLabels labels = GraphCutLabels(8, nullptr);
+  const int64_t w = alignment_->canvas.width, h = alignment_->canvas.height;
+  const Raster8 mask = RenderCrackMask(*truth_->scene.surface, truth_->canvas,
+                                       {0, 0, static_cast<int>(w), static_cast<int>(h)});
+  const auto crack = [&](int64_t x, int64_t y) {
+    for (int64_t v = std::max<int64_t>(0, y - 1); v <= std::min(h - 1, y + 1); ++v) {
+      for (int64_t u = std::max<int64_t>(0, x - 1); u <= std::min(w - 1, x + 1); ++u) {
+        if (mask.pixels[static_cast<size_t>(v * w + u)] != 0) return true;
+      }
+    }
+    return false;
+  };
+  int64_t seam[2] = {0, 0}, on_crack[2] = {0, 0};
+  for (int pass = 0; pass < 2; ++pass) {
+    const TileRenderer renderer(index_, warper.get(), &reference, pass == 0 ? nullptr : &labels);
+    std::vector<float> rgb(static_cast<size_t>(w * h) * 3), alpha(static_cast<size_t>(w * h));
+    std::vector<int32_t> owner(static_cast<size_t>(w * h));
+    TileRenderer::Scratch scratch;
+    ASSERT_TRUE(
+        renderer.RenderLinear({0, 0, w, h}, &scratch, rgb.data(), alpha.data(), owner.data()).ok());
+    for (int64_t y = 0; y + 1 < h; ++y) {
+      for (int64_t x = 0; x + 1 < w; ++x) {
+        const size_t p = static_cast<size_t>(y * w + x);
+        if (owner[p] < 0) continue;
+        const bool right = owner[p + 1] >= 0 && owner[p + 1] != owner[p];
+        const bool down = owner[p + w] >= 0 && owner[p + w] != owner[p];
+        if (!right && !down) continue;
+        ++seam[pass];
+        on_crack[pass] += crack(x, y);
+      }
+    }
+  }
+  std::printf("seam pixels on cracks: nearest-feature %lld of %lld (%.2f%%), graph cut %lld of "
+              "%lld (%.2f%%)\n",
+              static_cast<long long>(on_crack[0]), static_cast<long long>(seam[0]),
+              100.0 * on_crack[0] / seam[0], static_cast<long long>(on_crack[1]),
+              static_cast<long long>(seam[1]), 100.0 * on_crack[1] / seam[1]);
+  EXPECT_LT(on_crack[1], on_crack[0]);
+}
+
 TEST_F(TileRendererTest, OwnersPartitionTheCoveredPixels) {
   const auto warper = Warper(true);
   const ReferenceBlender reference;
