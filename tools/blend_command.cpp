@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/blend/coarse_bands.h"
 #include "engine/blend/multiband_blender.h"
 #include "io/byte_size.h"
 #include "io/image_reader.h"
@@ -39,15 +40,18 @@
 namespace soffit {
 namespace {
 
-// Without --bands: 2^bands about a quarter of the typical overlap (the seam sits mid-overlap
-// and the coarsest band's weights spread about 2 x 2^bands to either side), capped so the
-// halo (4 x 2^bands) stays a small multiple of the tile.
+// Without --bands, the tiles': 2^bands about a quarter of the typical overlap (the seam sits
+// mid-overlap and the coarsest band's weights spread about 2 x 2^bands to either side),
+// capped so the halo (3 x 2^bands) stays a small multiple of the tile.
 constexpr int kMaxDefaultBands = 7;
+// Two stages allow more: up to 10 on the coarse canvas above the tiles' bands.
+constexpr int kMaxBands = 14;
 
 struct BlendArgs {
   std::vector<std::string> layers;
   std::string output;
   int bands = -1;  // -1: from the overlap
+  int tile_bands = 4;  // bands blended per tile; the rest once, on the coarse canvas
   std::string memory = "512MiB";
   int threads = 0;
   int blend_tile = 512;
@@ -113,13 +117,16 @@ std::vector<int> Candidates(const std::vector<Layer>& layers, int64_t x0, int64_
 
 class Blender {
  public:
+  // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`.
   Blender(const std::vector<Layer>& layers, const ImageReader& reader, int bands, int tile,
-          int64_t canvas_w, int64_t canvas_h, SampleType sample)
+          int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse)
       : layers_(layers),
         reader_(reader),
         blender_(MultiBandOptions{bands}),
         bands_(bands),
         halo_(BlendHaloAligned(bands)),
+        coarse_(coarse),
+        coarse_top_(coarse != nullptr ? coarse->top() : CoarseTop{}),
         tile_(tile),
         canvas_w_(canvas_w),
         canvas_h_(canvas_h),
@@ -154,6 +161,8 @@ class Blender {
   MultiBandBlender blender_;
   int bands_;
   int halo_;
+  const CoarseLevel* coarse_;
+  CoarseTop coarse_top_;
   int tile_;
   int64_t canvas_w_, canvas_h_;
   SampleType sample_;
@@ -311,9 +320,10 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
 
   work.out_rgb.resize(static_cast<size_t>(tw * th * 3));
   work.out_alpha.resize(static_cast<size_t>(tw * th));
-  if (owners == 1) {
+  if (owners == 1 && coarse_ == nullptr) {
     // One owner over the whole region: the pyramids would telescope to its pixels, so copy
-    // them (what the blend gives, to float rounding) and skip the work.
+    // them (what the blend gives, to float rounding) and skip the work. (In two stages the
+    // coarse bands blend across far more than a tile's halo: Session::AddAlone below.)
     work.rgb.resize(static_cast<size_t>(rw * rh * 3));
     ToFloat(layers_[cand[only]], work.cand[only], x0, y0, rw, work.rgb.data());
     for (int64_t y = 0; y < th; ++y) {
@@ -330,7 +340,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         blender_, x0, y0, static_cast<int>(rw), static_cast<int>(rh),
         BlendRect{static_cast<int>(ox), static_cast<int>(oy), static_cast<int>(tw),
                   static_cast<int>(th)},
-        &work.scratch);
+        &work.scratch, coarse_ != nullptr ? &coarse_top_ : nullptr);
     work.weight.resize(static_cast<size_t>(rw * rh));
     work.rgb.resize(static_cast<size_t>(rw * rh * 3));
     for (size_t c = 0; c < cand.size(); ++c) {
@@ -347,7 +357,13 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         for (int64_t x = cd.ix0 - x0; x < cd.ix1 - x0; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
       }
       ToFloat(layers_[cand[c]], work.cand[c], x0, y0, rw, work.rgb.data());
-      session.Add(BlendLayer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()});
+      const BlendLayer layer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()};
+      // Two stages, one owner: its own pixels plus the coarse stage's correction.
+      if (owners == 1) {
+        session.AddAlone(layer);
+      } else {
+        session.Add(layer);
+      }
     }
     session.Finish(work.out_rgb.data(), work.out_alpha.data());
   }
@@ -374,6 +390,106 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     }
   }
   return Status::Ok();
+}
+
+// Distance of canvas pixel (x, y) inside layer l's alpha border, as the tiles interpolate it.
+float DistanceAt(const Layer& l, int64_t x, int64_t y) {
+  const DistanceField& df = l.dist;
+  const float inv = 1.0f / df.scale;
+  const float gy = (y - l.y0() + 0.5f) * inv - 0.5f + 1.0f;
+  const int cy = std::clamp(static_cast<int>(std::floor(gy)), 0, df.cells_y - 2);
+  const float fy = std::clamp(gy - cy, 0.0f, 1.0f);
+  const float gx = (x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
+  const int cx = std::clamp(static_cast<int>(std::floor(gx)), 0, df.cells_x - 2);
+  const float fx = std::clamp(gx - cx, 0.0f, 1.0f);
+  const float d0 = df.at(cx, cy) + fy * (df.at(cx, cy + 1) - df.at(cx, cy));
+  const float d1 = df.at(cx + 1, cy) + fy * (df.at(cx + 1, cy + 1) - df.at(cx + 1, cy));
+  return d0 + fx * (d1 - d0);
+}
+
+// The coarse stage of a two-stage blend (engine/blend/coarse_bands.h): every layer read once,
+// band by band, into its box means at level `level` (in parallel over layers), the owners of
+// the nodes by the same nearest-feature rule as the pixels (the layer deepest inside its
+// border at the node's pixel, among those with data in its box), then `bands` bands blended
+// over the node canvas.
+CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& reader, int level,
+                        int bands, int64_t canvas_w, int64_t canvas_h) {
+  std::vector<CoarseLayer> coarse(layers.size());
+  Progress progress("coarse", static_cast<int64_t>(layers.size()), "layers");
+  tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
+    const Layer& l = layers[i];
+    CoarseLayerMeans means(l.x0(), l.y0(), l.place.width, l.place.height, level);
+    const int channels = l.place.alpha_channel + 1;
+    const bool sixteen = l.place.bits_per_sample == 16;
+    const bool grey = l.colour_channels == 1;
+    const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+    constexpr int64_t kBand = 64;
+    std::vector<uint8_t> samples(
+        static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1)));
+    std::vector<float> rgb(static_cast<size_t>(l.place.width * 3));
+    std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
+    for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
+      const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
+      ThrowIfError(reader.Read(l.path, 0, y0, l.place.width, rows, 0, channels,
+                               sixteen ? SampleType::kUint16 : SampleType::kUint8,
+                               samples.data()));
+      for (int64_t r = 0; r < rows; ++r) {
+        // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
+        const auto convert = [&](const auto* px, auto half) {
+          for (int64_t x = 0; x < l.place.width; ++x) {
+            const auto* p = px + x * channels;
+            rgb[3 * x] = p[0] * scale;
+            rgb[3 * x + 1] = p[grey ? 0 : 1] * scale;
+            rgb[3 * x + 2] = p[grey ? 0 : 2] * scale;
+            valid[x] = p[l.place.alpha_channel] >= half ? 1 : 0;
+          }
+        };
+        if (sixteen) {
+          convert(reinterpret_cast<const uint16_t*>(samples.data()) + r * l.place.width * channels,
+                  uint16_t{32768});
+        } else {
+          convert(samples.data() + r * l.place.width * channels, uint8_t{128});
+        }
+        means.AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
+      }
+    }
+    coarse[i] = means.Finish();
+    progress.Advance();
+  });
+  progress.Finish();
+
+  // Node owners: strictly deeper wins, so ties go to the earlier layer.
+  const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
+  std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
+  std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y), -1);
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const CoarseLayer& c = coarse[i];
+    for (int64_t ny = std::max<int64_t>(0, c.node_y); ny < std::min(nodes_y, c.node_y + c.nodes_h);
+         ++ny) {
+      for (int64_t nx = std::max<int64_t>(0, c.node_x);
+           nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
+        if (c.coverage_at(nx, ny) <= 0) continue;
+        const float d = DistanceAt(layers[i], nx << level, ny << level);
+        const size_t k = static_cast<size_t>(ny * nodes_x + nx);
+        if (d > best[k]) {
+          best[k] = d;
+          owner[k] = static_cast<int32_t>(i);
+        }
+      }
+    }
+  }
+  for (size_t i = 0; i < layers.size(); ++i) {
+    CoarseLayer& c = coarse[i];
+    for (int64_t j = 0; j < c.nodes_h; ++j) {
+      for (int64_t n = 0; n < c.nodes_w; ++n) {
+        const int64_t nx = c.node_x + n, ny = c.node_y + j;
+        const bool mine = nx >= 0 && ny >= 0 && nx < nodes_x && ny < nodes_y &&
+                          owner[static_cast<size_t>(ny * nodes_x + nx)] == static_cast<int32_t>(i);
+        c.weight[static_cast<size_t>(j * c.nodes_w + n)] = mine ? 1.0f : 0.0f;
+      }
+    }
+  }
+  return BlendCoarseBands(nodes_x, nodes_y, level, bands, coarse);
 }
 
 // The typical overlap between layers: the median, over pairs whose rectangles meet, of the
@@ -404,7 +520,13 @@ void RunBlend(const BlendArgs& a) {
   const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
   const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
-  if (a.bands > 10) throw StatusError(Status::Invalid("--bands: at most 10"));
+  if (a.bands > kMaxBands) {
+    throw StatusError(Status::Invalid("--bands: at most " + std::to_string(kMaxBands)));
+  }
+  if (a.tile_bands < 1 || a.tile_bands > 8) {
+    throw StatusError(Status::Invalid("--tile-bands: " + std::to_string(a.tile_bands) +
+                                      " is outside 1..8"));
+  }
   if (a.blend_tile < 64 || a.blend_tile % 64 != 0) {
     throw StatusError(Status::Invalid("--blend-tile: " + std::to_string(a.blend_tile) +
                                       " is not a multiple of 64 (at least 64)"));
@@ -423,15 +545,27 @@ void RunBlend(const BlendArgs& a) {
     canvas_w = std::max({canvas_w, l.place.full_width, l.x1()});
     canvas_h = std::max({canvas_h, l.place.full_height, l.y1()});
   }
+  // Without --bands, one stage: more bands spread exposure differences further (--bands
+  // above --tile-bands, two stages, makes that cheap), but bands coarser than the overlaps
+  // also mix each layer's normalised extrapolation past its footprint into its neighbours',
+  // so identical layers stop reproducing the surface exactly (docs/blending.md).
   const int bands =
       a.bands >= 0 ? a.bands
                    : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
-  // Tiles sit on the 2^bands grid, and a tile's far edge is either on it or at the canvas
+  // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
+  // the coarse canvas (level tile_bands) the rest, once.
+  const int tile_bands = std::min(bands, a.tile_bands);
+  const bool two_stage = bands > tile_bands;
+  if (bands - tile_bands > 10) {
+    throw StatusError(Status::Invalid("--bands: at most " + std::to_string(tile_bands + 10) +
+                                      " with --tile-bands " + std::to_string(tile_bands)));
+  }
+  // Tiles sit on the 2^tile_bands grid, and a tile's far edge is either on it or at the canvas
   // edge, so the aligned halo is enough.
-  const int halo = BlendHaloAligned(bands);
-  // The tile's origin and its halo's must stay on the 2^bands grid.
-  const int tile = std::max(a.blend_tile, 1 << bands) / std::max(64, 1 << bands) *
-                   std::max(64, 1 << bands);
+  const int halo = BlendHaloAligned(tile_bands);
+  // The tile's origin and its halo's must stay on the 2^tile_bands grid.
+  const int tile = std::max(a.blend_tile, 1 << tile_bands) / std::max(64, 1 << tile_bands) *
+                   std::max(64, 1 << tile_bands);
 
   const std::filesystem::path base = OutputBase(a.output);
   std::error_code ec;
@@ -470,8 +604,22 @@ void RunBlend(const BlendArgs& a) {
     }
   }
   const int64_t work_bytes =
-      threads * Blender::WorkBytes(tile, halo, bands, static_cast<int>(max_candidates), info.sample);
-  const int64_t fixed = grid_bytes(scale) + work_bytes;
+      threads * Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates),
+                                   info.sample);
+  // The coarse stage: every layer's nodes (20 bytes each), the node canvas's result and the
+  // blender's scratch over it, and one layer's node arrays (kept until the tiles are done).
+  int64_t coarse_bytes = 0;
+  if (two_stage) {
+    const int64_t nx = CoarseNodes(canvas_w, tile_bands), ny = CoarseNodes(canvas_h, tile_bands);
+    for (const Layer& l : layers) {
+      coarse_bytes += ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
+    }
+    coarse_bytes += nx * ny * (12 + 17) +
+                    MultiBandBlender::ScratchBytes(static_cast<int>(nx), static_cast<int>(ny),
+                                                   static_cast<int>(nx), static_cast<int>(ny),
+                                                   bands - tile_bands);
+  }
+  const int64_t fixed = grid_bytes(scale) + work_bytes + coarse_bytes;
   int cache_tile = 256;
   while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
@@ -541,7 +689,12 @@ void RunBlend(const BlendArgs& a) {
   std::unique_ptr<PyramidBuilder> builder =
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
-  const Blender blender(layers, reader, bands, tile, canvas_w, canvas_h, info.sample);
+  CoarseLevel coarse;
+  if (two_stage) {
+    coarse = CoarseStage(layers, reader, tile_bands, bands - tile_bands, canvas_w, canvas_h);
+  }
+  const Blender blender(layers, reader, tile_bands, tile, canvas_w, canvas_h, info.sample,
+                        two_stage ? &coarse : nullptr);
   tbb::enumerable_thread_specific<TileWork> works;
   const int64_t total = tiles_x * tiles_y;
   Progress progress("blend", total, "tiles");
@@ -590,10 +743,15 @@ void RunBlend(const BlendArgs& a) {
   int64_t scratch_peak = 0;
   for (const TileWork& w : works) scratch_peak += w.scratch.bytes();
   const TileCacheStats stats = cache->stats();
-  std::printf("blend    %zu layers onto %lld x %lld px, %d bands (halo %d px), tiles of %d, "
-              "%.1f megapixels/s\n",
+  std::printf("blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
+              "tiles of %d, %.1f megapixels/s\n",
               layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h),
-              bands, halo, tile, canvas_w * canvas_h / 1e6 / seconds);
+              bands, tile_bands, halo,
+              two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
+                           std::to_string(coarse.nodes_y) + " coarse canvas")
+                              .c_str()
+                        : "",
+              tile, canvas_w * canvas_h / 1e6 / seconds);
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
   std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
               "seam grids %s (cells of %d px)\n",
@@ -621,8 +779,14 @@ void AddBlendCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("-o,--output", args->output, "Output base path: writes OUT.tif and/or OUT.dzi")
       ->required();
   cmd->add_option("--bands", args->bands,
-                  "Pyramid bands (0: hard seams; default: from the layers' overlap, at most 7)")
-      ->check(CLI::Range(0, 10));
+                  "Pyramid bands (0: hard seams; default: from the layers' overlap, at most 7); "
+                  "those above --tile-bands are blended once on a coarse canvas")
+      ->check(CLI::Range(0, kMaxBands));
+  cmd->add_option("--tile-bands", args->tile_bands,
+                  "Bands blended per tile (the halo is 3 x 2^N pixels); more bands are "
+                  "blended in a second, coarse stage")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
   cmd->add_option("--memory", args->memory, "Memory budget for the whole run, e.g. 256MiB, 2GiB")
       ->capture_default_str();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")

@@ -5,12 +5,15 @@
 # the ratios, then PSNR against the truth and a seam-visibility figure (metrics.py).
 #
 #   bench/blend/run.sh [--sets small,large] [--peers soffit,opencv,enblend] [--bands N]
-#                      [--threads T] [--memory M] [--enblend-timeout S] [--work DIR]
+#                      [--soffit-bands N] [--threads T] [--memory M] [--enblend-timeout S]
+#                      [--work DIR]
 #
 #   small: 16 layers of 2000 x 1500 on a 6980 x 5235 canvas (36.5 MP)
 #   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
-#   --bands N           soffit's and OpenCV's bands (default 5, OpenCV's own default);
-#                       Enblend picks its own level count
+#   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
+#                       --soffit-bands is given; Enblend picks its own level count
+#   --soffit-bands N    soffit's bands (above its 4 tile bands they are blended in a second,
+#                       coarse stage, so they cost about nothing)
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
@@ -19,12 +22,13 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
-SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
 while [ $# -gt 0 ]; do
   case "$1" in
     --sets) SETS="$2"; shift 2 ;;
     --peers) PEERS="$2"; shift 2 ;;
     --bands) BANDS="$2"; shift 2 ;;
+    --soffit-bands) SOFFIT_BANDS="$2"; shift 2 ;;
     --threads) THREADS="$2"; shift 2 ;;
     --memory) MEMORY="$2"; shift 2 ;;
     --enblend-timeout) ENBLEND_TIMEOUT="$2"; shift 2 ;;
@@ -33,6 +37,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 SOFFIT="$ROOT/build/tools/soffit"
+SOFFIT_BANDS="${SOFFIT_BANDS:-$BANDS}"
 PY=/usr/bin/python3
 [ -x "$SOFFIT" ] || { echo "bench/blend: missing $SOFFIT (build first)" >&2; exit 1; }
 [ -x /usr/bin/time ] || { echo "bench/blend: /usr/bin/time missing (apt-get install time)" >&2; exit 1; }
@@ -74,7 +79,7 @@ for set in ${SETS//,/ }; do
   outs=()
   if [[ ",$PEERS," == *,soffit,* ]]; then
     run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
-      --flat --compression none --bands "$BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+      --flat --compression none --bands "$SOFFIT_BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
     if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("soffit=$dir/out_soffit.tif"); fi
   fi
   if [[ ",$PEERS," == *,opencv,* ]]; then
@@ -91,7 +96,7 @@ for set in ${SETS//,/ }; do
 done
 
 # Means per set and peer, megapixels per second of output, and the ratios against soffit.
-awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" '
+awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" '
   NR == 1 { next }
   { key = $1 "\t" $2; px[key] = $3; wall[key] = $4; cpu[key] = $5; rss[key] = $6; st[key] = $7
     if (!($1 in seen)) { seen[$1] = 1; sets[++ns] = $1 } }
@@ -107,6 +112,6 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" '
         printf "%-6s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
       }
     }
-    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", bands, threads, bands
+    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", sbands, threads, bands
   }' "$RESULTS" | tee "$WORK/table.txt"
 echo "raw rows: $RESULTS; quality: $WORK/quality.txt"

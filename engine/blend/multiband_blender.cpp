@@ -95,9 +95,16 @@ Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
   g.region = {{0, width}, {0, height}};
   g.q[0] = {{out.x, out.x + out.width}, {out.y, out.y + out.height}};
   for (int l = 1; l < g.levels; ++l) g.q[l] = Coarser(g.q[l - 1]);
-  g.p[bands] = g.q[bands];
-  for (int l = bands - 1; l >= 0; --l) g.p[l] = Hull(g.q[l], ReduceSource(g.p[l + 1]));
-  g.p[0] = Intersect(g.p[0], g.region);
+  // Nodes a level can hold data at at all: those whose reductions reach the region. P is cut
+  // to them, which changes nothing (the rest would be zero) but keeps a small region with
+  // many bands (the coarse stage's) from carrying planes far larger than itself.
+  Rect reach[kMaxBands + 1];
+  reach[0] = g.region;
+  for (int l = 1; l < g.levels; ++l) reach[l] = Coarser(reach[l - 1]);
+  g.p[bands] = Intersect(g.q[bands], reach[bands]);
+  for (int l = bands - 1; l >= 0; --l) {
+    g.p[l] = Intersect(Hull(g.q[l], ReduceSource(g.p[l + 1])), reach[l]);
+  }
   for (int l = 0; l < g.levels; ++l) {
     g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
   }
@@ -235,8 +242,12 @@ int64_t MultiBandBlender::ScratchBytes(int width, int height, int out_width, int
   constexpr int kFar = 1 << 20;
   Geometry g = MakeGeometry(2 * kFar, 2 * kFar, BlendRect{kFar, kFar, out_width, out_height},
                             std::clamp(bands, 0, kMaxBands));
-  g.p[0].x.hi = g.p[0].x.lo + std::min(g.p[0].x.size(), width);
-  g.p[0].y.hi = g.p[0].y.lo + std::min(g.p[0].y.size(), height);
+  Rect reach{{0, width}, {0, height}};
+  for (int l = 0; l < g.levels; ++l) {
+    if (l > 0) reach = Coarser(reach);
+    g.p[l].x.hi = g.p[l].x.lo + std::min(g.p[l].x.size(), reach.x.size());
+    g.p[l].y.hi = g.p[l].y.lo + std::min(g.p[l].y.size(), reach.y.size());
+  }
   g.max_row = 0;
   for (int l = 0; l < g.levels; ++l) {
     g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
@@ -251,6 +262,8 @@ struct MultiBandBlender::Session::State {
   int bands = 0;
   int width = 0;
   int height = 0;
+  int64_t origin_x = 0, origin_y = 0;
+  const CoarseTop* top = nullptr;
   Geometry geo;
   float* zero_row = nullptr;
   float* rows[7] = {};              // row buffers, max_row floats each
@@ -261,19 +274,32 @@ struct MultiBandBlender::Session::State {
   bool finished = false;
 
   void Reduce(int l, const Rect& src_active, const Rect& dst_active);
+  void BoxTop(const Rect& box);
   void Normalise(int l, const Rect& active);
   void Accumulate(int l, const Rect& weight_active, const Rect& next_active);
+  void SmoothedWeightRow(const Rect& box, int y, Span cols, float* out) const;
+  bool FillLevel0(const BlendLayer& in, Rect* box, Rect* wbox);
+  const float* alone = nullptr;  // AddAlone's colour, added back in Finish
+  bool smooth_finest = false;
+  Rect box0;  // the current layer's valid box at level 0
   void Expand(const Plane& coarse, const Rect& coarse_valid, int i, Span fine, float* out) const;
 };
 
 MultiBandBlender::Session::Session(const MultiBandBlender& blender, int64_t origin_x,
                                    int64_t origin_y, int width, int height, BlendRect out,
-                                   BlendScratch* scratch)
+                                   BlendScratch* scratch, const CoarseTop* top)
     : state_(std::make_unique<State>()) {
   State& s = *state_;
   s.bands = blender.options().bands;
   s.width = width;
   s.height = height;
+  s.origin_x = origin_x;
+  s.origin_y = origin_y;
+  s.top = top;
+  // With no bands the blend is a cut along the seams, as asked.
+  s.smooth_finest = blender.options().smooth_finest && s.bands > 0;
+  SOFFIT_CHECK(top == nullptr || (s.bands >= 1 && top->rgb != nullptr),
+               "a two-stage blend needs at least one band below its coarse level");
   const int64_t grid = int64_t{1} << s.bands;
   SOFFIT_CHECK(origin_x % grid == 0 && origin_y % grid == 0,
                "blend region origin (" << origin_x << ", " << origin_y
@@ -354,6 +380,35 @@ void MultiBandBlender::Session::State::Reduce(int l, const Rect& src, const Rect
   }
 }
 
+// A two-stage blend's top level: G_top over q[top] as the box means of the valid level-0
+// pixels (`box`: where they can be non-zero). The sums are exact in double (at most 2^20
+// floats of 24 bits), so the order of summation cannot matter and the coarse stage, which
+// sums the same pixels, gets the same bits.
+void MultiBandBlender::Session::State::BoxTop(const Rect& box) {
+  const int L = bands;
+  const Rect& q = geo.q[L];
+  for (int ny = q.y.lo; ny < q.y.hi; ++ny) {
+    const int y0 = std::max<int>(static_cast<int>(BoxMeanFirstPixel(ny, L)), box.y.lo);
+    const int y1 = std::min<int>(static_cast<int>(BoxMeanFirstPixel(ny + 1, L)), box.y.hi);
+    for (int nx = q.x.lo; nx < q.x.hi; ++nx) {
+      const int x0 = std::max<int>(static_cast<int>(BoxMeanFirstPixel(nx, L)), box.x.lo);
+      const int x1 = std::min<int>(static_cast<int>(BoxMeanFirstPixel(nx + 1, L)), box.x.hi);
+      double sum[4] = {0, 0, 0, 0};
+      for (int y = y0; y < y1; ++y) {
+        for (int c = 0; c < 4; ++c) {
+          const float* __restrict row = layer[0][c].at(0, y);
+          double t = 0;
+          for (int x = x0; x < x1; ++x) t += row[x];
+          sum[c] += t;
+        }
+      }
+      for (int c = 0; c < 3; ++c) {
+        *gauss[L][c].at(nx, ny) = sum[3] > 0 ? static_cast<float>(sum[c] / sum[3]) : 0.0f;
+      }
+    }
+  }
+}
+
 // G = N / a for level l >= 1 over the active part of q[l].
 void MultiBandBlender::Session::State::Normalise(int l, const Rect& active) {
   const Rect r = Intersect(active, geo.q[l]);
@@ -391,11 +446,41 @@ void MultiBandBlender::Session::State::Expand(const Plane& coarse, const Rect& v
   HorizontalExpand(t, cx.lo, fine.lo, fine.hi, out);
 }
 
+// Row y of the level-0 weight smoothed by the binomial over columns `cols`, times validity;
+// the weight plane holds data inside `box` only and reads as 0 elsewhere.
+void MultiBandBlender::Session::State::SmoothedWeightRow(const Rect& box, int y, Span cols,
+                                                         float* out) const {
+  const Plane& w = layer[0][4];
+  float* __restrict t = rows[4];  // vertical pass over cols.lo - 2 .. cols.hi + 2
+  const int lo = cols.lo - 2, hi = cols.hi + 2;
+  std::fill(t, t + (hi - lo), 0.0f);
+  const Span in = Intersect({lo, hi}, box.x);
+  static constexpr float kTap[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
+  for (int k = 0; k < 5; ++k) {
+    const int yy = y + k - 2;
+    if (yy < box.y.lo || yy >= box.y.hi || in.empty()) continue;
+    const float* __restrict r = w.at(in.lo, yy);
+    float* __restrict o = t + (in.lo - lo);
+    for (int x = 0; x < in.size(); ++x) o[x] += kTap[k] * r[x];
+  }
+  const float* __restrict a = layer[0][3].at(cols.lo, y);
+  for (int x = 0; x < cols.size(); ++x) {
+    const float* s = t + x;
+    out[x] = ((s[0] + s[4]) * kTap[0] + (s[1] + s[3]) * kTap[1] + s[2] * kTap[2]) * a[x];
+  }
+}
+
 // Adds one layer's band l: num += (G_l - EXPAND(G_{l+1})) w_l, den += w_l, over the part of
 // q[l] where its weight pyramid can be non-zero; at the coarsest level the band is G itself.
 void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_active,
                                                   const Rect& next_active) {
-  const Rect r = Intersect(weight_active, geo.q[l]);
+  // Smoothed, the finest weight reaches 2 pixels past the weighted box, within the valid one.
+  const bool smooth = l == 0 && smooth_finest;
+  const Rect reach = smooth ? Intersect(Rect{{weight_active.x.lo - 2, weight_active.x.hi + 2},
+                                             {weight_active.y.lo - 2, weight_active.y.hi + 2}},
+                                        box0)
+                            : weight_active;
+  const Rect r = Intersect(reach, geo.q[l]);
   if (r.empty()) return;
   const bool top = l == bands;
   const Plane* g = l == 0 ? layer[0] : gauss[l];
@@ -403,7 +488,10 @@ void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_acti
   const int n = r.x.size();
   for (int y = r.y.lo; y < r.y.hi; ++y) {
     const float* __restrict w = layer[l][4].at(r.x.lo, y);
-    if (l > 0) {
+    if (smooth) {
+      SmoothedWeightRow(box0, y, r.x, rows[3]);
+      w = rows[3];
+    } else if (l > 0) {
       // The band's weight is the seam weight's Gaussian times the layer's own validity
       // there: where a coarse weight has spread past the layer's footprint, its extrapolated
       // content yields to the layers that have data (level 0: validity is already in w).
@@ -428,19 +516,18 @@ void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_acti
   }
 }
 
-void MultiBandBlender::Session::Add(const BlendLayer& in) {
-  State& s = *state_;
-  SOFFIT_CHECK(!s.finished, "blend session: Add after Finish");
-  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
-               "blend layer with a null array");
-  const Geometry& g = s.geo;
-  const int64_t W = s.width;
-
+// Coverage over the output, then the layer's level-0 planes (premultiplied colour, validity,
+// weight where valid) over its valid box; `box_out` and `wbox_out` get the valid and the
+// weighted boxes. False when the layer has no data or no weight near the output.
+bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* box_out,
+                                                  Rect* wbox_out) {
+  const Geometry& g = geo;
+  const int64_t W = width;
   // Coverage over the output, whatever the weight.
   const Rect& q0 = g.q[0];
   for (int y = q0.y.lo; y < q0.y.hi; ++y) {
     const uint8_t* __restrict v = in.valid + y * W + q0.x.lo;
-    float* __restrict cov = s.coverage.at(q0.x.lo, y);
+    float* __restrict cov = coverage.at(q0.x.lo, y);
     for (int x = 0; x < q0.x.size(); ++x) cov[x] = v[x] ? 1.0f : cov[x];
   }
 
@@ -459,7 +546,7 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
     box.y.lo = std::min(box.y.lo, y);
     box.y.hi = y + 1;
   }
-  if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return;  // no data near the output
+  if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return false;  // no data near the output
 
   // Level 0 planes: premultiplied colour, validity, and the weight where valid.
   Rect wbox{{box.x.hi, box.x.lo}, {box.y.hi, box.y.lo}};
@@ -467,11 +554,11 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
     const float* __restrict rgb = in.rgb + (y * W + box.x.lo) * 3;
     const uint8_t* __restrict v = in.valid + y * W + box.x.lo;
     const float* __restrict wt = in.weight + y * W + box.x.lo;
-    float* __restrict nr = s.layer[0][0].at(box.x.lo, y);
-    float* __restrict ng = s.layer[0][1].at(box.x.lo, y);
-    float* __restrict nb = s.layer[0][2].at(box.x.lo, y);
-    float* __restrict a = s.layer[0][3].at(box.x.lo, y);
-    float* __restrict w = s.layer[0][4].at(box.x.lo, y);
+    float* __restrict nr = layer[0][0].at(box.x.lo, y);
+    float* __restrict ng = layer[0][1].at(box.x.lo, y);
+    float* __restrict nb = layer[0][2].at(box.x.lo, y);
+    float* __restrict a = layer[0][3].at(box.x.lo, y);
+    float* __restrict w = layer[0][4].at(box.x.lo, y);
     const int n = box.x.size();
     for (int x = 0; x < n; ++x) {
       // Selects, not products: invalid colour may be anything, NaN included.
@@ -492,8 +579,22 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
     wbox.y.lo = std::min(wbox.y.lo, y);
     wbox.y.hi = y + 1;
   }
-  if (wbox.x.lo >= wbox.x.hi || wbox.y.lo >= wbox.y.hi) return;  // no weight: no contribution
+  *box_out = box;
+  *wbox_out = wbox;
+  // No weight: no contribution.
+  return wbox.x.lo < wbox.x.hi && wbox.y.lo < wbox.y.hi;
+}
 
+void MultiBandBlender::Session::Add(const BlendLayer& in) {
+  State& s = *state_;
+  SOFFIT_CHECK(!s.finished, "blend session: Add after Finish");
+  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
+               "blend layer with a null array");
+  const Geometry& g = s.geo;
+
+  Rect box, wbox;
+  if (!s.FillLevel0(in, &box, &wbox)) return;
+  s.box0 = box;
   // Active rectangles per level: where validity (and weight) can be non-zero.
   Rect active[kMaxBands + 1];
   Rect weighted[kMaxBands + 1];
@@ -507,9 +608,25 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
     if (!active[l + 1].empty()) s.Reduce(l, active[l], active[l + 1]);
   }
   for (int l = 1; l < g.levels; ++l) s.Normalise(l, active[l]);
-  for (int l = 0; l < g.levels; ++l) {
+  // Two-stage: the top level is the box means, and its blend is the coarse stage's.
+  if (s.top != nullptr) s.BoxTop(box);
+  const int accumulated = s.top != nullptr ? g.levels - 1 : g.levels;
+  for (int l = 0; l < accumulated; ++l) {
     s.Accumulate(l, weighted[l], l + 1 < g.levels ? active[l + 1] : Rect{});
   }
+}
+
+void MultiBandBlender::Session::AddAlone(const BlendLayer& in) {
+  State& s = *state_;
+  SOFFIT_CHECK(!s.finished && s.top != nullptr && s.alone == nullptr,
+               "blend session: AddAlone needs a fresh two-stage session");
+  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
+               "blend layer with a null array");
+  Rect box, wbox;
+  s.FillLevel0(in, &box, &wbox);
+  s.alone = in.rgb;
+  if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return;  // no data: Finish gives 0
+  s.BoxTop(box);
 }
 
 void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride,
@@ -527,7 +644,22 @@ void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t
       const float* __restrict den = s.acc[l][3].at(q.x.lo, y);
       for (int c = 0; c < 3; ++c) {
         float* __restrict num = s.acc[l][c].at(q.x.lo, y);
-        if (l == top) {
+        if (l == top && s.top != nullptr) {
+          // The coarse stage's result at this level, by absolute node.
+          const int64_t gy = (s.origin_y >> top) + y;
+          const int64_t gx0 = (s.origin_x >> top) + q.x.lo;
+          for (int x = 0; x < n; ++x) {
+            const int64_t gx = gx0 + x;
+            const bool inside = gx >= 0 && gy >= 0 && gx < s.top->nodes_x && gy < s.top->nodes_y;
+            num[x] = inside ? s.top->rgb[(gy * s.top->nodes_x + gx) * 3 + c] : 0.0f;
+          }
+          // Alone, the bands below telescope to the layer itself: what is collapsed is the
+          // coarse stage's correction to its box means, added back to its pixels below.
+          if (s.alone != nullptr) {
+            const float* __restrict gm = s.gauss[l][c].at(q.x.lo, y);
+            for (int x = 0; x < n; ++x) num[x] -= gm[x];
+          }
+        } else if (l == top) {
           for (int x = 0; x < n; ++x) num[x] = num[x] / std::max(den[x], kTiny);
         } else {
           float* __restrict e = s.rows[2];
@@ -547,10 +679,21 @@ void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t
     const float* __restrict gr = s.acc[0][1].at(q0.x.lo, y);
     const float* __restrict b = s.acc[0][2].at(q0.x.lo, y);
     float* __restrict o = out_rgb + (y - q0.y.lo) * rgb_stride;
-    for (int x = 0; x < w; ++x) {
-      o[3 * x] = r[x] * cov[x];
-      o[3 * x + 1] = gr[x] * cov[x];
-      o[3 * x + 2] = b[x] * cov[x];
+    if (s.alone != nullptr) {
+      const float* __restrict in = s.alone + (int64_t{y} * s.width + q0.x.lo) * 3;
+      for (int x = 0; x < w; ++x) {
+        // Selects: the layer's colour where it is invalid may be anything.
+        const bool ok = cov[x] > 0;
+        o[3 * x] = ok ? r[x] + in[3 * x] : 0.0f;
+        o[3 * x + 1] = ok ? gr[x] + in[3 * x + 1] : 0.0f;
+        o[3 * x + 2] = ok ? b[x] + in[3 * x + 2] : 0.0f;
+      }
+    } else {
+      for (int x = 0; x < w; ++x) {
+        o[3 * x] = r[x] * cov[x];
+        o[3 * x + 1] = gr[x] * cov[x];
+        o[3 * x + 2] = b[x] * cov[x];
+      }
     }
     if (out_alpha != nullptr) {
       std::memcpy(out_alpha + (y - q0.y.lo) * alpha_stride, cov, sizeof(float) * w);

@@ -46,6 +46,10 @@ struct BlendLayer {
 
 struct MultiBandOptions {
   int bands = 5;  // pyramid levels below full resolution (0: plain weighted average)
+  // The finest band's weight: the seam weight smoothed by one binomial (1 4 6 4 1)/16 pass
+  // (true), or as given (false: the finest detail switches layers in one pixel). A 2-pixel
+  // reach, within what a result pixel depends on anyway. Ignored at 0 bands (a cut).
+  bool smooth_finest = true;
   Status Check() const;
 };
 
@@ -67,6 +71,29 @@ struct BlendRect {
   int width = 0;
   int height = 0;
 };
+
+// The top level of a two-stage blend (engine/blend/coarse_bands.h): the bands from level
+// `bands` down, blended once over the whole canvas at that level and collapsed to it. Node
+// (i, j) is canvas pixel (i 2^bands, j 2^bands). A session given one computes its bands below
+// that level as usual, takes its own top level G_bands as box means (BoxMeanNode) rather than
+// as the Gaussian, so that a layer's bands telescope to it exactly, and collapses onto `rgb`
+// instead of blending its top level. Nodes outside [0, nodes_x) x [0, nodes_y) read as 0.
+struct CoarseTop {
+  const float* rgb = nullptr;  // 3 floats per node, row-major, nodes_x per row
+  int64_t nodes_x = 0;
+  int64_t nodes_y = 0;
+};
+
+// The pixels the box mean of level-`level` node j (either axis) averages:
+// [j 2^level - 2^(level - 1), j 2^level + 2^(level - 1)), centred on the node.
+inline int64_t BoxMeanFirstPixel(int64_t node, int level) {
+  return node * (int64_t{1} << level) - (int64_t{1} << level >> 1);
+}
+// The node whose box holds pixel `pixel` (either axis), for level >= 1.
+inline int64_t BoxMeanNode(int64_t pixel, int level) {
+  const int64_t shifted = pixel + (int64_t{1} << (level - 1));
+  return shifted >= 0 ? shifted >> level : -((-shifted + (int64_t{1} << level) - 1) >> level);
+}
 
 // Scratch memory for blending: pyramid planes, accumulators and row buffers, grown to the
 // largest region blended with it and then reused, so a thread that blends tile after tile
@@ -101,13 +128,22 @@ class MultiBandBlender {
   // in parallel.
   class Session {
    public:
+    // `top` (may be null; borrowed for the session): a two-stage blend's coarse level, at
+    // level `bands` of this blender (>= 1).
     Session(const MultiBandBlender& blender, int64_t origin_x, int64_t origin_y, int width,
-            int height, BlendRect out, BlendScratch* scratch);
+            int height, BlendRect out, BlendScratch* scratch, const CoarseTop* top = nullptr);
     ~Session();
     Session(const Session&) = delete;
     Session& operator=(const Session&) = delete;
 
     void Add(const BlendLayer& layer);
+    // Two-stage sessions only, instead of Add: `layer` is the only layer with weight near
+    // the output and owns every covered pixel there. Its fine bands then telescope to the
+    // layer itself, so the result is its pixels plus the collapse of (coarse stage - its box
+    // means) from the top level: what Add would give, to float rounding, wherever the
+    // layer's weight pyramid is non-zero, for a fraction of the work. Its colour array must
+    // stay valid until Finish.
+    void AddAlone(const BlendLayer& layer);
     // Writes out.width x out.height pixels: 3 floats each to `out_rgb` and the coverage to
     // `out_alpha` (may be null), rows `rgb_stride` / `alpha_stride` floats apart (0: packed).
     // Uncovered pixels get rgb 0.

@@ -1,0 +1,84 @@
+// Two-stage multi-band blending: the coarse bands blended once over the whole canvas at a
+// low resolution, the fine bands per tile with a small halo (engine/blend/multiband_blender.h,
+// CoarseTop).
+//
+// Why: a band's transition is about 4 x 2^band pixels wide, so exposure differences need many
+// bands (the coarsest averaging over whole frames), but a tile's halo grows as 3 x 2^bands:
+// with 8 bands a 512-pixel tile would read 2048 x 2048 pixels. Split at level F: the tiles
+// blend bands 0 .. F-1 with halo 3 x 2^F; the levels from F down are blended once, here, on
+// the canvas reduced 2^F times (1/256 of its pixels at F = 4), with any number of bands.
+//
+// Exactness. At level F each layer is represented by box means: node j of level F averages
+// the layer's valid pixels in [j 2^F - 2^(F-1), j 2^F + 2^(F-1)) (both axes), an aligned
+// partition of the canvas, so every tile computes the same means as this stage. A tile's
+// band F-1 is G_{F-1} - EXPAND(box means) and its top is this stage's result, so where one
+// layer alone carries weight the bands telescope to that layer exactly (to float rounding).
+// Here the level-F layers (colour: the box means; valid: any valid pixel in the box; seam
+// weight: the caller's owner indicator at the node, smoothed by one binomial (1 4 6 4 1)/16
+// pass to match the transition a Gaussian pyramid would give at that level, times the valid
+// fraction) are blended multi-band over the whole node canvas. The seams of the coarse
+// stage are thus the owners at the nodes, the tiles' those of the pixels: the same rule at
+// two resolutions.
+//
+// Memory: per layer its nodes (20 bytes each: 1/256 of its pixels at F = 4), the node
+// canvas's result (12 bytes per node) and, while blending, the blender's scratch over the
+// node canvas (MultiBandBlender::ScratchBytes) plus one layer's full-canvas arrays.
+// Thread safety: a CoarseLayerMeans is filled by one thread; different layers' in parallel.
+// BlendCoarseBands runs on the calling thread.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "engine/blend/multiband_blender.h"
+
+namespace soffit {
+
+// One layer's level-F box means over the nodes its canvas rectangle reaches.
+struct CoarseLayer {
+  int64_t node_x = 0, node_y = 0;     // first node
+  int64_t nodes_w = 0, nodes_h = 0;   // nodes covered
+  std::vector<float> rgb;             // mean valid colour, 3 per node (0 where none valid)
+  std::vector<float> coverage;        // valid pixels / 4^F per node
+  std::vector<float> weight;          // the caller's seam indicator per node (0 or 1)
+  float coverage_at(int64_t nx, int64_t ny) const {
+    if (nx < node_x || ny < node_y || nx >= node_x + nodes_w || ny >= node_y + nodes_h) return 0;
+    return coverage[static_cast<size_t>((ny - node_y) * nodes_w + nx - node_x)];
+  }
+};
+
+// Accumulates a layer's rows into its box means.
+class CoarseLayerMeans {
+ public:
+  // The layer covers canvas pixels [x0, x0 + width) x [y0, y0 + height); level F >= 1.
+  CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_t height, int level);
+  // Canvas row `y` of the layer: `width` pixels of colour (3 floats) and validity.
+  void AddRow(int64_t y, const float* rgb, const uint8_t* valid);
+  // The means (the rows may come in any order; each once).
+  CoarseLayer Finish() const;
+
+ private:
+  int64_t x0_, y0_, width_, height_;
+  int level_;
+  CoarseLayer shape_;
+  std::vector<double> sums_;  // 4 per node: colour and valid count (exact: integers / 2^k)
+};
+
+// The nodes of level `level` over a canvas: node j's box must meet [0, size).
+inline int64_t CoarseNodes(int64_t canvas_size, int level) {
+  return BoxMeanNode(canvas_size - 1, level) + 1;
+}
+
+// The coarse stage's result: colour per node of the node canvas, and the view a Session takes.
+struct CoarseLevel {
+  int level = 0;
+  int64_t nodes_x = 0, nodes_y = 0;
+  std::vector<float> rgb;
+  CoarseTop top() const { return CoarseTop{rgb.data(), nodes_x, nodes_y}; }
+};
+
+// Blends `layers` (level `level` of a canvas of nodes_x x nodes_y nodes) with `bands` bands.
+CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
+                             const std::vector<CoarseLayer>& layers);
+
+}  // namespace soffit

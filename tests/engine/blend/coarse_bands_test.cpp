@@ -1,0 +1,200 @@
+// Two-stage blending: the coarse bands blended once at level F (coarse_bands.h), the fine
+// ones per tile onto them (MultiBandBlender::Session with a CoarseTop). A single layer comes
+// back unchanged; tiles agree whatever their size; more bands in the coarse stage spread an
+// exposure step further than the tiles' bands alone; AddAlone gives what Add gives.
+#include "engine/blend/coarse_bands.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace soffit {
+namespace {
+
+constexpr int kW = 768, kH = 512;
+
+float Texture(int x, int y, int c, float gain) {
+  uint32_t h = static_cast<uint32_t>(x) * 73856093u ^ static_cast<uint32_t>(y) * 19349663u ^
+               static_cast<uint32_t>(c) * 83492791u;
+  h = (h ^ (h >> 13)) * 0x5bd1e995u;
+  const float noise = ((h >> 8) & 0xFF) / 255.0f - 0.5f;
+  return gain * (0.4f + 0.1f * std::sin(0.03f * x + c) * std::cos(0.02f * y) + 0.1f * noise);
+}
+
+struct Layer {
+  std::vector<float> rgb = std::vector<float>(size_t(kW) * kH * 3, 0.0f);
+  std::vector<float> weight = std::vector<float>(size_t(kW) * kH, 0.0f);
+  std::vector<uint8_t> valid = std::vector<uint8_t>(size_t(kW) * kH, 0);
+  BlendLayer view() const { return {rgb.data(), weight.data(), valid.data()}; }
+};
+
+// Layer k covers columns [x0, x1) with gain `gain`, owns [own0, own1).
+Layer MakeLayer(int x0, int x1, int own0, int own1, float gain) {
+  Layer l;
+  for (int y = 0; y < kH; ++y) {
+    for (int x = x0; x < x1; ++x) {
+      const size_t i = size_t(y) * kW + x;
+      l.valid[i] = 1;
+      for (int c = 0; c < 3; ++c) l.rgb[i * 3 + c] = Texture(x, y, c, gain);
+      l.weight[i] = x >= own0 && x < own1 ? 1.0f : 0.0f;
+    }
+  }
+  return l;
+}
+
+// The coarse stage over the whole canvas: box means, owners at the nodes from the layers'
+// weights at the node's pixel.
+CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands) {
+  std::vector<CoarseLayer> coarse;
+  for (const Layer& l : layers) {
+    CoarseLayerMeans means(0, 0, kW, kH, level);
+    for (int y = 0; y < kH; ++y) {
+      means.AddRow(y, l.rgb.data() + size_t(y) * kW * 3, l.valid.data() + size_t(y) * kW);
+    }
+    CoarseLayer c = means.Finish();
+    for (int64_t j = 0; j < c.nodes_h; ++j) {
+      for (int64_t i = 0; i < c.nodes_w; ++i) {
+        const int64_t x = std::min<int64_t>(kW - 1, (c.node_x + i) << level);
+        const int64_t y = std::min<int64_t>(kH - 1, (c.node_y + j) << level);
+        c.weight[size_t(j * c.nodes_w + i)] = l.weight[size_t(y * kW + x)];
+      }
+    }
+    coarse.push_back(std::move(c));
+  }
+  return BlendCoarseBands(CoarseNodes(kW, level), CoarseNodes(kH, level), level, bands, coarse);
+}
+
+// The canvas in tiles of `tile` (a multiple of 2^fine) with the aligned halo, two stages.
+std::vector<float> Tiles(const std::vector<Layer>& layers, int fine, const CoarseLevel& coarse,
+                         int tile, bool alone = false) {
+  const MultiBandBlender blender(MultiBandOptions{fine});
+  const CoarseTop top = coarse.top();
+  const int halo = BlendHaloAligned(fine);
+  std::vector<float> out(size_t(kW) * kH * 3, 0.0f);
+  BlendScratch scratch;
+  for (int ty = 0; ty < kH; ty += tile) {
+    for (int tx = 0; tx < kW; tx += tile) {
+      const int x0 = std::max(0, tx - halo), y0 = std::max(0, ty - halo);
+      const int x1 = std::min(kW, tx + tile + halo), y1 = std::min(kH, ty + tile + halo);
+      const int tw = std::min(tile, kW - tx), th = std::min(tile, kH - ty);
+      // Region-local copies of the layers.
+      std::vector<Layer> local(layers.size());
+      std::vector<std::vector<float>> rgb(layers.size()), weight(layers.size());
+      std::vector<std::vector<uint8_t>> valid(layers.size());
+      MultiBandBlender::Session session(blender, x0, y0, x1 - x0, y1 - y0,
+                                        BlendRect{tx - x0, ty - y0, tw, th}, &scratch, &top);
+      for (size_t k = 0; k < layers.size(); ++k) {
+        for (int y = y0; y < y1; ++y) {
+          const size_t row = size_t(y) * kW;
+          rgb[k].insert(rgb[k].end(), layers[k].rgb.begin() + (row + x0) * 3,
+                        layers[k].rgb.begin() + (row + x1) * 3);
+          weight[k].insert(weight[k].end(), layers[k].weight.begin() + row + x0,
+                           layers[k].weight.begin() + row + x1);
+          valid[k].insert(valid[k].end(), layers[k].valid.begin() + row + x0,
+                          layers[k].valid.begin() + row + x1);
+        }
+        const BlendLayer view{rgb[k].data(), weight[k].data(), valid[k].data()};
+        if (alone) {
+          session.AddAlone(view);
+        } else {
+          session.Add(view);
+        }
+      }
+      session.Finish(out.data() + (size_t(ty) * kW + tx) * 3, nullptr, int64_t{kW} * 3);
+    }
+  }
+  return out;
+}
+
+float MaxDifference(const std::vector<float>& a, const std::vector<float>& b) {
+  float d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d = std::max(d, std::fabs(a[i] - b[i]));
+  return d;
+}
+
+TEST(CoarseBandsTest, BoxMeanNodesPartitionTheAxis) {
+  for (int level : {1, 3, 4}) {
+    for (int64_t p = -40; p < 200; ++p) {
+      const int64_t n = BoxMeanNode(p, level);
+      ASSERT_LE(BoxMeanFirstPixel(n, level), p);
+      ASSERT_GT(BoxMeanFirstPixel(n + 1, level), p);
+    }
+  }
+  EXPECT_EQ(CoarseNodes(768, 4), 49);  // node 48 sits at pixel 768 and its box starts at 760
+}
+
+TEST(CoarseBandsTest, ASingleLayerComesBackUnchanged) {
+  // Covering part of the canvas, so the box means at its edge are partial.
+  std::vector<Layer> layers = {MakeLayer(37, 700, 37, 700, 1.0f)};
+  const CoarseLevel coarse = Coarse(layers, 3, 5);
+  const std::vector<float> out = Tiles(layers, 3, coarse, 256);
+  EXPECT_LT(MaxDifference(out, layers[0].rgb), 1e-5f);
+}
+
+TEST(CoarseBandsTest, TilesAgreeWhateverTheirSize) {
+  std::vector<Layer> layers = {MakeLayer(0, 480, 0, 400, 1.0f), MakeLayer(320, kW, 400, kW, 0.8f)};
+  const CoarseLevel coarse = Coarse(layers, 3, 5);
+  const std::vector<float> whole = Tiles(layers, 3, coarse, 1024);
+  const std::vector<float> small = Tiles(layers, 3, coarse, 64);
+  const std::vector<float> mid = Tiles(layers, 3, coarse, 192);
+  EXPECT_LT(MaxDifference(whole, small), 1e-5f);
+  EXPECT_LT(MaxDifference(whole, mid), 1e-5f);
+}
+
+TEST(CoarseBandsTest, CoarseBandsSpreadAnExposureStepFurther) {
+  // Gain 1 and 0.8 meeting at x = 400: the result's column means over the texture's (gain 1)
+  // go from 1 to 0.8; the largest change between neighbouring columns is how sharp the
+  // exposure step still is, with the tiles' 3 bands alone and with 5 more coarse ones.
+  std::vector<Layer> layers = {MakeLayer(0, kW, 0, 400, 1.0f), MakeLayer(0, kW, 400, kW, 0.8f)};
+  std::vector<double> texture(kW, 0.0);
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) texture[x] += Texture(x, y, 1, 1.0f);
+  }
+  const auto sharpest = [&](const std::vector<float>& out) {
+    std::vector<double> ratio(kW, 0.0);
+    for (int x = 0; x < kW; ++x) {
+      double s = 0;
+      for (int y = 0; y < kH; ++y) s += out[(size_t(y) * kW + x) * 3 + 1];
+      ratio[x] = s / texture[x];
+    }
+    double step = 0;
+    for (int x = 1; x < kW; ++x) step = std::max(step, std::fabs(ratio[x] - ratio[x - 1]));
+    return step;
+  };
+  std::vector<float> three(size_t(kW) * kH * 3);
+  MultiBandBlender(MultiBandOptions{3})
+      .Blend(0, 0, kW, kH, {layers[0].view(), layers[1].view()}, three.data(), nullptr);
+  const std::vector<float> eight = Tiles(layers, 3, Coarse(layers, 3, 5), 256);
+  std::printf("sharpest exposure step per column: 3 bands %.5f, 3 + 5 coarse bands %.5f\n",
+              sharpest(three), sharpest(eight));
+  EXPECT_LT(sharpest(eight), 0.25 * sharpest(three));
+}
+
+TEST(CoarseBandsTest, AddAloneGivesWhatAddGives) {
+  // Layer 0 everywhere, owning x < 600; layer 1 from x = 500, owning the rest. The tiles left
+  // of x = 256 (their regions end before 500) have layer 0 as their only owner.
+  const std::vector<Layer> both = {MakeLayer(0, kW, 0, 600, 0.9f),
+                                   MakeLayer(500, kW, 600, kW, 1.1f)};
+  const CoarseLevel coarse = Coarse(both, 3, 5);
+  const std::vector<Layer> owner = {both[0]};
+  const std::vector<float> added = Tiles(owner, 3, coarse, 256, false);
+  const std::vector<float> alone = Tiles(owner, 3, coarse, 256, true);
+  float differs = 0, corrected = 0;
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < 256; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        const size_t i = (size_t(y) * kW + x) * 3 + c;
+        differs = std::max(differs, std::fabs(added[i] - alone[i]));
+        corrected = std::max(corrected, std::fabs(alone[i] - both[0].rgb[i]));
+      }
+    }
+  }
+  EXPECT_LT(differs, 1e-5f);
+  // And the coarse stage did change something there: layer 1's exposure pulls it.
+  EXPECT_GT(corrected, 1e-3f);
+}
+
+}  // namespace
+}  // namespace soffit
