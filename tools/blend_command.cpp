@@ -51,7 +51,7 @@ struct BlendArgs {
   std::vector<std::string> layers;
   std::string output;
   int bands = -1;  // -1: from the overlap
-  int tile_bands = 4;  // bands blended per tile; the rest once, on the coarse canvas
+  int tile_bands = 3;  // bands blended per tile; the rest once, on the coarse canvas
   std::string memory = "512MiB";
   int threads = 0;
   int blend_tile = 512;
@@ -554,7 +554,14 @@ void RunBlend(const BlendArgs& a) {
                    : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
   // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
   // the coarse canvas (level tile_bands) the rest, once.
-  const int tile_bands = std::min(bands, a.tile_bands);
+  // The coarse stage holds its node canvas whole (about 100 bytes a node with the blender's
+  // scratch), so on a very large canvas the tiles take more bands: at most 2^22 nodes.
+  int tile_bands = a.tile_bands;
+  while (tile_bands < 8 && CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
+                               (int64_t{1} << 22)) {
+    ++tile_bands;
+  }
+  tile_bands = std::min(bands, tile_bands);
   const bool two_stage = bands > tile_bands;
   if (bands - tile_bands > 10) {
     throw StatusError(Status::Invalid("--bands: at most " + std::to_string(tile_bands + 10) +

@@ -12,7 +12,7 @@
 #   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
-#   --soffit-bands N    soffit's bands (above its 4 tile bands they are blended in a second,
+#   --soffit-bands N    soffit's bands (above its 3 tile bands they are blended in a second,
 #                       coarse stage, so they cost about nothing)
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
