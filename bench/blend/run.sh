@@ -13,7 +13,8 @@
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
 #   --soffit-bands N    soffit's bands (above its 3 tile bands they are blended in a second,
-#                       coarse stage, so they cost about nothing)
+#                       coarse stage, so they cost about nothing); "layer": per set, the
+#                       largest with 2^N at most the layers' shorter side (10 small, 9 large)
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
@@ -75,11 +76,15 @@ for set in ${SETS//,/ }; do
     "$PY" "$HERE/make_layers.py" "$dir" $geometry >&2
   fi
   pixels=$("$PY" -c "import json; c = json.load(open('$dir/layers.json'))['canvas']; print(c[0] * c[1])")
+  bands_soffit="$SOFFIT_BANDS"
+  if [ "$SOFFIT_BANDS" = layer ]; then
+    bands_soffit=$("$PY" -c "import cv2, math; im = cv2.imread('$dir/layer_000.tif', cv2.IMREAD_UNCHANGED); print(int(math.floor(math.log2(min(im.shape[:2])))))")
+  fi
   rm -f "$dir"/out_*.tif
   outs=()
   if [[ ",$PEERS," == *,soffit,* ]]; then
     run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
-      --flat --compression none --bands "$SOFFIT_BANDS" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+      --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
     if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("soffit=$dir/out_soffit.tif"); fi
   fi
   if [[ ",$PEERS," == *,opencv,* ]]; then

@@ -216,7 +216,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     int64_t label_budget = 0;  // the label layer's most, taken from the budget up front
     if (o.seams == "graphcut") {
       const Status s = o.graph_cut.Check();
-      if (!s.ok()) return Status::Invalid("--seam-scale: " + s.message());
+      if (!s.ok()) return Status::Invalid("--seams graphcut: " + s.message());
       seam_scale = o.graph_cut.scale > 0 ? o.graph_cut.scale
                                          : AutoSeamScale(report.overlap_px, canvas.width,
                                                          canvas.height, o.graph_cut);
