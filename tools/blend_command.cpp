@@ -619,7 +619,8 @@ void RunBlend(const BlendArgs& a) {
   if (two_stage) {
     const int64_t nx = CoarseNodes(canvas_w, tile_bands), ny = CoarseNodes(canvas_h, tile_bands);
     for (const Layer& l : layers) {
-      coarse_bytes += ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
+      coarse_bytes +=
+          ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
     }
     coarse_bytes += nx * ny * (12 + 17) +
                     MultiBandBlender::ScratchBytes(static_cast<int>(nx), static_cast<int>(ny),

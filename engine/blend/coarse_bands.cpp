@@ -6,8 +6,7 @@
 
 namespace soffit {
 
-CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_t height,
-                                   int level)
+CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_t height, int level)
     : x0_(x0), y0_(y0), width_(width), height_(height), level_(level) {
   SOFFIT_CHECK(level >= 1 && level <= 16, "coarse level " << level);
   SOFFIT_CHECK(width > 0 && height > 0, "empty coarse layer");
@@ -54,9 +53,9 @@ CoarseLayer CoarseLayerMeans::Finish() const {
 
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
                              const std::vector<CoarseLayer>& layers) {
-  SOFFIT_CHECK(nodes_x > 0 && nodes_y > 0 && nodes_x < (int64_t{1} << 30) &&
-                   nodes_y < (int64_t{1} << 30),
-               "coarse canvas " << nodes_x << " x " << nodes_y);
+  SOFFIT_CHECK(
+      nodes_x > 0 && nodes_y > 0 && nodes_x < (int64_t{1} << 30) && nodes_y < (int64_t{1} << 30),
+      "coarse canvas " << nodes_x << " x " << nodes_y);
   CoarseLevel out;
   out.level = level;
   out.nodes_x = nodes_x;
@@ -73,7 +72,8 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   static constexpr float kTaps[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
   for (const CoarseLayer& l : layers) {
     // The layer's nodes inside the canvas, grown by the blur's reach.
-    const int64_t gx0 = std::max<int64_t>(0, l.node_x - 2), gy0 = std::max<int64_t>(0, l.node_y - 2);
+    const int64_t gx0 = std::max<int64_t>(0, l.node_x - 2),
+                  gy0 = std::max<int64_t>(0, l.node_y - 2);
     const int64_t gx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
     const int64_t gy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
     if (gx0 >= gx1 || gy0 >= gy1) continue;

@@ -36,11 +36,11 @@ namespace soffit {
 
 // One layer's level-F box means over the nodes its canvas rectangle reaches.
 struct CoarseLayer {
-  int64_t node_x = 0, node_y = 0;     // first node
-  int64_t nodes_w = 0, nodes_h = 0;   // nodes covered
-  std::vector<float> rgb;             // mean valid colour, 3 per node (0 where none valid)
-  std::vector<float> coverage;        // valid pixels / 4^F per node
-  std::vector<float> weight;          // the caller's seam indicator per node (0 or 1)
+  int64_t node_x = 0, node_y = 0;    // first node
+  int64_t nodes_w = 0, nodes_h = 0;  // nodes covered
+  std::vector<float> rgb;            // mean valid colour, 3 per node (0 where none valid)
+  std::vector<float> coverage;       // valid pixels / 4^F per node
+  std::vector<float> weight;         // the caller's seam indicator per node (0 or 1)
   float coverage_at(int64_t nx, int64_t ny) const {
     if (nx < node_x || ny < node_y || nx >= node_x + nodes_w || ny >= node_y + nodes_h) return 0;
     return coverage[static_cast<size_t>((ny - node_y) * nodes_w + nx - node_x)];

@@ -1,13 +1,12 @@
 #include "engine/render/graph_cut_seams.h"
 
 // OpenCV's Boykov-Kolmogorov max-flow is header-only; it needs core's types and CV_Assert.
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc/detail/gcgraph.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc/detail/gcgraph.hpp>
 #include <string>
 
 #include "engine/check.h"
@@ -142,9 +141,9 @@ Alignment ScaledAlignment(const Alignment& alignment, int scale) {
   return out;
 }
 
-Result<SeamLabels> FindGraphCutSeams(const Alignment& alignment,
-                                     const std::vector<Camera>& cameras, int scale,
-                                     const ReducedWarp& warp, const GraphCutSeamOptions& options,
+Result<SeamLabels> FindGraphCutSeams(const Alignment& alignment, const std::vector<Camera>& cameras,
+                                     int scale, const ReducedWarp& warp,
+                                     const GraphCutSeamOptions& options,
                                      GraphCutSeamSummary* summary) {
   SOFFIT_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
@@ -268,8 +267,7 @@ Result<SeamLabels> FindGraphCutSeams(const Alignment& alignment,
       grad_mean = std::max(grad_mean / double(free_cells), 1e-3);
 
       node.assign(static_cast<size_t>(n), -1);
-      cv::detail::GCGraph<int64_t> graph(static_cast<unsigned>(n),
-                                         static_cast<unsigned>(4 * n));
+      cv::detail::GCGraph<int64_t> graph(static_cast<unsigned>(n), static_cast<unsigned>(4 * n));
       for (int64_t k = 0; k < n; ++k) {
         const size_t u = static_cast<size_t>(k);
         if (kind[u] == kNone) continue;

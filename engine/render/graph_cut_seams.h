@@ -53,8 +53,8 @@
 namespace soffit {
 
 struct GraphCutSeamOptions {
-  int scale = 0;               // canvas pixels per cell, a power of two in [1, 256]; 0: auto
-  double colour_weight = 1.0;  // cost of colour difference along a seam (>= 0)
+  int scale = 0;                 // canvas pixels per cell, a power of two in [1, 256]; 0: auto
+  double colour_weight = 1.0;    // cost of colour difference along a seam (>= 0)
   double gradient_weight = 1.0;  // cost of crossing structure (>= 0)
   double centre_weight = 1.0;    // cost of running near a frame edge rather than mid-overlap
   // The automatic scale grows until the label layer has at most this many cells.
@@ -65,10 +65,10 @@ struct GraphCutSeamOptions {
 struct GraphCutSeamSummary {
   int scale = 0;
   int64_t cells_x = 0, cells_y = 0;
-  int pairs = 0;      // overlapping footprint pairs
-  int pairs_cut = 0;  // pairs with free cells and terminals on both sides
-  int64_t free_cells = 0;     // cells both images of a pair could own, summed over pairs
-  int64_t relabels = 0;       // label changes the cuts made (a cell may change twice)
+  int pairs = 0;           // overlapping footprint pairs
+  int pairs_cut = 0;       // pairs with free cells and terminals on both sides
+  int64_t free_cells = 0;  // cells both images of a pair could own, summed over pairs
+  int64_t relabels = 0;    // label changes the cuts made (a cell may change twice)
   int64_t label_bytes = 0;
   double seconds = 0;
 };
@@ -92,9 +92,9 @@ using ReducedWarp =
 
 // Labels for the placed images of `alignment` (cameras indexed by AlignedImage::camera) at
 // `scale`; `summary` may be null.
-Result<SeamLabels> FindGraphCutSeams(const Alignment& alignment,
-                                     const std::vector<Camera>& cameras, int scale,
-                                     const ReducedWarp& warp, const GraphCutSeamOptions& options,
+Result<SeamLabels> FindGraphCutSeams(const Alignment& alignment, const std::vector<Camera>& cameras,
+                                     int scale, const ReducedWarp& warp,
+                                     const GraphCutSeamOptions& options,
                                      GraphCutSeamSummary* summary = nullptr);
 
 }  // namespace soffit

@@ -48,7 +48,8 @@ class SeamLabels {
   // The label of a cell; -1 outside the layer or where unset.
   int32_t at(int64_t cx, int64_t cy) const {
     if (cx < 0 || cy < 0 || cx >= cells_x_ || cy >= cells_y_) return -1;
-    const std::vector<int32_t>& t = tiles_[static_cast<size_t>((cy / kTile) * tiles_x_ + cx / kTile)];
+    const std::vector<int32_t>& t =
+        tiles_[static_cast<size_t>((cy / kTile) * tiles_x_ + cx / kTile)];
     return t.empty() ? -1 : t[static_cast<size_t>((cy % kTile) * kTile + cx % kTile)];
   }
   // Sets a cell inside the layer (checked).

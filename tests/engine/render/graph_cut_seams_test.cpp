@@ -153,13 +153,12 @@ TEST_F(GraphCutSeamsTest, TheCutGoesRoundACrackThatTheNearestSeamCrosses) {
     std::vector<std::vector<uint8_t>> valid;
     const std::vector<int32_t> nearest = Owners(nullptr, &valid);
     const std::vector<int32_t> cut = Owners(&labels, &valid);
-    std::printf("scale %d: %lld free cells, %lld relabels, %.3f s; seam column at the crack row: "
-                "nearest %lld, graph cut %lld (crack from %lld)\n",
-                scale, static_cast<long long>(summary.free_cells),
-                static_cast<long long>(summary.relabels), summary.seconds,
-                static_cast<long long>(SeamColumn(nearest, kCrackY)),
-                static_cast<long long>(SeamColumn(cut, kCrackY)),
-                static_cast<long long>(kCrackX0));
+    std::printf(
+        "scale %d: %lld free cells, %lld relabels, %.3f s; seam column at the crack row: "
+        "nearest %lld, graph cut %lld (crack from %lld)\n",
+        scale, static_cast<long long>(summary.free_cells), static_cast<long long>(summary.relabels),
+        summary.seconds, static_cast<long long>(SeamColumn(nearest, kCrackY)),
+        static_cast<long long>(SeamColumn(cut, kCrackY)), static_cast<long long>(kCrackX0));
     // The nearest-feature seam crosses the crack: both images own some of it.
     EXPECT_EQ(OwnersAlongCrack(nearest), 3);
     EXPECT_EQ(SeamColumn(nearest, kCrackY), 540);
@@ -182,8 +181,7 @@ TEST_F(GraphCutSeamsTest, WithoutStructureTheSeamRunsMidOverlap) {
   // term decide, so the cut runs through the middle half of the overlap [440, 640).
   GraphCutSeamOptions options;
   options.gradient_weight = 0;
-  const SeamLabels labels =
-      FindGraphCutSeams(alignment_, cameras_, 8, Warp(), options).value();
+  const SeamLabels labels = FindGraphCutSeams(alignment_, cameras_, 8, Warp(), options).value();
   std::vector<std::vector<uint8_t>> valid;
   const std::vector<int32_t> cut = Owners(&labels, &valid);
   for (int64_t y = 0; y < kCanvasH; ++y) {
