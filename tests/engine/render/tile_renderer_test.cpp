@@ -15,6 +15,8 @@
 #include <memory>
 #include <vector>
 
+#include "engine/render/graph_cut_seams.h"
+#include "engine/render/multiband_region_blender.h"
 #include "engine/render/reference_blend.h"
 #include "engine/render/srgb_transfer.h"
 #include "io/survey_json.h"
@@ -103,6 +105,24 @@ class TileRendererTest : public ::testing::Test {
     return TileWarper::Create(*alignment_, survey_->cameras, files_, reader_,
                               photometric ? photometric_ : nullptr, o)
         .value();
+  }
+
+  // Graph-cut seam labels at `scale`, from the images warped onto the reduced canvases as
+  // `soffit render` does it.
+  static SeamLabels GraphCutLabels(int scale, GraphCutSeamSummary* summary) {
+    std::vector<std::pair<int, std::unique_ptr<TileWarper>>> warpers;
+    TileWarper::Scratch scratch;
+    const ReducedWarp warp = [&](int image, int s, const PixelRect& cells, WarpedLayer* out) {
+      for (auto& w : warpers) {
+        if (w.first == s) return w.second->Warp(image, cells, &scratch, out);
+      }
+      warpers.emplace_back(s, TileWarper::Create(ScaledAlignment(*alignment_, s),
+                                                 survey_->cameras, files_, reader_,
+                                                 photometric_, {})
+                                  .value());
+      return warpers.back().second->Warp(image, cells, &scratch, out);
+    };
+    return FindGraphCutSeams(*alignment_, survey_->cameras, scale, warp, {}, summary).value();
   }
 
   // The whole canvas, RGBA8, rendered in tiles of `ts` on `threads` threads.
@@ -200,10 +220,82 @@ TEST_F(TileRendererTest, TheCanvasDoesNotDependOnTileSizeOrThreads) {
   EXPECT_GT(MaxDifference(a, d), 10);
 }
 
+TEST_F(TileRendererTest, GraphCutSeamsDoNotDependOnTileSizeOrThreads) {
+  // Multi-band blending (its halo) over graph-cut owners.
+  const auto warper = Warper(true);
+  GraphCutSeamSummary summary;
+  const SeamLabels labels = GraphCutLabels(8, &summary);
+  std::printf("graph cut: %d of %d pairs cut, %lld free cells, %lld relabels, %.3f s\n",
+              summary.pairs_cut, summary.pairs, static_cast<long long>(summary.free_cells),
+              static_cast<long long>(summary.relabels), summary.seconds);
+  EXPECT_GT(summary.pairs_cut, 10);
+  EXPECT_GT(summary.relabels, 0);
+  const MultiBandRegionBlender multiband(4);
+  const TileRenderer renderer(index_, warper.get(), &multiband, &labels);
+  const std::vector<uint8_t> a = RenderCanvas(renderer, 256, 1);
+  const std::vector<uint8_t> b = RenderCanvas(renderer, 1024, 2);
+  const std::vector<uint8_t> c = RenderCanvas(renderer, 96, 2);
+  std::printf("graph cut, 4 bands: max difference 256/1 thread vs 1024/2 threads %d, vs 96/2 %d\n",
+              MaxDifference(a, b), MaxDifference(a, c));
+  EXPECT_LE(MaxDifference(a, b), 1);
+  EXPECT_LE(MaxDifference(a, c), 1);
+  // The labels are in effect: the canvas differs from the nearest-feature one.
+  const TileRenderer nearest(index_, warper.get(), &multiband);
+  EXPECT_GT(MaxDifference(a, RenderCanvas(nearest, 512, 2)), 0);
+}
+
+TEST_F(TileRendererTest, GraphCutSeamsCrossFewerCracks) {
+  // Seam pixels (a right or lower neighbour with another owner) on the true crack mask, grown
+  // by one pixel, with nearest-feature and with graph-cut seams.
+  const auto warper = Warper(true);
+  const ReferenceBlender reference;
+  const SeamLabels labels = GraphCutLabels(8, nullptr);
+  const int64_t w = alignment_->canvas.width, h = alignment_->canvas.height;
+  const Raster8 mask = RenderCrackMask(*truth_->scene.surface, truth_->canvas,
+                                       {0, 0, static_cast<int>(w), static_cast<int>(h)});
+  const auto crack = [&](int64_t x, int64_t y) {
+    for (int64_t v = std::max<int64_t>(0, y - 1); v <= std::min(h - 1, y + 1); ++v) {
+      for (int64_t u = std::max<int64_t>(0, x - 1); u <= std::min(w - 1, x + 1); ++u) {
+        if (mask.pixels[static_cast<size_t>(v * w + u)] != 0) return true;
+      }
+    }
+    return false;
+  };
+  int64_t seam[2] = {0, 0}, on_crack[2] = {0, 0};
+  for (int pass = 0; pass < 2; ++pass) {
+    const TileRenderer renderer(index_, warper.get(), &reference, pass == 0 ? nullptr : &labels);
+    std::vector<float> rgb(static_cast<size_t>(w * h) * 3), alpha(static_cast<size_t>(w * h));
+    std::vector<int32_t> owner(static_cast<size_t>(w * h));
+    TileRenderer::Scratch scratch;
+    ASSERT_TRUE(
+        renderer.RenderLinear({0, 0, w, h}, &scratch, rgb.data(), alpha.data(), owner.data()).ok());
+    for (int64_t y = 0; y + 1 < h; ++y) {
+      for (int64_t x = 0; x + 1 < w; ++x) {
+        const size_t p = static_cast<size_t>(y * w + x);
+        if (owner[p] < 0) continue;
+        const bool right = owner[p + 1] >= 0 && owner[p + 1] != owner[p];
+        const bool down = owner[p + w] >= 0 && owner[p + w] != owner[p];
+        if (!right && !down) continue;
+        ++seam[pass];
+        on_crack[pass] += crack(x, y);
+      }
+    }
+  }
+  std::printf("seam pixels on cracks: nearest-feature %lld of %lld (%.2f%%), graph cut %lld of "
+              "%lld (%.2f%%)\n",
+              static_cast<long long>(on_crack[0]), static_cast<long long>(seam[0]),
+              100.0 * on_crack[0] / seam[0], static_cast<long long>(on_crack[1]),
+              static_cast<long long>(seam[1]), 100.0 * on_crack[1] / seam[1]);
+  EXPECT_LT(on_crack[1], on_crack[0]);
+}
+
 TEST_F(TileRendererTest, OwnersPartitionTheCoveredPixels) {
   const auto warper = Warper(true);
   const ReferenceBlender reference;
-  const TileRenderer renderer(index_, warper.get(), &reference);
+  const SeamLabels labels = GraphCutLabels(8, nullptr);
+  for (const SeamLabels* seams : {static_cast<const SeamLabels*>(nullptr), &labels}) {
+  SCOPED_TRACE(seams == nullptr ? "nearest-feature seams" : "graph-cut seams");
+  const TileRenderer renderer(index_, warper.get(), &reference, seams);
   const int64_t w = alignment_->canvas.width, h = alignment_->canvas.height;
   std::vector<ImageMapping> maps;
   for (const AlignedImage& im : alignment_->images) {
@@ -242,6 +334,7 @@ TEST_F(TileRendererTest, OwnersPartitionTheCoveredPixels) {
     }
   }
   EXPECT_GT(covered, w * h / 2);
+  }
 }
 
 TEST_F(TileRendererTest, TheCanvasMatchesTheTrueTexture) {
