@@ -54,6 +54,8 @@ struct MosaicArgs {
   OutputOptions out;
   std::string cracks = "on";
   std::string crack_model;  // empty: the shipped default
+  std::string seams = "nearest";
+  int seam_scale = 0;
 };
 
 double Since(std::chrono::steady_clock::time_point t) {
@@ -159,7 +161,8 @@ void RunMosaic(const MosaicArgs& args_in) {
   nlohmann::json settings = {{"survey", args.input},   {"memory", args.memory},
                              {"threads", args.job.threads}, {"formats", args.out.formats},
                              {"select", args.job.select}, {"align_levels", args.job.levels},
-                             {"tile_size", args.out.tile_size}, {"cracks", args.cracks}};
+                             {"tile_size", args.out.tile_size}, {"cracks", args.cracks},
+                             {"seams", args.seams}};
   // What the alignment depends on (not the output or memory settings).
   const nlohmann::json align_settings = {{"survey", args.input},
                                          {"threads", args.job.threads},
@@ -201,7 +204,8 @@ void RunMosaic(const MosaicArgs& args_in) {
   // Render.
   const uint64_t render_fp =
       Fingerprint().Add(align_fp).Add(args.out.formats).Add(args.out.compression)
-          .Add(static_cast<uint64_t>(args.out.tile_size)).Add(args.out.dzi_format).value();
+          .Add(static_cast<uint64_t>(args.out.tile_size)).Add(args.out.dzi_format)
+          .Add(args.seams).Add(static_cast<uint64_t>(args.seam_scale)).value();
   std::vector<std::string> render_outputs;
   if (args.out.tiff()) render_outputs.push_back("mosaic.tif");
   if (args.out.dzi()) render_outputs.push_back("mosaic.dzi");
@@ -215,6 +219,8 @@ void RunMosaic(const MosaicArgs& args_in) {
     ro.out = args.out;
     ro.threads = args.job.threads;
     ro.memory_budget = budget;
+    ro.seams = args.seams;
+    ro.graph_cut.scale = args.seam_scale;
     // A render killed midway resumes from its journal (deleted when the render completes).
     ro.journal = dir / "mosaic.render-journal";
     ro.journal_fingerprint = render_fp;
@@ -382,6 +388,14 @@ void AddMosaicCommand(CLI::App& app, int* exit_code) {
                   "on: find cracks in the mosaic and map their density (reads mosaic.tif, so the "
                   "TIFF is always written); off: skip")
       ->capture_default_str();
+  cmd->add_option("--seams", args->seams,
+                  "nearest: nearest-feature seams; graphcut: seams cut around structure at low "
+                  "resolution (docs/rendering.md)")
+      ->check(CLI::IsMember({"nearest", "graphcut"}))
+      ->capture_default_str();
+  cmd->add_option("--seam-scale", args->seam_scale,
+                  "Canvas pixels per graph-cut cell, a power of two (0: from the overlap width)")
+      ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256}));
   cmd->add_option("--crack-model", args->crack_model,
                   "Crack model (default: the shipped synthetic-trained one)");
   cmd->callback([args, exit_code] {

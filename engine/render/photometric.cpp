@@ -322,9 +322,12 @@ Result<PhotometricModel> EstimatePhotometric(const PhotometricInputs& in,
     solver.minimizer_progress_to_stdout = false;
     const bool sparse = ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ||
                         ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE);
-    // A few hundred unknowns solve fastest dense; a survey of thousands of images needs the
-    // sparsity (each residual touches two images).
-    solver.linear_solver_type = problem.NumParameters() > 300 && sparse
+    // Ceres's dense solvers hold the whole Jacobian as a dense matrix, residuals x unknowns:
+    // on the demo survey (174k points x 3 channels, ~300 unknowns) that was 1.25 GB, the
+    // render's peak memory. Each residual touches two images, so the sparse normal equations
+    // are small; dense only where the dense Jacobian is small too.
+    const double dense_bytes = 8.0 * problem.NumResiduals() * problem.NumParameters();
+    solver.linear_solver_type = sparse && dense_bytes > 32.0 * (1 << 20)
                                     ? ceres::SPARSE_NORMAL_CHOLESKY
                                     : ceres::DENSE_NORMAL_CHOLESKY;
     ceres::Solver::Summary s;

@@ -76,15 +76,25 @@ class MaskOverlaySink final : public PyramidSink {
     rgba.channels = 4;
     return inner_->Begin(rgba, adapter_);
   }
+  // Everything else is the inner writer's, forwarded (io/pyramid_sink.h's whole interface).
+  bool wants_tiles() const override { return inner_->wants_tiles(); }
   Status RowsReady(int level, int64_t rows) override { return inner_->RowsReady(level, rows); }
+  Status TileReady(int level, int64_t tx, int64_t ty) override {
+    return inner_->TileReady(level, tx, ty);
+  }
   Status Finish() override { return inner_->Finish(); }
   int64_t RowsConsumed(int level) const override { return inner_->RowsConsumed(level); }
   bool reports_consumption() const override { return inner_->reports_consumption(); }
+  int64_t backlog() const override { return inner_->backlog(); }
   std::string name() const override { return inner_->name(); }
 
  private:
   struct Adapter final : LevelReader {
     const LevelReader* mask = nullptr;
+    int tile_size() const override { return mask->tile_size(); }
+    void Release(int level, int64_t tx, int64_t ty) const override {
+      mask->Release(level, tx, ty);
+    }
     Status Read(int level, int64_t x, int64_t y, int64_t w, int64_t h, void* out) const override {
       std::vector<uint8_t> m(static_cast<size_t>(w * h));
       SOFFIT_RETURN_IF_ERROR(mask->Read(level, x, y, w, h, m.data()));

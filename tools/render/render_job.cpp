@@ -419,6 +419,8 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                               .Add(static_cast<uint64_t>(report.bands))
                               .Add(report.interpolation)
                               .Add(static_cast<uint64_t>(o.mip_prefilter))
+                              .Add(o.seams)
+                              .Add(static_cast<uint64_t>(o.graph_cut.scale))
                               .value();
       Result<std::unique_ptr<TileJournal>> j = TileJournal::Open(o.journal, fp);
       if (!j.ok()) return j.status();
