@@ -259,6 +259,34 @@ TEST_F(RenderCommandTest, PeakMemoryStaysWithinTheMemoryOption) {
   EXPECT_NE(small.err.find("give at least"), std::string::npos) << small.err;
 }
 
+// With the thread count left automatic, a budget that holds the blend scratch of fewer
+// threads renders on fewer (same pixels) instead of refusing.
+TEST_F(RenderCommandTest, ABudgetForFewerThreadsRendersOnFewer) {
+  const auto full = Render("threads_full", "--tile-size 1024 --memory 3GiB");
+  ASSERT_EQ(full.exit_code, 0) << full.err;
+  const Json report = ReadJson(root_ / "threads_full.render.json");
+  const int threads = report["threads"].get<int>();
+  if (threads < 2) GTEST_SKIP() << "one core: nothing to fall back from";
+  const Json m = report["memory"];
+  const int64_t per_thread = m["render_scratch"].get<int64_t>() / threads;
+  // Above what threads - 1 need, below what all of them need.
+  const int64_t budget = m["minimum_budget"].get<int64_t>() - per_thread / 2;
+  const auto fewer = Render("threads_fewer", "--tile-size 1024 --memory " +
+                                                 std::to_string(budget >> 20) + "MiB");
+  ASSERT_EQ(fewer.exit_code, 0) << fewer.err;
+  const Json fr = ReadJson(root_ / "threads_fewer.render.json");
+  EXPECT_EQ(fr["threads"].get<int>(), threads - 1);
+  const Raster8 a = ReadImageFile(root_ / "threads_full.tif").value();
+  const Raster8 b = ReadImageFile(root_ / "threads_fewer.tif").value();
+  EXPECT_EQ(MaxDifference(a, b), 0);
+  // An explicit --threads is kept, and the budget refused.
+  const auto kept = Render("threads_kept", "--tile-size 1024 --threads " +
+                                               std::to_string(threads) + " --memory " +
+                                               std::to_string(budget >> 20) + "MiB");
+  EXPECT_EQ(kept.exit_code, 2);
+  EXPECT_NE(kept.err.find("give at least"), std::string::npos) << kept.err;
+}
+
 TEST_F(RenderCommandTest, TilesNoImageTouchesAreTransparent) {
   // The canvas grown by 600 pixels on the right, where no image reaches.
   Alignment wide = AlignmentFromTruth(*truth_);

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "engine/render/footprint_index.h"
@@ -198,11 +199,8 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
       return Status::Invalid("--tile-size: must be a multiple of 16 in [16, 4096], got " +
                              std::to_string(ts));
     }
-    const int threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
+    int threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
-    const int tokens = o.tokens > 0 ? o.tokens : 2 * threads;
-    report.threads = threads;
-    report.tokens = tokens;
     report.tile_size = ts;
     const CanvasGeometry& canvas = alignment.canvas;
     report.canvas_width = canvas.width;
@@ -261,10 +259,31 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
         std::max<int64_t>(o.out.tiff() ? o.out.tile_size : 0,
                           o.out.dzi() ? o.out.dzi_tile_size + 2 * o.out.dzi_overlap : 0);
     const int64_t backlog_rows = 2 * writer_band + ts;
+    // Each thread holds a blend region's worth of scratch. When the thread count was left to
+    // us and the budget cannot hold all of them, render on fewer threads (slower, same
+    // pixels) rather than refuse: a laptop's budget should still get its mosaic.
     Result<RenderMemoryPlan> plan_or =
         PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads, per_thread,
                          backlog_rows);
+    const int threads_wanted = threads;
+    while (!plan_or.ok() && o.threads <= 0 && threads > 1) {
+      --threads;
+      plan_or = PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads,
+                                 per_thread, backlog_rows);
+    }
     if (!plan_or.ok()) return plan_or.status();
+    std::optional<tbb::global_control> fewer;
+    if (threads < threads_wanted) {
+      fewer.emplace(tbb::global_control::max_allowed_parallelism, threads);
+      std::fprintf(stderr,
+                   "render: --memory %s holds the blend scratch of %d of %d threads; rendering "
+                   "on %d (give more memory for all)\n",
+                   FormatBytes(static_cast<double>(o.memory_budget)).c_str(), threads,
+                   threads_wanted, threads);
+    }
+    const int tokens = o.tokens > 0 ? o.tokens : 2 * threads;
+    report.threads = threads;
+    report.tokens = tokens;
     report.plan = *plan_or;
     report.plan.base.total = o.memory_budget;
     report.plan.minimum_budget += label_budget;
