@@ -31,10 +31,9 @@ namespace {
 
 namespace fs = std::filesystem;
 using soffit::testing::AlignmentFromTruth;
+using soffit::testing::Quoted;
 using soffit::testing::RunSoffit;
 using Json = nlohmann::json;
-
-std::string Quoted(const fs::path& p) { return "'" + p.string() + "'"; }
 
 Json ReadJson(const fs::path& p) {
   std::ifstream in(p);
