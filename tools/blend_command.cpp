@@ -13,7 +13,6 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
 #include <chrono>
@@ -30,6 +29,7 @@
 #include "io/layer_placement.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
+#include "tiles/raster_tile_loop.h"
 #include "tiles/tile_cache.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
@@ -712,37 +712,25 @@ void RunBlend(const BlendArgs& a) {
                         out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
   const int64_t pending_rows = std::max({int64_t{2} * tile, 2 * writer_band + tile,
                                          plan.tile_cache / row_bytes / 3 * cache_tile});
-  int64_t next = 0;
   // Raster order (untiled layers decode each band once), a fixed token count bounding the
   // tiles in flight, and the writers' backlog bounded before each tile row.
-  tbb::parallel_pipeline(
-      static_cast<size_t>(2 * threads),
-      tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
-                                      [&](tbb::flow_control& fc) -> int64_t {
-                                        if (next >= total) {
-                                          fc.stop();
-                                          return 0;
-                                        }
-                                        if (next % tiles_x == 0) {
-                                          ThrowIfError(builder->WaitForSinks(pending_rows));
-                                        }
-                                        return next++;
-                                      }) &
-          tbb::make_filter<int64_t, void>(tbb::filter_mode::parallel, [&](int64_t index) {
-            const int64_t tx = index % tiles_x, ty = index / tiles_x;
-            TileWork& work = works.local();
-            ThrowIfError(blender.BlendTile(tx, ty, work));
-            const int64_t x = tx * tile, y = ty * tile;
-            const int64_t w = std::min<int64_t>(tile, canvas_w - x);
-            const int64_t h = std::min<int64_t>(tile, canvas_h - y);
-            ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
-            for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
-              for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
-                ThrowIfError(builder->TileDone(cx, cy));
-              }
-            }
-            progress.Advance();
-          }));
+  RasterTileLoop(
+      tiles_x, tiles_y, 2 * threads,
+      [&](int64_t) { return builder->WaitForSinks(pending_rows); },
+      [&](int64_t tx, int64_t ty) {
+        TileWork& work = works.local();
+        ThrowIfError(blender.BlendTile(tx, ty, work));
+        const int64_t x = tx * tile, y = ty * tile;
+        const int64_t w = std::min<int64_t>(tile, canvas_w - x);
+        const int64_t h = std::min<int64_t>(tile, canvas_h - y);
+        ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+        for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
+          for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
+            ThrowIfError(builder->TileDone(cx, cy));
+          }
+        }
+        progress.Advance();
+      });
   ThrowIfError(builder->Finish());
   progress.Finish();
   const double seconds =

@@ -4,7 +4,6 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
-#include <tbb/parallel_pipeline.h>
 
 #include <algorithm>
 #include <atomic>
@@ -23,6 +22,7 @@
 #include "io/image_reader.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
+#include "tiles/raster_tile_loop.h"
 #include "tools/command_util.h"
 #include "tools/mosaic/checkpoint.h"
 #include "tools/render/tile_journal.h"
@@ -447,45 +447,34 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     }
     tbb::enumerable_thread_specific<ThreadState> states;
     std::atomic<int64_t> rendered{0}, empty{0}, resumed{0}, image_cache_peak{0};
-    int64_t next = 0;
-    tbb::parallel_pipeline(
-        static_cast<size_t>(tokens),
-        tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
-                                        [&](tbb::flow_control& fc) -> int64_t {
-                                          if (next >= total) {
-                                            fc.stop();
-                                            return 0;
-                                          }
-                                          if (next % tiles_x == 0) {
-                                            ThrowIfError(builder->WaitForSinks(pending_rows));
-                                          }
-                                          return next++;
-                                        }) &
-            tbb::make_filter<int64_t, void>(tbb::filter_mode::parallel, [&](int64_t i) {
-              const int64_t tx = i % tiles_x, ty = i / tiles_x;
-              const PixelRect tile{tx * ts, ty * ts, std::min<int64_t>(ts, canvas.width - tx * ts),
-                                   std::min<int64_t>(ts, canvas.height - ty * ts)};
-              ThreadState& st = states.local();
-              st.rgba.resize(static_cast<size_t>(tile.pixel_count() * 4));
-              if (journal != nullptr && journal->Get(i, st.rgba.data(), st.rgba.size())) {
-                resumed.fetch_add(1, std::memory_order_relaxed);
-              } else {
-                TileRenderStats stats;
-                ThrowIfError(renderer.RenderRgba8(tile, &st.scratch, st.rgba.data(), 0, &stats));
-                if (stats.layers > 0) {
-                  rendered.fetch_add(1, std::memory_order_relaxed);
-                  // Empty tiles cost nothing to redo; only rendered ones are journalled.
-                  if (journal != nullptr) {
-                    ThrowIfError(journal->Put(i, st.rgba.data(), st.rgba.size()));
-                  }
-                } else {
-                  empty.fetch_add(1, std::memory_order_relaxed);
-                }
+    RasterTileLoop(
+        tiles_x, tiles_y, tokens,
+        [&](int64_t) { return builder->WaitForSinks(pending_rows); },
+        [&](int64_t tx, int64_t ty) {
+          const int64_t i = ty * tiles_x + tx;
+          const PixelRect tile{tx * ts, ty * ts, std::min<int64_t>(ts, canvas.width - tx * ts),
+                               std::min<int64_t>(ts, canvas.height - ty * ts)};
+          ThreadState& st = states.local();
+          st.rgba.resize(static_cast<size_t>(tile.pixel_count() * 4));
+          if (journal != nullptr && journal->Get(i, st.rgba.data(), st.rgba.size())) {
+            resumed.fetch_add(1, std::memory_order_relaxed);
+          } else {
+            TileRenderStats stats;
+            ThrowIfError(renderer.RenderRgba8(tile, &st.scratch, st.rgba.data(), 0, &stats));
+            if (stats.layers > 0) {
+              rendered.fetch_add(1, std::memory_order_relaxed);
+              // Empty tiles cost nothing to redo; only rendered ones are journalled.
+              if (journal != nullptr) {
+                ThrowIfError(journal->Put(i, st.rgba.data(), st.rgba.size()));
               }
-              UpdateMax(&image_cache_peak, reader.cache_bytes_used());
-              ThrowIfError(builder->AddTile(tx, ty, st.rgba.data()));
-              progress.Advance();
-            }));
+            } else {
+              empty.fetch_add(1, std::memory_order_relaxed);
+            }
+          }
+          UpdateMax(&image_cache_peak, reader.cache_bytes_used());
+          ThrowIfError(builder->AddTile(tx, ty, st.rgba.data()));
+          progress.Advance();
+        });
     ThrowIfError(builder->Finish());
     progress.Finish();
     if (journal != nullptr) SOFFIT_RETURN_IF_ERROR(journal->Remove());
