@@ -97,10 +97,10 @@ cmd_demo() {
 Demo survey:    $DEMO_DIR/survey.json  (ground truth in $DEMO_DIR/truth/)
 Pyramidal TIFF: $DEMO_DIR/mosaic/mosaic.tif
 Deep Zoom:      $DEMO_DIR/mosaic/mosaic.dzi
+Cracks:         $DEMO_DIR/mosaic/cracks/  (mask, density, heatmap, polylines, crack_stats.csv)
 Report:         $DEMO_DIR/mosaic/report.html  (alignment error against the truth included)
-Viewer:         $DEMO_DIR/mosaic/viewer/index.html  (open it in a browser, from disk)
-
-Not in the demo yet: the crack and density layers (soffit cracks runs on the TIFF on its own).
+Viewer:         $DEMO_DIR/mosaic/viewer/index.html  (open it in a browser, from disk; crack and
+                density layers have toggles)
 MSG
 }
 
