@@ -4,6 +4,18 @@
 
 namespace soffit {
 
+Result<nlohmann::json> ParseJsonText(const std::string& text, const std::string& name) {
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    // e.what() is "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
+    std::string what = e.what();
+    const auto pos = what.find("parse error");
+    if (pos != std::string::npos) what = what.substr(pos);
+    return Status::Invalid(name + ": not valid JSON: " + what);
+  }
+}
+
 std::string JsonField::where() const { return path_.empty() ? file_ : file_ + ": " + path_; }
 
 void JsonField::Fail(const std::string& message) const {

@@ -18,6 +18,10 @@
 
 namespace soffit {
 
+// Parses `text`; a syntax error is one line naming the file and where it is, e.g.
+// `survey.json: not valid JSON: parse error at line 3, column 5: ...`.
+Result<nlohmann::json> ParseJsonText(const std::string& text, const std::string& name);
+
 class JsonField {
  public:
   JsonField(const nlohmann::json* value, std::string file, std::string path)

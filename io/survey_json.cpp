@@ -293,16 +293,9 @@ Status ValidateSurvey(const Survey& s) {
 }
 
 Result<Survey> ParseSurvey(const std::string& json_text, const std::filesystem::path& manifest) {
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(json_text);
-  } catch (const nlohmann::json::parse_error& e) {
-    // e.what() is "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
-    std::string what = e.what();
-    const auto pos = what.find("parse error");
-    if (pos != std::string::npos) what = what.substr(pos);
-    return Status::Invalid(manifest.string() + ": not valid JSON: " + what);
-  }
+  Result<nlohmann::json> parsed = ParseJsonText(json_text, manifest.string());
+  if (!parsed.ok()) return parsed.status();
+  const nlohmann::json doc = std::move(parsed).value();
   try {
     Survey s = ParseDocument(doc, manifest);
     SOFFIT_RETURN_IF_ERROR(ValidateSurvey(s));

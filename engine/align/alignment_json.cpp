@@ -386,16 +386,9 @@ Status ValidateAlignment(const Alignment& a, const std::string& name_for_errors)
 Result<Alignment> ParseAlignment(const std::string& text,
                                  const std::filesystem::path& name_for_errors) {
   const std::string name = name_for_errors.string();
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    // e.what() is "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
-    std::string what = e.what();
-    const auto pos = what.find("parse error");
-    if (pos != std::string::npos) what = what.substr(pos);
-    return Status::Invalid(name + ": not valid JSON: " + what);
-  }
+  Result<nlohmann::json> parsed = ParseJsonText(text, name);
+  if (!parsed.ok()) return parsed.status();
+  const nlohmann::json doc = std::move(parsed).value();
   try {
     Alignment a = ParseDocument(doc, name);
     SOFFIT_RETURN_IF_ERROR(ValidateAlignment(a, name));

@@ -54,15 +54,9 @@ Status SavePhotometric(const StoredPhotometric& stored, const Alignment& alignme
 
 Result<StoredPhotometric> ParsePhotometric(const std::string& text, const std::string& name,
                                            int images, int cameras) {
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    std::string what = e.what();
-    const auto pos = what.find("parse error");
-    if (pos != std::string::npos) what = what.substr(pos);
-    return Status::Invalid(name + ": not valid JSON: " + what);
-  }
+  Result<nlohmann::json> parsed = ParseJsonText(text, name);
+  if (!parsed.ok()) return parsed.status();
+  const nlohmann::json doc = std::move(parsed).value();
   try {
     const JsonField root(&doc, name, "");
     root.ExpectObject();
