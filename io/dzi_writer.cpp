@@ -254,14 +254,8 @@ Status DziWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
   if (!begun_ || finished_ || runner_ == nullptr) {
     return Status::Internal(path_.string() + ": TileReady() outside Begin()..Finish()");
   }
-  ready_.clear();
-  bool unused = false;
-  SOFFIT_RETURN_IF_ERROR(tracker_->GridTileReady(path_.string(), level, tx, ty, &ready_, &unused));
-  if (unused) reader_->Release(level, tx, ty);
-  if (ready_.empty()) return Status::Ok();
-  jobs_.clear();
-  for (const OutputTile& t : ready_) jobs_.push_back({t.output, t.col, t.row});
-  return runner_->Submit(jobs_);
+  return SubmitCompletedTiles(path_.string(), level, tx, ty, tracker_.get(), *reader_,
+                              runner_.get(), &ready_, &jobs_);
 }
 
 Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {

@@ -123,4 +123,19 @@ Status TileJobRunner::RunBatch(const std::vector<TileJob>& batch) {
   return first_error;
 }
 
+Status SubmitCompletedTiles(const std::string& who, int level, int64_t tx, int64_t ty,
+                            TileGridTracker* tracker, const LevelReader& reader,
+                            TileJobRunner* runner, std::vector<OutputTile>* ready,
+                            std::vector<TileJob>* jobs) {
+  ready->clear();
+  bool unused = false;
+  SOFFIT_RETURN_IF_ERROR(tracker->GridTileReady(who, level, tx, ty, ready, &unused));
+  // A grid tile no output reads (below the one-tile level, say) is free at once.
+  if (unused) reader.Release(level, tx, ty);
+  if (ready->empty()) return Status::Ok();
+  jobs->clear();
+  for (const OutputTile& t : *ready) jobs->push_back({t.output, t.col, t.row});
+  return runner->Submit(*jobs);
+}
+
 }  // namespace soffit

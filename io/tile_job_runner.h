@@ -31,7 +31,9 @@
 #include <thread>
 #include <vector>
 
+#include "io/pyramid_sink.h"
 #include "io/status.h"
+#include "io/tile_grid_tracker.h"
 
 namespace soffit {
 
@@ -90,5 +92,13 @@ class TileJobRunner {
   Status error_;
   std::thread thread_;
 };
+
+// A tile writer's TileReady(): grid tile (tx, ty) of `level` is final, so the output tiles it
+// completes become jobs on `runner`; a grid tile no output uses is released at once. `ready`
+// and `jobs` are the caller's reused scratch. Same threading as Submit().
+Status SubmitCompletedTiles(const std::string& who, int level, int64_t tx, int64_t ty,
+                            TileGridTracker* tracker, const LevelReader& reader,
+                            TileJobRunner* runner, std::vector<OutputTile>* ready,
+                            std::vector<TileJob>* jobs);
 
 }  // namespace soffit
