@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "io/atomic_file.h"
+#include "io/fd_io.h"
 #include "io/jpeg_codec.h"
 #include "io/tile_grid_tracker.h"
 #include "io/tile_job_runner.h"
@@ -85,30 +86,6 @@ std::string XmlEscaped(const std::string& text) {
     }
   }
   return out;
-}
-
-Status WriteAll(int fd, const uint8_t* data, size_t size, uint64_t offset) {
-  while (size > 0) {
-    const ssize_t n = ::pwrite(fd, data, size, static_cast<off_t>(offset));
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return Status::IoError(std::strerror(n < 0 ? errno : ENOSPC));
-    data += n;
-    size -= static_cast<size_t>(n);
-    offset += static_cast<uint64_t>(n);
-  }
-  return Status::Ok();
-}
-
-Status ReadAll(int fd, uint8_t* data, size_t size, uint64_t offset) {
-  while (size > 0) {
-    const ssize_t n = ::pread(fd, data, size, static_cast<off_t>(offset));
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return Status::IoError(n < 0 ? std::strerror(errno) : "unexpected end of file");
-    data += n;
-    size -= static_cast<size_t>(n);
-    offset += static_cast<uint64_t>(n);
-  }
-  return Status::Ok();
 }
 
 }  // namespace
@@ -500,7 +477,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
       const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
       if (e.size == 0) break;
       early_.resize(e.size);
-      Status status = ReadAll(spool_fd_, early_.data(), e.size, e.offset);
+      Status status = PreadAll(spool_fd_, early_.data(), e.size, e.offset);
       if (!status.ok()) {
         return Status::IoError(path_.string() + ": level spool: " + status.message());
       }
@@ -512,7 +489,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
     return Status::Ok();
   }
   // A reduced level's tile, or a level-0 tile that came before its turn.
-  Status status = WriteAll(spool_fd_, encoded.data(), encoded.size(), spool_end_);
+  Status status = PwriteAll(spool_fd_, encoded.data(), encoded.size(), spool_end_);
   if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
   l.spool[static_cast<size_t>(index)] = {spool_end_, static_cast<uint32_t>(encoded.size())};
   spool_end_ += encoded.size();
@@ -526,7 +503,7 @@ Status TiffPyramidWriter::Impl::CopySpooledLevel(int level) {
   for (size_t i = 0; i < l.spool.size(); ++i) {
     const SpoolEntry& e = l.spool[i];
     buffer.resize(e.size);
-    Status status = ReadAll(spool_fd_, buffer.data(), e.size, e.offset);
+    Status status = PreadAll(spool_fd_, buffer.data(), e.size, e.offset);
     if (!status.ok()) return Status::IoError(path_.string() + ": level spool: " + status.message());
     if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(i), buffer.data(),
                          static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {

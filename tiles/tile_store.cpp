@@ -13,6 +13,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "io/fd_io.h"
 #include "io/progress.h"
 
 namespace soffit {
@@ -63,35 +64,6 @@ ZstdScratch& Scratch() {
 }
 
 std::string ErrnoText(int err) { return std::system_category().message(err); }
-
-Status FullPwrite(int fd, const std::byte* data, int64_t size, int64_t offset) {
-  while (size > 0) {
-    ssize_t n = ::pwrite(fd, data, static_cast<size_t>(size), offset);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return Status::IoError(ErrnoText(errno));
-    }
-    data += n;
-    size -= n;
-    offset += n;
-  }
-  return Status::Ok();
-}
-
-Status FullPread(int fd, std::byte* data, int64_t size, int64_t offset) {
-  while (size > 0) {
-    ssize_t n = ::pread(fd, data, static_cast<size_t>(size), offset);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return Status::IoError(ErrnoText(errno));
-    }
-    if (n == 0) return Status::IoError("unexpected end of file");
-    data += n;
-    size -= n;
-    offset += n;
-  }
-  return Status::Ok();
-}
 
 std::atomic<int> g_store_counter{0};
 
@@ -232,7 +204,8 @@ Status TileStore::Write(TileKey key, std::span<const std::byte> pixels) {
   }
 
   if (size > 0) {
-    Status s = FullPwrite(layer.fd, data, size, target.offset);
+    Status s = PwriteAll(layer.fd, data, static_cast<size_t>(size),
+                         static_cast<uint64_t>(target.offset));
     if (!s.ok()) {
       std::lock_guard lock(layer.mutex);
       if (in_place) {
@@ -294,7 +267,8 @@ Result<bool> TileStore::Read(TileKey key, std::span<std::byte> out) const {
       std::memset(out.data(), 0, out.size());
       break;
     case Codec::kRaw: {
-      Status s = FullPread(fd, out.data(), e.size, e.offset);
+      Status s = PreadAll(fd, out.data(), static_cast<size_t>(e.size),
+                          static_cast<uint64_t>(e.offset));
       if (!s.ok()) return fail(s.message());
       break;
     }
@@ -302,7 +276,8 @@ Result<bool> TileStore::Read(TileKey key, std::span<std::byte> out) const {
       ZstdScratch& z = Scratch();
       if (z.dctx == nullptr) z.dctx = ZSTD_createDCtx();
       z.buffer.resize(static_cast<size_t>(e.size));
-      Status s = FullPread(fd, z.buffer.data(), e.size, e.offset);
+      Status s = PreadAll(fd, z.buffer.data(), static_cast<size_t>(e.size),
+                          static_cast<uint64_t>(e.offset));
       if (!s.ok()) return fail(s.message());
       size_t n =
           ZSTD_decompressDCtx(z.dctx, out.data(), out.size(), z.buffer.data(), z.buffer.size());

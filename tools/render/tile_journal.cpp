@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "engine/match/binary_codec.h"
+#include "io/fd_io.h"
 
 namespace soffit {
 namespace {
@@ -32,32 +33,6 @@ static_assert(sizeof(RecordHeader) == kRecordHeader);
 
 std::string Errno() { return std::strerror(errno); }
 
-bool PreadAll(int fd, void* out, size_t n, uint64_t offset) {
-  char* p = static_cast<char*>(out);
-  while (n > 0) {
-    const ssize_t r = ::pread(fd, p, n, static_cast<off_t>(offset));
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    p += r;
-    n -= static_cast<size_t>(r);
-    offset += static_cast<uint64_t>(r);
-  }
-  return true;
-}
-
-bool PwriteAll(int fd, const void* data, size_t n, uint64_t offset) {
-  const char* p = static_cast<const char*>(data);
-  while (n > 0) {
-    const ssize_t r = ::pwrite(fd, p, n, static_cast<off_t>(offset));
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    p += r;
-    n -= static_cast<size_t>(r);
-    offset += static_cast<uint64_t>(r);
-  }
-  return true;
-}
-
 }  // namespace
 
 Result<std::unique_ptr<TileJournal>> TileJournal::Open(const std::filesystem::path& path,
@@ -70,7 +45,7 @@ Result<std::unique_ptr<TileJournal>> TileJournal::Open(const std::filesystem::pa
   const uint64_t size = static_cast<uint64_t>(st.st_size);
 
   char header[kFileHeader];
-  bool reuse = size >= kFileHeader && PreadAll(fd, header, kFileHeader, 0) &&
+  bool reuse = size >= kFileHeader && PreadAll(fd, header, kFileHeader, 0).ok() &&
                std::memcmp(header, kFileMagic, 8) == 0;
   if (reuse) {
     uint64_t stored = 0;
@@ -83,12 +58,12 @@ Result<std::unique_ptr<TileJournal>> TileJournal::Open(const std::filesystem::pa
     std::vector<char> payload;
     while (pos + kRecordHeader <= size) {
       RecordHeader h;
-      if (!PreadAll(fd, &h, kRecordHeader, pos) || h.magic != kRecordMagic || h.index < 0 ||
+      if (!PreadAll(fd, &h, kRecordHeader, pos).ok() || h.magic != kRecordMagic || h.index < 0 ||
           pos + kRecordHeader + h.payload > size) {
         break;
       }
       payload.resize(h.payload);
-      if (!PreadAll(fd, payload.data(), h.payload, pos + kRecordHeader) ||
+      if (!PreadAll(fd, payload.data(), h.payload, pos + kRecordHeader).ok() ||
           Crc32(std::string_view(payload.data(), payload.size())) != h.crc) {
         break;
       }
@@ -107,8 +82,8 @@ Result<std::unique_ptr<TileJournal>> TileJournal::Open(const std::filesystem::pa
   if (::ftruncate(fd, 0) != 0) return Status::IoError(path.string() + ": " + Errno());
   std::memcpy(header, kFileMagic, 8);
   std::memcpy(header + 8, &fingerprint, 8);
-  if (!PwriteAll(fd, header, kFileHeader, 0)) {
-    return Status::IoError(path.string() + ": cannot write the journal header: " + Errno());
+  if (Status s = PwriteAll(fd, header, kFileHeader, 0); !s.ok()) {
+    return Status::IoError(path.string() + ": cannot write the journal header: " + s.message());
   }
   j->end_ = kFileHeader;
   return j;
@@ -128,7 +103,7 @@ bool TileJournal::Get(int64_t index, void* out, size_t bytes) const {
   }
   if (e.raw != bytes) return false;
   std::vector<char> payload(e.payload);
-  if (!PreadAll(fd_, payload.data(), e.payload, e.offset)) return false;
+  if (!PreadAll(fd_, payload.data(), e.payload, e.offset).ok()) return false;
   if (Crc32(std::string_view(payload.data(), payload.size())) != e.crc) return false;
   const size_t n = ZSTD_decompress(out, bytes, payload.data(), payload.size());
   return !ZSTD_isError(n) && n == bytes;
@@ -148,8 +123,8 @@ Status TileJournal::Put(int64_t index, const void* data, size_t bytes) {
   h.crc = Crc32(std::string_view(record.data() + kRecordHeader, n));
   std::memcpy(record.data(), &h, kRecordHeader);
   std::lock_guard<std::mutex> lock(mu_);
-  if (!PwriteAll(fd_, record.data(), kRecordHeader + n, end_)) {
-    return Status::IoError(path_.string() + ": cannot append to the tile journal: " + Errno());
+  if (Status s = PwriteAll(fd_, record.data(), kRecordHeader + n, end_); !s.ok()) {
+    return Status::IoError(path_.string() + ": cannot append to the tile journal: " + s.message());
   }
   index_[index] = Entry{end_ + kRecordHeader, h.raw, h.payload, h.crc};
   end_ += kRecordHeader + n;
