@@ -19,8 +19,10 @@
 
 namespace soffit {
 
+// Writes the pixels of `out` (region-local; the whole region when omitted), packed rows.
 void ReferenceBlend(int bands, int64_t origin_x, int64_t origin_y, int width, int height,
-                    const std::vector<BlendLayer>& layers, float* out_rgb, float* out_alpha);
+                    const std::vector<BlendLayer>& layers, float* out_rgb, float* out_alpha,
+                    BlendRect out = BlendRect{0, 0, -1, -1});
 
 // The RegionBlender over ReferenceBlend. `bands` only sets the origin the regions are aligned
 // to (so the renderer's alignment path runs as it will with the multi-band blender).
@@ -31,11 +33,11 @@ class ReferenceBlender final : public RegionBlender {
   int64_t origin_multiple() const override { return int64_t{1} << bands_; }
   int bands() const override { return 0; }
   std::string name() const override { return "reference (seam-weighted average)"; }
-  int64_t ScratchBytes(int64_t, int) const override { return 0; }
-  void Blend(int64_t origin_x, int64_t origin_y, int width, int height,
+  int64_t ScratchBytes(int, int, int, int, int) const override { return 0; }
+  void Blend(int64_t origin_x, int64_t origin_y, int width, int height, BlendRect out,
              const std::vector<BlendLayer>& layers, float* out_rgb,
              float* out_alpha) const override {
-    ReferenceBlend(bands_, origin_x, origin_y, width, height, layers, out_rgb, out_alpha);
+    ReferenceBlend(bands_, origin_x, origin_y, width, height, layers, out_rgb, out_alpha, out);
   }
 
  private:

@@ -5,10 +5,13 @@
 // Contract (the multi-band blender's, engine/blend/multiband_blender.h): Blend() receives
 // layers over the region [origin_x, origin_x + width) x [origin_y, origin_y + height), each
 // with 3 floats of linear RGB, a seam weight (1 where the layer owns the pixel) and a validity
-// mask per pixel; it writes 3 floats per pixel and the coverage (1 where some layer is valid).
-// The region's origin must be a multiple of origin_multiple(), and a result pixel may depend
-// on inputs up to halo() pixels away; the renderer therefore blends each tile grown by halo()
-// with its origin moved down to a multiple of origin_multiple(), and keeps the tile's pixels.
+// mask per pixel; it writes, for the rectangle `out` of the region only (the tile: computing
+// the halo's pixels too would be work thrown away), 3 floats per pixel and the coverage (1
+// where some layer is valid), packed rows of out.width. The region's origin must be a multiple
+// of origin_multiple(), and a result pixel may depend on inputs up to halo() pixels away
+// (aligned_halo() for an `out` whose four edges lie on multiples of origin_multiple()); the
+// renderer therefore blends each tile grown by that halo with its origin moved down to a
+// multiple of origin_multiple().
 //
 // MakeRegionBlender(bands, overlap_px) is the one place that picks the implementation.
 //
@@ -29,13 +32,18 @@ class RegionBlender {
  public:
   virtual ~RegionBlender() = default;
   virtual int halo() const = 0;
+  // The halo an `out` whose edges all lie on multiples of origin_multiple() needs (<= halo()).
+  virtual int aligned_halo() const { return halo(); }
   virtual int64_t origin_multiple() const = 0;
   // Bands below full resolution (0: a plain weighted average).
   virtual int bands() const = 0;
   virtual std::string name() const = 0;
-  // Scratch bytes one call needs for a region of `pixels` pixels and `layers` layers.
-  virtual int64_t ScratchBytes(int64_t pixels, int layers) const = 0;
-  virtual void Blend(int64_t origin_x, int64_t origin_y, int width, int height,
+  // Scratch bytes one call needs for a `width` x `height` region computing an `out_width` x
+  // `out_height` rectangle of it from `layers` layers (held by the calling thread between
+  // calls: it is reused tile after tile).
+  virtual int64_t ScratchBytes(int width, int height, int out_width, int out_height,
+                               int layers) const = 0;
+  virtual void Blend(int64_t origin_x, int64_t origin_y, int width, int height, BlendRect out,
                      const std::vector<BlendLayer>& layers, float* out_rgb,
                      float* out_alpha) const = 0;
 };

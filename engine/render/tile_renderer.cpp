@@ -18,7 +18,12 @@ TileRenderer::TileRenderer(const FootprintIndex* footprints, const TileWarper* w
       seams_(footprints) {}
 
 PixelRect TileRenderer::BlendRegion(const RegionBlender& blender, const PixelRect& tile) {
-  return tile.Grown(blender.halo()).WithAlignedOrigin(blender.origin_multiple());
+  // A tile on the blender's grid needs the smaller aligned halo: canvas tiles of a size that
+  // is a multiple of 2^bands all are, except the last column and row.
+  const int64_t m = blender.origin_multiple();
+  const bool aligned = tile.x % m == 0 && tile.y % m == 0 && tile.width % m == 0 &&
+                       tile.height % m == 0;
+  return tile.Grown(aligned ? blender.aligned_halo() : blender.halo()).WithAlignedOrigin(m);
 }
 
 int64_t TileRenderer::ScratchBytes(const RegionBlender& blender, int64_t tile_size, int layers,
@@ -26,12 +31,14 @@ int64_t TileRenderer::ScratchBytes(const RegionBlender& blender, int64_t tile_si
   const int64_t side = tile_size + 2 * blender.halo() + blender.origin_multiple();
   const int64_t px = side * side;
   // Per layer: warped RGB (12) + validity (1) + seam weight (4); per pixel: the warper's
-  // positions and flat field (12), the owner (4), the blend output (16).
-  const int64_t per_pixel = int64_t{layers} * 17 + 12 + 4 + 16;
+  // positions and flat field (12), the owner (4); the tile's blend output (16 per pixel).
+  const int64_t per_pixel = int64_t{layers} * 17 + 12 + 4;
   // The source region of one warp: the region at up to 2x the canvas scale (the MIP level
   // leaves at most a 2x reduction), plus the kernel, but never more than the image.
   const int64_t source = std::min(source_pixels, (2 * side + 8) * (2 * side + 8)) * 6;
-  return px * per_pixel + source + blender.ScratchBytes(px, layers);
+  const int s = static_cast<int>(side), t = static_cast<int>(tile_size);
+  return px * per_pixel + tile_size * tile_size * 16 + source +
+         blender.ScratchBytes(s, s, t, t, layers);
 }
 
 Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* region_out,
@@ -57,8 +64,8 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   const size_t layers = s->images.size();
   st.layers = static_cast<int>(layers);
   const int64_t n = region.pixel_count();
-  s->rgb.assign(static_cast<size_t>(n) * 3, 0.0f);
-  s->alpha.assign(static_cast<size_t>(n), 0.0f);
+  s->rgb.assign(static_cast<size_t>(tile.pixel_count()) * 3, 0.0f);
+  s->alpha.assign(static_cast<size_t>(tile.pixel_count()), 0.0f);
   if (layers == 0) {
     if (stats != nullptr) *stats = st;
     return Status::Ok();
@@ -83,8 +90,10 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   }
   SOFFIT_CHECK(region.width <= (int64_t{1} << 30) && region.height <= (int64_t{1} << 30),
                "blend region too large");
+  const BlendRect out{static_cast<int>(tile.x - region.x), static_cast<int>(tile.y - region.y),
+                      static_cast<int>(tile.width), static_cast<int>(tile.height)};
   blender_->Blend(region.x, region.y, static_cast<int>(region.width),
-                  static_cast<int>(region.height), blend, s->rgb.data(), s->alpha.data());
+                  static_cast<int>(region.height), out, blend, s->rgb.data(), s->alpha.data());
   // The owners are reported by image index, not layer position.
   for (int64_t k = 0; k < n; ++k) {
     int32_t& o = s->owner[static_cast<size_t>(k)];
@@ -99,11 +108,11 @@ Status TileRenderer::RenderLinear(const PixelRect& tile, Scratch* s, float* rgb,
   PixelRect region;
   SOFFIT_RETURN_IF_ERROR(BlendTile(tile, s, &region, stats));
   const bool have_owner = !s->images.empty();
+  std::memcpy(rgb, s->rgb.data(), static_cast<size_t>(tile.pixel_count()) * 3 * 4);
+  std::memcpy(alpha, s->alpha.data(), static_cast<size_t>(tile.pixel_count()) * 4);
   for (int64_t j = 0; j < tile.height; ++j) {
     const int64_t src = (tile.y + j - region.y) * region.width + (tile.x - region.x);
     const int64_t dst = j * tile.width;
-    std::memcpy(rgb + 3 * dst, s->rgb.data() + 3 * src, static_cast<size_t>(tile.width) * 3 * 4);
-    std::memcpy(alpha + dst, s->alpha.data() + src, static_cast<size_t>(tile.width) * 4);
     if (owner != nullptr) {
       for (int64_t i = 0; i < tile.width; ++i) {
         owner[dst + i] = have_owner ? s->owner[static_cast<size_t>(src + i)] : -1;
@@ -120,9 +129,8 @@ Status TileRenderer::RenderRgba8(const PixelRect& tile, Scratch* s, uint8_t* out
   SOFFIT_RETURN_IF_ERROR(BlendTile(tile, s, &region, stats));
   for (int64_t j = 0; j < tile.height; ++j) {
     uint8_t* row = out + j * stride;
-    const int64_t src = (tile.y + j - region.y) * region.width + (tile.x - region.x);
-    const float* c = s->rgb.data() + 3 * src;
-    const float* a = s->alpha.data() + src;
+    const float* c = s->rgb.data() + 3 * j * tile.width;
+    const float* a = s->alpha.data() + j * tile.width;
     for (int64_t i = 0; i < tile.width; ++i) {
       const float alpha = std::clamp(a[i], 0.0f, 1.0f);
       uint8_t* p = row + 4 * i;

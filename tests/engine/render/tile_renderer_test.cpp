@@ -42,13 +42,16 @@ class BoxHaloBlender final : public RegionBlender {
   int64_t origin_multiple() const override { return 4; }
   int bands() const override { return 2; }
   std::string name() const override { return "box halo (test)"; }
-  int64_t ScratchBytes(int64_t pixels, int) const override { return pixels * 16; }
-  void Blend(int64_t ox, int64_t oy, int w, int h, const std::vector<BlendLayer>& layers,
-             float* out_rgb, float* out_alpha) const override {
+  int64_t ScratchBytes(int w, int h, int, int, int) const override {
+    return int64_t{w} * h * 16;
+  }
+  void Blend(int64_t ox, int64_t oy, int w, int h, BlendRect out,
+             const std::vector<BlendLayer>& layers, float* out_rgb,
+             float* out_alpha) const override {
     std::vector<float> rgb(static_cast<size_t>(w) * h * 3), alpha(static_cast<size_t>(w) * h);
     ReferenceBlend(2, ox, oy, w, h, layers, rgb.data(), alpha.data());
-    for (int y = 0; y < h; ++y) {
-      for (int x = 0; x < w; ++x) {
+    for (int y = out.y; y < out.y + out.height; ++y) {
+      for (int x = out.x; x < out.x + out.width; ++x) {
         double sum[3] = {0, 0, 0};
         int n = 0;
         for (int v = std::max(0, y - kHalo); v <= std::min(h - 1, y + kHalo); ++v) {
@@ -60,9 +63,10 @@ class BoxHaloBlender final : public RegionBlender {
           }
         }
         const size_t p = static_cast<size_t>(y) * w + x;
+        const size_t o = static_cast<size_t>(y - out.y) * out.width + (x - out.x);
         for (int c = 0; c < 3; ++c)
-          out_rgb[p * 3 + c] = n > 0 ? static_cast<float>(sum[c] / n) : 0.0f;
-        out_alpha[p] = alpha[p];
+          out_rgb[o * 3 + c] = n > 0 ? static_cast<float>(sum[c] / n) : 0.0f;
+        out_alpha[o] = alpha[p];
       }
     }
   }
