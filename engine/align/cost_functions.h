@@ -77,19 +77,24 @@ void ObservationToCanvas(const PlaneFrame& plane, const T* pose, const Eigen::Ve
 
 }  // namespace align_internal
 
+// The plane costs below borrow their PlaneFrame: it must outlive the cost (in PoseGraph, the
+// graph's own plane; in a test, a local of the test). A global problem has one point-pair
+// cost per match point, half a million on the large preset, so a copy of the plane in each
+// (104 bytes) would be a fifth of the problem's memory.
+//
 // A point match between images of two different instants: both rays meet the plane at the
 // same surface point. Residual (2): canvas point of A minus canvas point of B, pixels.
 // Parameter blocks: [0] rig pose of A's instant (6), [1] rig pose of B's instant (6).
 struct PointPairCost {
   PointPairCost(const PlaneFrame& plane, const Eigen::Vector3d& d0_a, const Eigen::Vector3d& c0_a,
                 const Eigen::Vector3d& d0_b, const Eigen::Vector3d& c0_b)
-      : plane_(plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
+      : plane_(&plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
 
   template <typename T>
   bool operator()(const T* pose_a, const T* pose_b, T* residual) const {
     T pa[2], pb[2];
-    align_internal::ObservationToCanvas(plane_, pose_a, d0_a_, c0_a_, pa);
-    align_internal::ObservationToCanvas(plane_, pose_b, d0_b_, c0_b_, pb);
+    align_internal::ObservationToCanvas(*plane_, pose_a, d0_a_, c0_a_, pa);
+    align_internal::ObservationToCanvas(*plane_, pose_b, d0_b_, c0_b_, pb);
     residual[0] = pa[0] - pb[0];
     residual[1] = pa[1] - pb[1];
     return true;
@@ -103,7 +108,7 @@ struct PointPairCost {
   }
 
  private:
-  PlaneFrame plane_;
+  const PlaneFrame* plane_;  // borrowed (see the note above PointPairCost)
   Eigen::Vector3d d0_a_, c0_a_, d0_b_, c0_b_;
 };
 
@@ -114,13 +119,13 @@ struct RigPointPairCost {
   RigPointPairCost(const PlaneFrame& plane, const Eigen::Vector3d& d0_a,
                    const Eigen::Vector3d& c0_a, const Eigen::Vector3d& d0_b,
                    const Eigen::Vector3d& c0_b)
-      : plane_(plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
+      : plane_(&plane), d0_a_(d0_a), c0_a_(c0_a), d0_b_(d0_b), c0_b_(c0_b) {}
 
   template <typename T>
   bool operator()(const T* pose, T* residual) const {
     T pa[2], pb[2];
-    align_internal::ObservationToCanvas(plane_, pose, d0_a_, c0_a_, pa);
-    align_internal::ObservationToCanvas(plane_, pose, d0_b_, c0_b_, pb);
+    align_internal::ObservationToCanvas(*plane_, pose, d0_a_, c0_a_, pa);
+    align_internal::ObservationToCanvas(*plane_, pose, d0_b_, c0_b_, pb);
     residual[0] = pa[0] - pb[0];
     residual[1] = pa[1] - pb[1];
     return true;
@@ -134,7 +139,7 @@ struct RigPointPairCost {
   }
 
  private:
-  PlaneFrame plane_;
+  const PlaneFrame* plane_;  // borrowed (see the note above PointPairCost)
   Eigen::Vector3d d0_a_, c0_a_, d0_b_, c0_b_;
 };
 
@@ -196,7 +201,7 @@ struct PosePriorCost {
 struct LineSampleCost {
   LineSampleCost(const PlaneFrame& plane, const Eigen::Vector3d& d0, const Eigen::Vector3d& c0,
                  const Eigen::Vector3d& line_point, const Eigen::Vector3d& line_direction)
-      : plane_(plane), d0_(d0), c0_(c0) {
+      : plane_(&plane), d0_(d0), c0_(c0) {
     // The line as canvas pixels: a point on it and the unit normal across it, both in the
     // canvas frame, so the residual is a dot product.
     const Eigen::Vector3d rel = line_point - plane.origin;
@@ -209,7 +214,7 @@ struct LineSampleCost {
   template <typename T>
   bool operator()(const T* pose, T* residual) const {
     T p[2];
-    align_internal::ObservationToCanvas(plane_, pose, d0_, c0_, p);
+    align_internal::ObservationToCanvas(*plane_, pose, d0_, c0_, p);
     residual[0] = (p[0] - T(line_point_canvas_[0])) * T(across_[0]) +
                   (p[1] - T(line_point_canvas_[1])) * T(across_[1]);
     return true;
@@ -223,7 +228,7 @@ struct LineSampleCost {
   }
 
  private:
-  PlaneFrame plane_;
+  const PlaneFrame* plane_;  // borrowed (see the note above PointPairCost)
   Eigen::Vector3d d0_, c0_;
   Eigen::Vector2d line_point_canvas_, across_;
 };
@@ -234,7 +239,7 @@ struct LineSampleCost {
 struct MarkerCost {
   MarkerCost(const PlaneFrame& plane, const Eigen::Vector3d& d0, const Eigen::Vector3d& c0,
              const Eigen::Vector3d& marker_position, double sigma_px)
-      : plane_(plane), d0_(d0), c0_(c0), sigma_px_(sigma_px) {
+      : plane_(&plane), d0_(d0), c0_(c0), sigma_px_(sigma_px) {
     const Eigen::Vector3d rel = marker_position - plane.origin;
     marker_canvas_ = Eigen::Vector2d(rel.dot(plane.u_axis), rel.dot(plane.v_axis)) / plane.gsd_m;
   }
@@ -242,7 +247,7 @@ struct MarkerCost {
   template <typename T>
   bool operator()(const T* pose, T* residual) const {
     T p[2];
-    align_internal::ObservationToCanvas(plane_, pose, d0_, c0_, p);
+    align_internal::ObservationToCanvas(*plane_, pose, d0_, c0_, p);
     residual[0] = (p[0] - T(marker_canvas_[0])) / T(sigma_px_);
     residual[1] = (p[1] - T(marker_canvas_[1])) / T(sigma_px_);
     return true;
@@ -256,7 +261,7 @@ struct MarkerCost {
   }
 
  private:
-  PlaneFrame plane_;
+  const PlaneFrame* plane_;  // borrowed (see the note above PointPairCost)
   Eigen::Vector3d d0_, c0_;
   Eigen::Vector2d marker_canvas_;
   double sigma_px_;

@@ -216,18 +216,23 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
   std::vector<char> in_problem(instants_.size(), 0);
   for (int i : spec.instants) in_problem[i] = 1;
 
-  ceres::Problem::Options problem_options;
-  problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
+  // One loss object per kind of term, shared by all its residuals (the problem does not own
+  // them): a loss per residual was a tenth of the memory of a half-million-residual problem.
+  // They are declared before the problem, so they outlive it.
+  std::vector<std::unique_ptr<ceres::LossFunction>> losses;
   auto make_loss = [&](double scale) -> ceres::LossFunction* {
     if (!robust) return nullptr;
     switch (options_.loss) {
-      case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
-      case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
+      case RobustLoss::kHuber: losses.push_back(std::make_unique<ceres::HuberLoss>(scale)); break;
+      case RobustLoss::kCauchy: losses.push_back(std::make_unique<ceres::CauchyLoss>(scale)); break;
       case RobustLoss::kNone: return nullptr;
     }
-    return nullptr;
+    return losses.back().get();
   };
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::LossFunction* const point_loss = make_loss(options_.loss_scale_px);
   const auto& cameras = survey_->cameras;
   const auto& images = survey_->images;
 
@@ -248,16 +253,19 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
       RigVectors(sb, cb, po.rays_b[k], &d0b, &c0b);
       if (po.instant_a == po.instant_b) {
         problem.AddResidualBlock(RigPointPairCost::Create(plane_, d0a, c0a, d0b, c0b),
-                                 make_loss(options_.loss_scale_px), sa.pose);
+                                 point_loss, sa.pose);
       } else {
-        problem.AddResidualBlock(PointPairCost::Create(plane_, d0a, c0a, d0b, c0b),
-                                 make_loss(options_.loss_scale_px), sa.pose, sb.pose);
+        problem.AddResidualBlock(PointPairCost::Create(plane_, d0a, c0a, d0b, c0b), point_loss,
+                                 sa.pose, sb.pose);
       }
       ++residual_count;
     }
   }
   if (spec.lines) {
     const double w = 1.0 / (options_.line_sigma_px * options_.line_sigma_px);
+    losses.push_back(std::make_unique<ceres::ScaledLoss>(make_loss(options_.line_sigma_px), w,
+                                                         ceres::DO_NOT_TAKE_OWNERSHIP));
+    ceres::LossFunction* const line_loss = losses.back().get();
     for (const LineRays& lr : lines_) {
       const int inst = instant_of_image_[lr.image];
       if (!in_problem[inst]) continue;
@@ -266,16 +274,14 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
       for (const Eigen::Vector3d& ray : lr.rays) {
         Eigen::Vector3d d0, c0;
         RigVectors((*state)[inst], cameras[images[lr.image].camera], ray, &d0, &c0);
-        ceres::LossFunction* base = make_loss(options_.line_sigma_px);
         problem.AddResidualBlock(LineSampleCost::Create(plane_, d0, c0, line.from, dir),
-                                 base ? new ceres::ScaledLoss(base, w, ceres::TAKE_OWNERSHIP)
-                                      : new ceres::ScaledLoss(nullptr, w, ceres::TAKE_OWNERSHIP),
-                                 (*state)[inst].pose);
+                                 line_loss, (*state)[inst].pose);
         ++residual_count;
       }
     }
   }
   if (spec.markers) {
+    ceres::LossFunction* const marker_loss = make_loss(1.0);
     for (const MarkerRay& mr : markers_) {
       const int inst = instant_of_image_[mr.image];
       if (!in_problem[inst]) continue;
@@ -284,7 +290,7 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
       problem.AddResidualBlock(
           MarkerCost::Create(plane_, d0, c0, survey_->markers[mr.marker].position,
                              options_.marker_sigma_px),
-          make_loss(1.0), (*state)[inst].pose);
+          marker_loss, (*state)[inst].pose);
       ++residual_count;
     }
   }

@@ -290,6 +290,15 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     if (o.image_cache_bytes > 0) report.plan.base.image_cache = o.image_cache_bytes;
     if (o.tile_cache_bytes > 0) report.plan.base.tile_cache = o.tile_cache_bytes;
     report.image_cache_budget = report.plan.base.image_cache;
+    if (!Progress::quiet()) {
+      // The plan up front: a long render should say at once what it will hold.
+      std::fprintf(stderr,
+                   "render: %lld x %lld px, %d thread(s), up to %d images per tile, %s of blend "
+                   "scratch per thread, %s budget\n",
+                   static_cast<long long>(canvas.width), static_cast<long long>(canvas.height),
+                   threads, report.max_layers, FormatBytes(static_cast<double>(per_thread)).c_str(),
+                   FormatBytes(static_cast<double>(o.memory_budget)).c_str());
+    }
 
     ImageReaderOptions reader_options;
     reader_options.cache_bytes = report.plan.base.image_cache;
