@@ -6,6 +6,7 @@
 #include <string>
 
 #include "engine/align/alignment_json.h"
+#include "io/byte_size.h"
 #include "tools/align_job.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
@@ -17,11 +18,16 @@ struct AlignArgs {
   std::string input;
   std::string output;
   std::string store;
+  std::string memory;
   SurveyInputOptions survey;
   AlignJobOptions job;
 };
 
-void RunAlign(const AlignArgs& args) {
+void RunAlign(const AlignArgs& args_in) {
+  AlignArgs args = args_in;
+  if (!args.memory.empty()) {
+    args.job.memory_budget = ValueOrThrow(ParseByteSize(args.memory, "--memory"));
+  }
   Survey survey = LoadSurveyInput(args.input, args.survey);
   CheckImagesOrThrow(&survey, args.survey);
   const std::filesystem::path out(args.output);
@@ -44,6 +50,9 @@ void AddAlignCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--store", args->store,
                   "Folder for features and matches, reused by later runs (default: "
                   "OUTPUT's name with .store next to it)");
+  cmd->add_option("--memory", args->memory,
+                  "Memory budget for matching, e.g. 512MiB (fewer image pyramids and threads "
+                  "when small; default: no budget)");
   AddAlignJobOptions(cmd, &args->job);
   AddSurveyInputOptions(cmd, &args->survey);
   cmd->callback([args, exit_code] {

@@ -4,10 +4,12 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,10 +19,12 @@
 #include "engine/align/survey_aligner.h"
 #include "engine/match/feature_store.h"
 #include "engine/match/gray_image.h"
+#include "engine/match/survey_image_cache.h"
 #include "engine/match/survey_matching.h"
 #include "engine/select/frame_selector.h"
 #include "io/progress.h"
 #include "tools/command_util.h"
+#include "tools/memory_plan.h"
 
 namespace soffit {
 namespace {
@@ -165,6 +169,35 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
   cmd->add_option("--threads", options->threads, "Worker threads (default: every core)");
 }
 
+Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, int threads,
+                                        int max_pyramids) {
+  MatchMemoryPlan p;
+  p.fixed_bytes = kFixedOverheadBytes;
+  int64_t largest = 0;
+  for (const Camera& c : survey.cameras) {
+    const int64_t px = int64_t{c.width} * c.height;
+    largest = std::max(largest, px);
+    if (NeedsUndistortion(c)) p.fixed_bytes += 6 * px;
+  }
+  p.loader_bytes = 21 * largest;
+  p.pyramid_bytes = largest * 4 / 3 + (int64_t{256} << 10);
+  auto pyramids = [&](int t) {
+    return (budget - p.fixed_bytes - t * p.loader_bytes) / p.pyramid_bytes;
+  };
+  const int want = std::min(max_pyramids, 16);
+  p.threads = std::max(threads, 1);
+  while (p.threads > 1 && pyramids(p.threads) < want) --p.threads;
+  const int64_t fit = pyramids(p.threads);
+  if (fit < 2) {
+    return Status::Invalid(
+        "--memory " + FormatBytes(static_cast<double>(budget)) +
+        " cannot hold matching (two image pyramids and one image being read): give at least " +
+        FormatBytes(static_cast<double>(p.fixed_bytes + p.loader_bytes + 2 * p.pyramid_bytes)));
+  }
+  p.max_pyramids = static_cast<int>(std::min<int64_t>(fit, max_pyramids));
+  return p;
+}
+
 AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
                            AlignJobOptions args, const std::filesystem::path& store_root) {
   ThrowIfError(args.align.SetLevels(args.levels));
@@ -204,6 +237,22 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   const FeatureStore store(store_root);
   SurveyMatches matches;
   {
+    std::optional<tbb::global_control> fewer;
+    if (args.memory_budget > 0) {
+      const MatchMemoryPlan mp = ValueOrThrow(
+          PlanMatchMemory(survey, args.memory_budget, threads, args.match.max_pyramids));
+      if (!Progress::quiet() && (mp.max_pyramids < args.match.max_pyramids || mp.threads < threads)) {
+        std::fprintf(stderr,
+                     "align: --memory %s holds %d image pyramids on %d thread(s) while "
+                     "matching\n",
+                     FormatBytes(static_cast<double>(args.memory_budget)).c_str(),
+                     mp.max_pyramids, mp.threads);
+      }
+      args.match.max_pyramids = mp.max_pyramids;
+      if (mp.threads < threads) {
+        fewer.emplace(tbb::global_control::max_allowed_parallelism, mp.threads);
+      }
+    }
     Progress progress("align: match", 0, "pairs");
     matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
     progress.Finish();

@@ -12,6 +12,7 @@
 #include "engine/align/align_options.h"
 #include "engine/align/alignment.h"
 #include "engine/match/survey_matching.h"
+#include "io/status.h"
 #include "io/survey.h"
 
 namespace soffit {
@@ -27,7 +28,28 @@ struct AlignJobOptions {
   bool no_loop_closures = false;
   AlignOptions align;
   SurveyMatchOptions match;
+  // The run's --memory (0: none). Matching then holds as many image pyramids, on as many
+  // threads, as fit in it (PlanMatchMemory); the other stages hold what they hold.
+  int64_t memory_budget = 0;
 };
+
+// How matching fits a memory budget: the fixed overhead (tools/memory_plan.h), one undistortion
+// table per distorted camera (6 bytes per pixel), per loading thread one image being read
+// (decoded colour, grey, undistorted, pyramid: about 6 bytes per pixel) and its feature
+// detection (SIFT on the coarsest level, doubled: Gaussian and difference octaves in floats;
+// corners at full resolution: about 15 bytes per pixel), and the rest for pyramids (4/3 of the
+// grey image plus features). Threads are given up, down to one, before pyramids fall below
+// 16 (fewer pyramids re-read images; fewer threads only slow the loads).
+struct MatchMemoryPlan {
+  int threads = 1;
+  int max_pyramids = 2;
+  int64_t fixed_bytes = 0;   // overhead and undistortion tables
+  int64_t loader_bytes = 0;  // per loading thread
+  int64_t pyramid_bytes = 0;
+};
+// Fails (naming --memory and the least that fits) when not even two pyramids and one thread fit.
+Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, int threads,
+                                        int max_pyramids);
 
 void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options);
 

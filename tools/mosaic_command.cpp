@@ -188,7 +188,9 @@ void RunMosaic(const MosaicArgs& args_in) {
     }
   }
   if (!reused) {
-    const AlignJobResult result = RunAlignJob(survey, args.input, args.job, dir / "store");
+    AlignJobOptions job = args.job;
+    job.memory_budget = budget;
+    const AlignJobResult result = RunAlignJob(survey, args.input, job, dir / "store");
     alignment = result.alignment;
     ThrowIfError(SaveAlignment(alignment, dir / "alignment.json"));
     ThrowIfError(checkpoints.MarkComplete("align", align_fp, {"alignment.json"}));
@@ -380,7 +382,8 @@ void AddMosaicCommand(CLI::App& app, int* exit_code) {
       "mosaic", "The whole job: align, render and blend, publish the pyramids, viewer and report");
   cmd->add_option("survey", args->input, "survey.json, or a folder of images")->required();
   cmd->add_option("-o,--output", args->output, "Output folder")->required();
-  cmd->add_option("--memory", args->memory, "Memory budget for rendering (e.g. 1GiB)");
+  cmd->add_option("--memory", args->memory,
+                  "Memory budget for the whole run (e.g. 1GiB): matching, rendering, cracks");
   AddAlignJobOptions(cmd, &args->job);
   AddSurveyInputOptions(cmd, &args->survey);
   AddOutputOptions(cmd, &args->out);

@@ -1,5 +1,7 @@
 #include "tools/memory_plan.h"
 
+#include "tools/align_job.h"
+
 #include <gtest/gtest.h>
 
 namespace soffit {
@@ -21,6 +23,50 @@ TEST(MemoryPlan, MinimumBudgetIsTheSmallestThatGivesTheTileCache) {
     EXPECT_GE(PlanMemory(budget, tile, 2).tile_cache, need);
     EXPECT_LT(PlanMemory(budget - (int64_t{1} << 20), tile, 2).tile_cache, need);
   }
+}
+
+}  // namespace
+}  // namespace soffit
+
+namespace soffit {
+namespace {
+
+// The large preset's cameras: 3000 x 2000 with distortion.
+Survey TwoDistortedCameras() {
+  Survey s;
+  for (int i = 0; i < 2; ++i) {
+    Camera c;
+    c.width = 3000, c.height = 2000, c.fx = c.fy = 2400, c.k1 = -0.08;
+    s.cameras.push_back(c);
+  }
+  return s;
+}
+
+TEST(MatchMemoryPlan, PartsFitTheBudgetAndThreadsGoBeforePyramids) {
+  const Survey s = TwoDistortedCameras();
+  for (int64_t mib : {384, 512, 1024, 4096}) {
+    const int64_t budget = mib << 20;
+    const MatchMemoryPlan p = PlanMatchMemory(s, budget, 2, 24).value();
+    EXPECT_LE(p.fixed_bytes + p.threads * p.loader_bytes + p.max_pyramids * p.pyramid_bytes,
+              budget)
+        << mib;
+    EXPECT_LE(p.max_pyramids, 24);
+    EXPECT_GE(p.max_pyramids, 2);
+    // Two threads are kept only while they leave room for 16 pyramids.
+    if (p.threads == 2) {
+      EXPECT_GE(p.max_pyramids, 16) << mib;
+    }
+  }
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24).value().max_pyramids, 24);
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24).value().threads, 2);
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{512} << 20, 2, 24).value().threads, 1);
+}
+
+TEST(MatchMemoryPlan, TooSmallABudgetNamesTheOptionAndTheLeastThatFits) {
+  const Result<MatchMemoryPlan> p = PlanMatchMemory(TwoDistortedCameras(), 200 << 20, 2, 24);
+  ASSERT_FALSE(p.ok());
+  EXPECT_NE(p.status().message().find("--memory"), std::string::npos);
+  EXPECT_NE(p.status().message().find("give at least"), std::string::npos);
 }
 
 }  // namespace
