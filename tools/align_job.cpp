@@ -198,6 +198,25 @@ Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, in
   return p;
 }
 
+Result<int> PointsPerPairForBudget(const SurveyMatches& matches, int64_t budget,
+                                   int max_points_per_pair) {
+  int64_t held = 0, pairs = 0;
+  for (const SurveyMatch& m : matches.matches) {
+    held += static_cast<int64_t>(m.match.pairs.size() * sizeof(PointPair)) + 256;
+    pairs += m.match.ok;
+  }
+  if (pairs == 0) return max_points_per_pair;
+  const int64_t fit = (budget - kFixedOverheadBytes - held) / (pairs * kSolveBytesPerPoint);
+  if (fit < 4) {
+    return Status::Invalid("--memory " + FormatBytes(static_cast<double>(budget)) +
+                           " cannot hold the bundle adjustment of " + std::to_string(pairs) +
+                           " matched pairs (4 points each): give at least " +
+                           FormatBytes(static_cast<double>(kFixedOverheadBytes + held +
+                                                           4 * pairs * kSolveBytesPerPoint)));
+  }
+  return static_cast<int>(std::min<int64_t>(fit, max_points_per_pair));
+}
+
 AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
                            AlignJobOptions args, const std::filesystem::path& store_root) {
   ThrowIfError(args.align.SetLevels(args.levels));
@@ -256,6 +275,21 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     Progress progress("align: match", 0, "pairs");
     matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
     progress.Finish();
+  }
+
+  if (args.memory_budget > 0) {
+    const int fit = ValueOrThrow(
+        PointsPerPairForBudget(matches, args.memory_budget, args.align.max_points_per_pair));
+    if (fit < args.align.max_points_per_pair) {
+      if (!Progress::quiet()) {
+        std::fprintf(stderr,
+                     "align: --memory %s holds %d of --points-per-pair %d point pairs per pair "
+                     "in the bundle adjustment\n",
+                     FormatBytes(static_cast<double>(args.memory_budget)).c_str(), fit,
+                     args.align.max_points_per_pair);
+      }
+      args.align.max_points_per_pair = fit;
+    }
   }
 
   AlignInput input{&survey, &matches, {}, {}};

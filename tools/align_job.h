@@ -51,6 +51,15 @@ struct MatchMemoryPlan {
 Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, int threads,
                                         int max_pyramids);
 
+// The bundle adjustment's problems take about kSolveBytesPerPoint per point pair (Ceres's
+// residual block, cost functor, Jacobian block and its structure; measured on the large
+// preset: 820 MB peak RSS for 490k point pairs, before the costs shared their plane and loss).
+// The most points per pair (<= max_points_per_pair) whose problem fits `budget` beside the
+// overhead and the matches held; fails, naming --memory and the least that fits, below 4.
+constexpr int64_t kSolveBytesPerPoint = 1024;
+Result<int> PointsPerPairForBudget(const SurveyMatches& matches, int64_t budget,
+                                   int max_points_per_pair);
+
 void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options);
 
 struct AlignJobResult {

@@ -71,3 +71,36 @@ TEST(MatchMemoryPlan, TooSmallABudgetNamesTheOptionAndTheLeastThatFits) {
 
 }  // namespace
 }  // namespace soffit
+
+namespace soffit {
+namespace {
+
+SurveyMatches SomeMatches(int pairs, int points) {
+  SurveyMatches m;
+  for (int i = 0; i < pairs; ++i) {
+    SurveyMatch s;
+    s.match.ok = true;
+    s.match.pairs.resize(static_cast<size_t>(points));
+    m.matches.push_back(s);
+  }
+  return m;
+}
+
+TEST(PointsPerPairForBudget, FewerPointsForASmallerBudgetAndAClearErrorBelowFour) {
+  const SurveyMatches m = SomeMatches(8000, 60);
+  EXPECT_EQ(PointsPerPairForBudget(m, int64_t{4} << 30, 60).value(), 60);
+  const int at512 = PointsPerPairForBudget(m, int64_t{512} << 20, 60).value();
+  EXPECT_LT(at512, 60);
+  EXPECT_GE(at512, 4);
+  // What it allows fits: overhead + matches held + the problem.
+  EXPECT_LE(kFixedOverheadBytes + 8000 * (60 * int64_t{sizeof(PointPair)} + 256) +
+                int64_t{at512} * 8000 * kSolveBytesPerPoint,
+            int64_t{512} << 20);
+  const Result<int> tiny = PointsPerPairForBudget(m, int64_t{160} << 20, 60);
+  ASSERT_FALSE(tiny.ok());
+  EXPECT_NE(tiny.status().message().find("give at least"), std::string::npos);
+  EXPECT_EQ(PointsPerPairForBudget(SurveyMatches{}, int64_t{160} << 20, 60).value(), 60);
+}
+
+}  // namespace
+}  // namespace soffit
