@@ -135,6 +135,41 @@ Status PhotometricOptions::Check() const {
   return Status::Ok();
 }
 
+namespace {
+
+// The images whose footprints' bounding boxes may overlap fa's (a superset: callers test
+// BoxesOverlap).
+void QueryNear(const FootprintIndex& index, const Footprint& fa, std::vector<int>* near) {
+  index.Query({static_cast<int64_t>(std::floor(fa.min_x)), static_cast<int64_t>(std::floor(fa.min_y)),
+               static_cast<int64_t>(std::ceil(fa.max_x - fa.min_x)) + 2,
+               static_cast<int64_t>(std::ceil(fa.max_y - fa.min_y)) + 2},
+              near);
+}
+
+bool BoxesOverlap(const Footprint& fa, const Footprint& fb) {
+  const double x0 = std::max(fa.min_x, fb.min_x), x1 = std::min(fa.max_x, fb.max_x);
+  const double y0 = std::max(fa.min_y, fb.min_y), y1 = std::min(fa.max_y, fb.max_y);
+  return x1 > x0 && y1 > y0;
+}
+
+// Points per pair: the option, or fewer when all pairs together would pass max_points. What
+// the result depends on, so the fingerprint hashes this rather than max_points (a budget that
+// does not bind then changes nothing).
+double PointsPerPair(const FootprintIndex& index, const PhotometricOptions& options) {
+  double points_per_pair = options.max_points_per_pair;
+  if (options.max_points <= 0) return points_per_pair;
+  int64_t pairs = 0;
+  std::vector<int> near;
+  for (const Footprint& fa : index.footprints()) {
+    QueryNear(index, fa, &near);
+    for (int b : near) pairs += b > fa.image && BoxesOverlap(fa, *index.footprint(b));
+  }
+  if (pairs == 0) return points_per_pair;
+  return std::clamp(static_cast<double>(options.max_points / pairs), 8.0, points_per_pair);
+}
+
+}  // namespace
+
 std::string PhotometricFingerprint(const PhotometricInputs& in, const PhotometricOptions& o) {
   uint64_t h = 1469598103934665603ull;
   h = HashString(h, "soffit-photometric-1");
@@ -157,7 +192,7 @@ std::string PhotometricFingerprint(const PhotometricInputs& in, const Photometri
     h = HashValue(h, ec ? int64_t{0} : static_cast<int64_t>(mtime.time_since_epoch().count()));
   }
   for (double v :
-       {double(o.thumbnail_cells), double(o.max_points_per_pair), o.min_linear, o.max_linear,
+       {double(o.thumbnail_cells), PointsPerPair(*in.footprints, o), o.min_linear, o.max_linear,
         double(o.estimate_vignetting), double(o.estimate_gains), o.gain_prior_sigma,
         o.vignetting_prior_sigma, o.loss_scale, double(o.max_iterations)}) {
     h = HashValue(h, v);
@@ -206,17 +241,16 @@ Result<PhotometricModel> EstimatePhotometric(const PhotometricInputs& in,
   for (const Thumbnail& t : thumbs)
     summary.thumbnail_bytes += static_cast<int64_t>(t.rgb.size() * 4);
 
+  const double points_per_pair = PointsPerPair(*in.footprints, options);
+  summary.points_per_pair = points_per_pair;
+
   // Overlap points per pair, the pairs of footprint s with later images, in parallel; kept in
   // footprint order so the problem (and so the result) is the same on any thread count.
   std::vector<std::vector<OverlapPoint>> per_slot(fps.size());
   tbb::parallel_for(size_t{0}, fps.size(), [&](size_t s) {
     const Footprint& fa = fps[s];
     std::vector<int> near;
-    in.footprints->Query(
-        {static_cast<int64_t>(std::floor(fa.min_x)), static_cast<int64_t>(std::floor(fa.min_y)),
-         static_cast<int64_t>(std::ceil(fa.max_x - fa.min_x)) + 2,
-         static_cast<int64_t>(std::ceil(fa.max_y - fa.min_y)) + 2},
-        &near);
+    QueryNear(*in.footprints, fa, &near);
     const int a = fa.image;
     const Thumbnail& ta = thumbs[static_cast<size_t>(a)];
     const Camera& ca = cameras[static_cast<size_t>(alignment.images[a].camera)];
@@ -231,8 +265,7 @@ Result<PhotometricModel> EstimatePhotometric(const PhotometricInputs& in,
       // About one thumbnail cell apart on the canvas, coarser when that gives too many.
       double step = std::max(ta.f * fa.canvas_per_image_px, tb.f * fb.canvas_per_image_px);
       const double cells = ((x1 - x0) / step) * ((y1 - y0) / step);
-      if (cells > options.max_points_per_pair)
-        step *= std::sqrt(cells / options.max_points_per_pair);
+      if (cells > points_per_pair) step *= std::sqrt(cells / points_per_pair);
       const int nx = std::max(1, static_cast<int>((x1 - x0) / step));
       const int ny = std::max(1, static_cast<int>((y1 - y0) / step));
       for (int j = 0; j < ny; ++j) {

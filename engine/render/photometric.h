@@ -31,8 +31,10 @@
 // thread's TBB arena and the solve on one thread, so the result is the same bits whatever the
 // thread count; it may be called from several threads at once. A PhotometricModel is a plain
 // value, safe to share read-only. Memory: the thumbnails of all placed images (about 3 x 4 x
-// cells^2 x 3/4 bytes each: 37 KiB at 64 cells) and the pair observations (about 80 bytes per
-// point, max_points_per_pair per pair), all freed before EstimatePhotometric returns.
+// cells^2 x 3/4 bytes each: 37 KiB at 64 cells) and, per overlap point, its observation and
+// its residual in the Ceres problem: about kPhotometricBytesPerPoint, measured on the large
+// preset (8,957 pairs, 2.18 M points: 2.1 GB); all freed before EstimatePhotometric returns.
+// A memory budget therefore caps the points (PhotometricOptions::max_points).
 #pragma once
 
 #include <Eigen/Core>
@@ -78,9 +80,14 @@ struct PhotometricModel {
   static PhotometricModel Identity(int cameras, int images);
 };
 
+constexpr int64_t kPhotometricBytesPerPoint = 1024;
+
 struct PhotometricOptions {
   int thumbnail_cells = 64;         // thumbnail cells on an image's long side (>= 8)
   int max_points_per_pair = 400;    // overlap points per pair (>= 8)
+  // All pairs together (0: no cap): when pairs x max_points_per_pair would pass it, every pair
+  // gets at most max(8, max_points / pairs). For a memory budget (see Memory above).
+  int64_t max_points = 0;
   double min_linear = 0.01;         // points darker than this in any channel are dropped (noise)
   double max_linear = 0.90;         // and brighter (clipping)
   bool estimate_vignetting = true;  // false: flat fields stay 1
@@ -102,6 +109,7 @@ struct PhotometricSummary {
   int iterations = 0;
   double seconds = 0;
   int64_t thumbnail_bytes = 0;
+  double points_per_pair = 0;  // the most a pair could get: max_points_per_pair, or fewer
 };
 
 struct PhotometricInputs {

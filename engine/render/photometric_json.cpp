@@ -40,6 +40,7 @@ std::string PhotometricToJson(const StoredPhotometric& stored, const Alignment& 
                     {"images_unconstrained", s.images_unconstrained},
                     {"pairs", s.pairs},
                     {"points", s.points},
+                    {"points_per_pair", s.points_per_pair},
                     {"rms_log_ratio_before", s.rms_before},
                     {"rms_log_ratio_after", s.rms_after},
                     {"iterations", s.iterations},
@@ -95,6 +96,7 @@ Result<StoredPhotometric> ParsePhotometric(const std::string& text, const std::s
       out.summary.images_unconstrained = static_cast<int>(s.IntegerOr("images_unconstrained", 0));
       out.summary.pairs = static_cast<int>(s.IntegerOr("pairs", 0));
       out.summary.points = s.IntegerOr("points", 0);
+      out.summary.points_per_pair = s.NumberOr("points_per_pair", 0);
       out.summary.rms_before = s.NumberOr("rms_log_ratio_before", 0);
       out.summary.rms_after = s.NumberOr("rms_log_ratio_after", 0);
       out.summary.iterations = static_cast<int>(s.IntegerOr("iterations", 0));

@@ -1,5 +1,6 @@
 #include "tools/render/render_job.h"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
@@ -326,7 +327,17 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
       std::filesystem::path pfile = base;
       pfile += ".photometric.json";
       report.photometric_file = pfile;
-      const std::string fingerprint = PhotometricFingerprint(pin, o.photometric_options);
+      PhotometricOptions po = o.photometric_options;
+      if (o.memory_budget > 0 && po.max_points == 0) {
+        // The solve holds about kPhotometricBytesPerPoint per overlap point: cap the points so
+        // it fits beside the overhead and the thumbnails. (A small budget may so give slightly
+        // different gains than a large one; the fingerprint records the cap.)
+        const int64_t thumbs = static_cast<int64_t>(index.footprints().size()) * 3 * 4 *
+                               po.thumbnail_cells * po.thumbnail_cells * 3 / 4;
+        po.max_points = std::max<int64_t>(
+            1, (o.memory_budget - kFixedOverheadBytes - thumbs) / kPhotometricBytesPerPoint);
+      }
+      const std::string fingerprint = PhotometricFingerprint(pin, po);
       bool reused = false;
       if (o.photometric == "auto" && std::filesystem::exists(pfile, ec)) {
         Result<StoredPhotometric> stored =
@@ -346,10 +357,11 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
         Progress progress("exposure", static_cast<int64_t>(index.footprints().size()), "images");
         PhotometricInputs with_progress = pin;
         with_progress.progress = &progress;
-        Result<PhotometricModel> est =
-            EstimatePhotometric(with_progress, o.photometric_options, &stored.summary);
+        Result<PhotometricModel> est = EstimatePhotometric(with_progress, po, &stored.summary);
         if (!est.ok()) return est.status();
         progress.Finish();
+        // The solve's many small blocks were freed; give their pages back before rendering.
+        malloc_trim(0);
         stored.model = std::move(est).value();
         SOFFIT_RETURN_IF_ERROR(SavePhotometric(stored, alignment, survey.cameras, pfile));
         photometric = stored.model;

@@ -189,6 +189,31 @@ TEST_F(PhotometricTest, GainsMatchTheTruthWithinTwoPercent) {
   EXPECT_LT(worst, 0.02);
 }
 
+// A memory budget caps the overlap points in all (PhotometricOptions::max_points): each pair
+// then gets fewer, the problem shrinks accordingly, and the gains stay near the truth. A cap
+// that does not bind changes neither the model nor its fingerprint.
+TEST_F(PhotometricTest, APointCapShrinksTheProblemAndKeepsTheGains) {
+  const auto run = Open(root_ / "survey");
+  PhotometricSummary full;
+  EstimatePhotometric(run->inputs(), {}, &full).value();
+  PhotometricOptions capped;
+  capped.max_points = full.points / 4;
+  PhotometricSummary small;
+  const PhotometricModel m = EstimatePhotometric(run->inputs(), capped, &small).value();
+  EXPECT_LT(small.points, full.points / 2);
+  EXPECT_LT(small.points_per_pair, capped.max_points_per_pair);
+  const auto want = Normalised(TrueGains());
+  double worst = 0;
+  for (size_t i = 0; i < want.size(); ++i) {
+    for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(m.gains[i][c] / want[i][c] - 1));
+  }
+  EXPECT_LT(worst, 0.03);
+  EXPECT_NE(PhotometricFingerprint(run->inputs(), capped), PhotometricFingerprint(run->inputs(), {}));
+  PhotometricOptions loose;
+  loose.max_points = full.points * 1000;
+  EXPECT_EQ(PhotometricFingerprint(run->inputs(), loose), PhotometricFingerprint(run->inputs(), {}));
+}
+
 TEST_F(PhotometricTest, AVignettedCameraIsFlattened) {
   const auto run = Open(root_ / "survey");
   const PhotometricModel m = EstimatePhotometric(run->inputs(), {}).value();
