@@ -4,6 +4,7 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -153,6 +154,13 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
                 "uses its anchors)");
   cmd->add_option("--loop-closure-ratio", options->align.loop_closure_min_inlier_ratio,
                   "Inlier ratio a cross-strip pair needs to enter the global problem");
+  cmd->add_option("--lens-terms", options->align.lens_terms,
+                  "Pose-less input: radial lens terms estimated per camera (0 none, 1 k1, "
+                  "2 k1 and k2)")
+      ->check(CLI::Range(0, 2));
+  cmd->add_flag("--no-lens-rematch", options->no_lens_rematch,
+                "Pose-less input: keep the first matches instead of matching again with the "
+                "estimated lens");
   cmd->add_option("--loss", options->loss, "Robust loss on matches: huber, cauchy or none")
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
   cmd->add_option("--loss-scale", options->align.loss_scale_px, "Robust loss scale, canvas pixels");
@@ -214,8 +222,32 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     input.markers = ObserveMarkers(survey);
   }
   Alignment a = ValueOrThrow(AlignSurvey(input, args.align));
+  // A pose-less solve that estimated a lens matched distorted photos, which no homography
+  // maps onto each other: the matcher's geometric filter kept only the points a homography
+  // fits (on the demo survey, 3 of 88 cross-strip pairs passed the loop-closure inlier
+  // ratio). So match again with the estimated lens as the cameras' calibration, which has the
+  // matcher undistort every image first, and solve on those matches, whose lens is then known
+  // (the aligner holds a calibrated camera's lens). The alignment keeps the estimated lens:
+  // its canvas_from_image maps pixels undistorted by it.
+  std::vector<AlignedLens> estimated_lenses;
+  const bool lens_estimated =
+      std::any_of(a.lenses.begin(), a.lenses.end(), [](const AlignedLens& l) {
+        return l.estimated && (l.k1 != 0 || l.k2 != 0);
+      });
+  if (!survey.has_poses() && !args.no_lens_rematch && lens_estimated) {
+    estimated_lenses = a.lenses;
+    survey.cameras = AlignedCameras(a, survey.cameras);
+    {
+      Progress progress("align: match with the estimated lens", 0, "pairs");
+      matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
+      progress.Finish();
+    }
+    a = ValueOrThrow(AlignSurvey(input, args.align));
+    a.lenses = estimated_lenses;
+  }
   if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
     a = ValueOrThrow(AlignSurvey(input, args.align));
+    if (!estimated_lenses.empty()) a.lenses = estimated_lenses;
   }
   if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
     input.lines = ObserveLines(survey, a);

@@ -25,6 +25,9 @@ struct AlignJobOptions {
   bool no_lines = false;
   bool no_markers = false;
   bool no_loop_closures = false;
+  // Pose-less input whose solve estimated a lens: match again with it, then solve again
+  // (RunAlignJob; docs/alignment.md).
+  bool no_lens_rematch = false;
   AlignOptions align;
   SurveyMatchOptions match;
 };

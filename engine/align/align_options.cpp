@@ -67,6 +67,9 @@ Status AlignOptions::Check() const {
   if (min_pair_points < 4) return Status::Invalid("min_pair_points: must be at least 4");
   if (max_iterations < 1) return Status::Invalid("--max-iterations: must be at least 1");
   if (threads < 0) return Status::Invalid("--threads: must be >= 0");
+  if (lens_terms < 0 || lens_terms > 2) {
+    return Status::Invalid("lens_terms: must be 0, 1 or 2, got " + std::to_string(lens_terms));
+  }
   if (!(frame_shape_sigma > 0) || !(frame_perspective_sigma > 0)) {
     return Status::Invalid("frame_shape_sigma, frame_perspective_sigma: must be positive");
   }

@@ -63,6 +63,11 @@ struct AlignOptions {
   // at the half diagonal; 0.05 is about 4 degrees of tilt at a 64 degree field of view).
   double frame_shape_sigma = 1e-4;
   double frame_perspective_sigma = 0.05;
+  // Pose-less input: the radial lens terms estimated per camera in the global solve (0: the
+  // survey's lens, none in the folder form, held; 1: k1; 2: k1 and k2). Homographies cannot
+  // map distorted photos onto each other, so without it the folder form of a survey shot with
+  // a real lens misregisters by tens of pixels (docs/alignment.md).
+  int lens_terms = 2;
 
   // From a comma-separated list such as "group,strip,plane,global" or "chain,global".
   // Errors name the option.

@@ -11,6 +11,11 @@
 // - For surveys with poses (`posed`), the solved camera and rig poses are world_from_body in
 //   the survey's world frame (io/pose.h). For pose-less input `posed` is false, the poses are
 //   absent, the canvas plane is a nominal one and its scale is that of the reference image.
+// - A pose-less alignment also carries `lenses`: the radial distortion it estimated (or
+//   assumed) for each survey camera, since the folder form knows none. Its canvas_from_image
+//   maps pixels undistorted by that lens, so whoever applies canvas_from_image takes the
+//   camera from AlignedCamera, never straight from the survey. A posed alignment carries no
+//   lenses: its cameras are the survey's calibrated ones.
 //
 // Ownership: plain values. Thread safety: safe to share read-only.
 #pragma once
@@ -21,12 +26,13 @@
 
 #include <Eigen/Core>
 
+#include "io/camera.h"
 #include "io/canvas.h"
 #include "io/pose.h"
 
 namespace soffit {
 
-constexpr int kAlignmentFormatVersion = 1;
+constexpr int kAlignmentFormatVersion = 2;  // 2 added `lenses`
 constexpr const char* kAlignmentFormat = "soffit-alignment";
 
 // Which pairs of a survey are worth matching, by how the survey was captured.
@@ -85,6 +91,20 @@ struct SolverSummary {
   std::string termination;  // Ceres's message of the last solve, or what the level did
 };
 
+// The lens a pose-less alignment solved with, for one survey camera: Camera's radial model
+// (Camera::Distort, k1 and k2 on the normalised undistorted radius) with the distortion centre
+// at (cx, cy) and the radius normalised by `focal_px` in both axes. The folder form knows no
+// focal length, so the aligner normalises by the half diagonal of the frame, which keeps k1
+// and k2 of order 0.1 for any image size; k1 of a lens calibrated with focal f reads
+// k1 * (focal_px / f)^2 here, k2 * (focal_px / f)^4.
+struct AlignedLens {
+  int camera = 0;  // into Survey::cameras
+  double focal_px = 0;
+  double cx = 0, cy = 0;
+  double k1 = 0, k2 = 0;
+  bool estimated = false;  // false: held at the survey's lens (or none) in the solve
+};
+
 struct Alignment {
   std::string survey_name;
   std::string survey_manifest;  // as given to `soffit align`
@@ -95,8 +115,25 @@ struct Alignment {
   std::vector<PairResidual> pairs;
   std::vector<Dropped> dropped;
   std::vector<SolverSummary> solver;
+  std::vector<AlignedLens> lenses;  // pose-less only: one per survey camera, in camera order
   int loop_closures = 0;  // cross-strip pairs admitted into the global problem
   double seconds = 0;     // wall time of the whole alignment
 };
+
+// The lens `alignment` carries for survey camera `camera`, or null (posed alignments, and
+// pose-less ones written before format version 2).
+const AlignedLens* LensOf(const Alignment& alignment, int camera);
+// `camera` with `lens` in place of its intrinsics (focal, centre, k1, k2; no tangential terms);
+// its image size and mounting stay.
+Camera WithLens(Camera camera, const AlignedLens& lens);
+// The camera whose UndistortPixel feeds `alignment`'s canvas_from_image for images of camera
+// `camera`: the survey's camera, with the alignment's lens (focal, centre, k1, k2; no
+// tangential terms) in place of its intrinsics when the alignment carries one for it.
+// `camera` must index `survey_cameras`.
+Camera AlignedCamera(const Alignment& alignment, const std::vector<Camera>& survey_cameras,
+                     int camera);
+// AlignedCamera for every survey camera, in order.
+std::vector<Camera> AlignedCameras(const Alignment& alignment,
+                                   const std::vector<Camera>& survey_cameras);
 
 }  // namespace soffit

@@ -169,6 +169,19 @@ SolverSummary ParseSolver(const JsonField& f) {
   return s;
 }
 
+AlignedLens ParseLens(const JsonField& f) {
+  f.ExpectObject();
+  AlignedLens l;
+  l.camera = Int(f["camera"]);
+  l.focal_px = f["focal_px"].Number();
+  l.cx = f["cx"].Number();
+  l.cy = f["cy"].Number();
+  l.k1 = f["k1"].Number();
+  l.k2 = f.NumberOr("k2", 0);
+  l.estimated = f.has("estimated") ? f["estimated"].Bool() : false;
+  return l;
+}
+
 Alignment ParseDocument(const nlohmann::json& doc, const std::string& file) {
   const JsonField root(&doc, file, "");
   root.ExpectObject();
@@ -208,6 +221,10 @@ Alignment ParseDocument(const nlohmann::json& doc, const std::string& file) {
   if (root.has("solver")) {
     const JsonField solver = root["solver"];
     for (size_t i = 0; i < solver.size(); ++i) a.solver.push_back(ParseSolver(solver[i]));
+  }
+  if (root.has("lenses")) {
+    const JsonField lenses = root["lenses"];
+    for (size_t i = 0; i < lenses.size(); ++i) a.lenses.push_back(ParseLens(lenses[i]));
   }
   a.loop_closures = root.has("loop_closures") ? Int(root["loop_closures"]) : 0;
   a.seconds = root.NumberOr("seconds", 0);
@@ -378,6 +395,19 @@ Status ValidateAlignment(const Alignment& a, const std::string& name_for_errors)
     v.Require(!a.dropped[i].reason.empty(), path + ".reason", "empty");
   }
   for (size_t i = 0; i < a.solver.size(); ++i) ValidateSolver(v, a.solver[i], i);
+  for (size_t i = 0; i < a.lenses.size(); ++i) {
+    const AlignedLens& l = a.lenses[i];
+    const std::string path = "lenses[" + std::to_string(i) + "]";
+    v.Require(!a.posed, path, "a posed alignment uses the survey's calibrated cameras");
+    v.NonNegative(int64_t{l.camera}, path + ".camera");
+    for (size_t j = 0; j < i; ++j) {
+      v.Require(a.lenses[j].camera != l.camera, path + ".camera",
+                "camera " + std::to_string(l.camera) + " has a lens already");
+    }
+    v.Positive(l.focal_px, path + ".focal_px");
+    v.Require(std::isfinite(l.cx) && std::isfinite(l.cy), path, "cx and cy must be finite");
+    v.Require(std::isfinite(l.k1) && std::isfinite(l.k2), path, "k1 and k2 must be finite");
+  }
   v.NonNegative(int64_t{a.loop_closures}, "loop_closures");
   v.NonNegative(a.seconds, "seconds");
   return v.status();
@@ -464,6 +494,19 @@ std::string AlignmentToJson(const Alignment& a) {
                       {"termination", s.termination}});
   }
   doc["solver"] = std::move(solver);
+  if (!a.lenses.empty()) {
+    J lenses = J::array();
+    for (const AlignedLens& l : a.lenses) {
+      lenses.push_back({{"camera", l.camera},
+                        {"focal_px", l.focal_px},
+                        {"cx", l.cx},
+                        {"cy", l.cy},
+                        {"k1", l.k1},
+                        {"k2", l.k2},
+                        {"estimated", l.estimated}});
+    }
+    doc["lenses"] = std::move(lenses);
+  }
   doc["loop_closures"] = a.loop_closures;
   doc["seconds"] = a.seconds;
   return doc.dump(1) + "\n";

@@ -499,4 +499,136 @@ struct HomographyImagePointPairCost {
   Eigen::Vector2d point_in_a_, point_in_b_;
 };
 
+// Pose-less input with lens estimation: radial distortion per camera, about the image centre.
+// Lens parameter block (2), the same layout in every functor:
+//   [0] k1  [1] k2   of Camera's radial model (Camera::Distort) in the radius normalised by
+//                    `RadialLensFrame::radius`: recorded rho_d = rho_u (1 + k1 rho_u^2 +
+//                    k2 rho_u^4), rho = |pixel - centre| / radius.
+// The folder form knows no focal length; the half diagonal as the radius keeps k1 and k2 of
+// order 0.1 (a lens with k1 = -0.08 at focal f reads -0.08 (radius / f)^2), so their steps
+// are commensurate with the homographies' and the problem stays well conditioned.
+struct RadialLensFrame {
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();  // the distortion centre, pixels
+  double radius = 1;                                 // pixels
+};
+
+namespace align_internal {
+// A recorded pixel, undistorted by the lens block: rho_u solved from rho_d by Newton steps
+// from rho_u = rho_d. Within the frame (rho_d <= 1) and for |k1|, |k2| below about 0.3 the
+// radial map is monotonic and six steps reach rounding; on Jets the steps carry the
+// derivative of the solution along (at the converged point it is the implicit one).
+template <typename T>
+void UndistortRadial(const T* lens, const RadialLensFrame& frame, const Eigen::Vector2d& p,
+                     T out[2]) {
+  const double dx = (p.x() - frame.centre.x()) / frame.radius;
+  const double dy = (p.y() - frame.centre.y()) / frame.radius;
+  const double rho_d = std::sqrt(dx * dx + dy * dy);
+  if (rho_d == 0) {
+    out[0] = T(p.x());
+    out[1] = T(p.y());
+    return;
+  }
+  T rho = T(rho_d);
+  for (int step = 0; step < 6; ++step) {
+    const T r2 = rho * rho;
+    const T f = rho * (T(1) + lens[0] * r2 + lens[1] * r2 * r2) - T(rho_d);
+    const T df = T(1) + T(3) * lens[0] * r2 + T(5) * lens[1] * r2 * r2;
+    rho = rho - f / df;
+  }
+  const T s = rho / T(rho_d);
+  out[0] = T(frame.centre.x()) + T(p.x() - frame.centre.x()) * s;
+  out[1] = T(frame.centre.y()) + T(p.y() - frame.centre.y()) * s;
+}
+
+template <typename T>
+void ApplyHomography8(const T* h, const T p[2], T out[2]) {
+  const T w = h[6] * p[0] + h[7] * p[1] + T(1);
+  out[0] = (h[0] * p[0] + h[1] * p[1] + h[2]) / w;
+  out[1] = (h[3] * p[0] + h[4] * p[1] + h[5]) / w;
+}
+
+// HomographyImagePointPairCost's residual for points already undistorted (pa_u, pb_u); the
+// local scales are taken at the recorded points, which the lens moves by far less than the
+// perspective varies over (the scale only weights the residual).
+template <typename T>
+void LensPairResidual(const T* h_a, const T* h_b, const T pa_u[2], const T pb_u[2],
+                      const Eigen::Vector2d& point_in_a, const Eigen::Vector2d& point_in_b,
+                      T* residual) {
+  T pa[2], pb[2], ja[4], jb[4], unused[2];
+  ApplyHomography8(h_a, pa_u, pa);
+  ApplyHomography8(h_b, pb_u, pb);
+  CentredJacobian(h_a, point_in_a, ja, unused);
+  CentredJacobian(h_b, point_in_b, jb, unused);
+  using std::abs;
+  using std::sqrt;
+  const T scale = T(0.5) * (sqrt(abs(ja[0] * ja[3] - ja[1] * ja[2])) +
+                            sqrt(abs(jb[0] * jb[3] - jb[1] * jb[2])));
+  residual[0] = (pa[0] - pb[0]) / scale;
+  residual[1] = (pa[1] - pb[1]) / scale;
+}
+}  // namespace align_internal
+
+// HomographyImagePointPairCost for recorded (distorted) points of two images taken with one
+// camera: both points are undistorted with the camera's lens block before their homographies
+// map them. Residual (2), image pixels, as HomographyImagePointPairCost.
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] the lens (2).
+struct HomographyLensPointPairCost {
+  HomographyLensPointPairCost(const Eigen::Vector2d& point_in_a, const Eigen::Vector2d& point_in_b,
+                              const RadialLensFrame& frame)
+      : point_in_a_(point_in_a), point_in_b_(point_in_b), frame_(frame) {}
+
+  template <typename T>
+  bool operator()(const T* h_a, const T* h_b, const T* lens, T* residual) const {
+    T pa[2], pb[2];
+    align_internal::UndistortRadial(lens, frame_, point_in_a_, pa);
+    align_internal::UndistortRadial(lens, frame_, point_in_b_, pb);
+    align_internal::LensPairResidual(h_a, h_b, pa, pb, point_in_a_, point_in_b_, residual);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& point_in_a,
+                                     const Eigen::Vector2d& point_in_b,
+                                     const RadialLensFrame& frame) {
+    return new ceres::AutoDiffCostFunction<HomographyLensPointPairCost, 2, 8, 8, 2>(
+        new HomographyLensPointPairCost(point_in_a, point_in_b, frame));
+  }
+
+ private:
+  Eigen::Vector2d point_in_a_, point_in_b_;
+  RadialLensFrame frame_;
+};
+
+// The same for images of two different cameras (Ceres cannot take one block twice, so the
+// one-camera case above is its own struct).
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] A's lens (2),
+// [3] B's lens (2).
+struct HomographyTwoLensPointPairCost {
+  HomographyTwoLensPointPairCost(const Eigen::Vector2d& point_in_a,
+                                 const Eigen::Vector2d& point_in_b,
+                                 const RadialLensFrame& frame_a, const RadialLensFrame& frame_b)
+      : point_in_a_(point_in_a), point_in_b_(point_in_b), frame_a_(frame_a), frame_b_(frame_b) {}
+
+  template <typename T>
+  bool operator()(const T* h_a, const T* h_b, const T* lens_a, const T* lens_b,
+                  T* residual) const {
+    T pa[2], pb[2];
+    align_internal::UndistortRadial(lens_a, frame_a_, point_in_a_, pa);
+    align_internal::UndistortRadial(lens_b, frame_b_, point_in_b_, pb);
+    align_internal::LensPairResidual(h_a, h_b, pa, pb, point_in_a_, point_in_b_, residual);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& point_in_a,
+                                     const Eigen::Vector2d& point_in_b,
+                                     const RadialLensFrame& frame_a,
+                                     const RadialLensFrame& frame_b) {
+    return new ceres::AutoDiffCostFunction<HomographyTwoLensPointPairCost, 2, 8, 8, 2, 2>(
+        new HomographyTwoLensPointPairCost(point_in_a, point_in_b, frame_a, frame_b));
+  }
+
+ private:
+  Eigen::Vector2d point_in_a_, point_in_b_;
+  RadialLensFrame frame_a_, frame_b_;
+};
+
 }  // namespace soffit

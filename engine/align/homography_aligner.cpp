@@ -10,6 +10,7 @@
 
 #include "engine/align/cost_functions.h"
 #include "engine/check.h"
+#include "engine/match/survey_image_cache.h"
 #include "io/canvas.h"
 #include "io/progress.h"
 
@@ -32,6 +33,14 @@ void ToBlock(Eigen::Matrix3d m, double* h) {
   m /= m(2, 2);
   const double v[8] = {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1)};
   std::copy(v, v + 8, h);
+}
+
+// A recorded pixel undistorted by a lens block (cost_functions.h's layout).
+Eigen::Vector2d Undistorted(const double* lens, const RadialLensFrame& frame,
+                            const Eigen::Vector2d& p) {
+  double out[2];
+  align_internal::UndistortRadial(lens, frame, p, out);
+  return {out[0], out[1]};
 }
 
 double Median(std::vector<double> v) {
@@ -127,6 +136,30 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     push_edges(fresh);
   }
 
+  // One radial lens per camera (cost_functions.h's lens block), about the camera's principal
+  // point (the folder form's image centre), the radius normalised by the half diagonal,
+  // starting from none. A camera with a calibrated lens is the matcher's business: it
+  // undistorted the images before matching (engine/match/survey_matching.h), so its points
+  // are undistorted already and its lens block stays at none.
+  const int cameras = static_cast<int>(survey.cameras.size());
+  std::vector<RadialLensFrame> lens_frame(cameras);
+  std::vector<double> lens(static_cast<size_t>(cameras) * 2, 0.0);
+  std::vector<char> lens_free(cameras, 0);
+  for (int c = 0; c < cameras; ++c) {
+    const Camera& cam = survey.cameras[c];
+    lens_frame[c].centre = Eigen::Vector2d(cam.cx, cam.cy);
+    lens_frame[c].radius = 0.5 * std::hypot(cam.width, cam.height);
+    lens_free[c] = !NeedsUndistortion(cam);
+  }
+  const auto camera_of = [&](int image) { return survey.images[image].camera; };
+  const auto undistorted = [&](int image, const Eigen::Vector2d& p) {
+    const int c = camera_of(image);
+    return Undistorted(&lens[c * 2], lens_frame[c], p);
+  };
+  const bool estimate_lens = options.global && options.lens_terms > 0 &&
+                            std::find(lens_free.begin(), lens_free.end(), 1) != lens_free.end();
+  std::vector<char> camera_used(cameras, 0);
+
   Alignment a;
   a.survey_name = survey.name;
   a.survey_manifest = survey.manifest.string();
@@ -156,7 +189,9 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     double sum = 0, mx = 0;
     std::vector<double> d;
     for (size_t k = 0; k < edge.pa.size(); ++k) {
-      const double r = (ApplyHomography(ha, edge.pa[k]) - ApplyHomography(hb, edge.pb[k])).norm();
+      const double r = (ApplyHomography(ha, undistorted(edge.a, edge.pa[k])) -
+                        ApplyHomography(hb, undistorted(edge.b, edge.pb[k])))
+                           .norm();
       sum += r * r;
       mx = std::max(mx, r);
       d.push_back(r);
@@ -176,6 +211,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       for (int i = 0; i < n; ++i) {
         if (placed[i]) problem.AddParameterBlock(&h[i * 8], 8);
       }
+      std::fill(camera_used.begin(), camera_used.end(), 0);
       int residuals = 0;
       for (size_t e = 0; e < edges.size(); ++e) {
         const Edge& edge = edges[e];
@@ -185,9 +221,27 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
               options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
               : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
                                                     : nullptr;
-          problem.AddResidualBlock(HomographyImagePointPairCost::Create(edge.pa[k], edge.pb[k]),
-                                   loss, &h[edge.a * 8], &h[edge.b * 8]);
+          const int ca = camera_of(edge.a), cb = camera_of(edge.b);
+          if (ca == cb) {
+            problem.AddResidualBlock(
+                HomographyLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca]), loss,
+                &h[edge.a * 8], &h[edge.b * 8], &lens[ca * 2]);
+          } else {
+            problem.AddResidualBlock(
+                HomographyTwoLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca],
+                                                       lens_frame[cb]),
+                loss, &h[edge.a * 8], &h[edge.b * 8], &lens[ca * 2], &lens[cb * 2]);
+          }
+          camera_used[ca] = camera_used[cb] = 1;
           ++residuals;
+        }
+      }
+      // Every match term takes its cameras' lens blocks, held constant unless estimated.
+      for (int c = 0; c < cameras; ++c) {
+        if (!camera_used[c]) continue;
+        problem.SetParameterBlockConstant(&lens[c * 2]);
+        if (options.lens_terms == 1) {
+          problem.SetManifold(&lens[c * 2], new ceres::SubsetManifold(2, {1}));
         }
       }
       // Each frame's prior leaves it what a nearly square-on pinhole gives (a similarity about
@@ -220,12 +274,26 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       so.function_tolerance = 1e-10;
       so.parameter_tolerance = 1e-10;
       ceres::Solver::Summary summary;
+      // The lens is freed only once the homographies fit the matches as well as they can
+      // without it: from the spanning-tree chain, whose pairwise homographies absorbed the
+      // distortion in different ways, a free lens starts far from its basin.
+      if (estimate_lens && round == 0) {
+        ceres::Solve(so, &problem, &summary);
+        total.problems += 1;
+        total.iterations += static_cast<int>(summary.iterations.size());
+        total.initial_cost = summary.initial_cost;
+      }
+      if (estimate_lens) {
+        for (int c = 0; c < cameras; ++c) {
+          if (camera_used[c] && lens_free[c]) problem.SetParameterBlockVariable(&lens[c * 2]);
+        }
+      }
       ceres::Solve(so, &problem, &summary);
       total.problems += 1;
       total.parameter_blocks = placed_count;
       total.residuals = residuals;
       total.iterations += static_cast<int>(summary.iterations.size());
-      if (round == 0) total.initial_cost = summary.initial_cost;
+      if (round == 0 && !estimate_lens) total.initial_cost = summary.initial_cost;
       total.final_cost = summary.final_cost;
       total.termination = summary.message;
       if (round >= options.max_drop_rounds) break;
@@ -256,10 +324,11 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     if (!placed[i]) continue;
     const Camera& c = survey.cameras[survey.images[i].camera];
     const Eigen::Matrix3d hi = FromBlock(&h[i * 8]);
+    // With barrel distortion the undistorted frame reaches furthest at its corners.
     for (const Eigen::Vector2d& corner :
          {Eigen::Vector2d(0, 0), Eigen::Vector2d(c.width - 1, 0), Eigen::Vector2d(0, c.height - 1),
           Eigen::Vector2d(c.width - 1, c.height - 1)}) {
-      const Eigen::Vector2d q = ApplyHomography(hi, corner);
+      const Eigen::Vector2d q = ApplyHomography(hi, undistorted(i, corner));
       x0 = std::min(x0, q.x()), x1 = std::max(x1, q.x());
       y0 = std::min(y0, q.y()), y1 = std::max(y1, q.y());
     }
@@ -293,6 +362,18 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       a.dropped.push_back({"image " + std::to_string(i) + " (" + im.path + ")", ai.reason});
     }
     a.images.push_back(std::move(ai));
+  }
+  for (int c = 0; c < cameras; ++c) {
+    if (!lens_free[c]) continue;  // the survey's calibrated camera it is
+    AlignedLens l;
+    l.camera = c;
+    l.focal_px = lens_frame[c].radius;
+    l.cx = lens_frame[c].centre.x();
+    l.cy = lens_frame[c].centre.y();
+    l.k1 = lens[c * 2];
+    l.k2 = lens[c * 2 + 1];
+    l.estimated = estimate_lens && camera_used[c];
+    a.lenses.push_back(l);
   }
   std::vector<int> edge_of_match(matches.matches.size(), -1);
   for (size_t e = 0; e < edges.size(); ++e) edge_of_match[edges[e].match] = static_cast<int>(e);

@@ -3,6 +3,9 @@
 //
 //   canvas (x, y) --image_from_canvas--> undistorted pixel --Camera::DistortPixel--> recorded
 //
+// The camera must be the one canvas_from_image was solved with: AlignedCamera
+// (engine/align/alignment.h), which for a pose-less alignment carries the lens the solve
+// estimated; the folder form's survey camera has none (and no focal length).
 // image_from_canvas is the inverse of the alignment's canvas_from_image, scaled so that w > 0
 // on the canvas side the image sees. The Brown-Conrady polynomial folds back far outside the
 // frame (with k1 < 0 a distant point maps into the image again), so a point is only mapped

@@ -174,14 +174,19 @@ Result<RegistrationReport> EvaluateRegistration(const Alignment& alignment, cons
       continue;
     }
     ++report.placed;
+    // A pose-less alignment's canvas_from_image maps pixels undistorted by the lens it
+    // estimated (by none, if it estimated none), not by the truth's.
+    const AlignedLens* lens = LensOf(alignment, im.camera);
+    const Camera lens_camera = lens != nullptr ? WithLens(camera, *lens) : camera;
     ranges[i].first = solution_uv.size();
     for (int gy = 0; gy < g; ++gy) {
       for (int gx = 0; gx < g; ++gx) {
         const Eigen::Vector2d recorded(gx * (camera.width - 1.0) / (g - 1),
                                        gy * (camera.height - 1.0) / (g - 1));
         const Eigen::Vector2d undistorted = camera.UndistortPixel(recorded);
-        Eigen::Vector2d s =
-            solution_canvas.UvFromCanvas(ApplyHomography(im.canvas_from_image, undistorted));
+        Eigen::Vector2d s = solution_canvas.UvFromCanvas(ApplyHomography(
+            im.canvas_from_image, lens != nullptr ? lens_camera.UndistortPixel(recorded)
+                                                  : undistorted));
         if (alignment.posed) {
           s = truth_canvas.plane.UvOf(solution_canvas.plane.PointAt(s.x(), s.y()));
         }

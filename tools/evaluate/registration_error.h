@@ -1,8 +1,10 @@
 // How far an alignment puts image content from where the synthetic truth says it is.
 //
 // Sampling: an N x N grid over each placed image's recorded pixels (corners included),
-// undistorted with the truth camera, is mapped through the solution's canvas_from_image onto
-// the alignment's canvas and on to its plane, and through the truth's onto the truth plane.
+// undistorted with the truth camera, is mapped through the truth's canvas_from_image onto the
+// truth plane, and, undistorted with the alignment's own lens when it carries one (a
+// pose-less alignment: engine/align/alignment.h AlignedLens) or else the truth camera,
+// through the solution's onto the alignment's canvas and on to its plane.
 // For a posed alignment the solution's plane point goes through the world onto the truth
 // plane, so planes that coincide but are parameterised differently (origin, axes) still
 // compare; for a pose-less one the plane is nominal and its (u, v) are taken as they are.

@@ -110,6 +110,13 @@ Status CheckAlignmentMatchesSurvey(const Alignment& a, const Survey& s, const st
                              " cameras)");
     }
   }
+  for (size_t i = 0; i < a.lenses.size(); ++i) {
+    if (a.lenses[i].camera >= static_cast<int>(s.cameras.size())) {
+      return Status::Invalid(name + ": lenses[" + std::to_string(i) + "].camera: camera " +
+                             std::to_string(a.lenses[i].camera) + " is not in the survey (" +
+                             std::to_string(s.cameras.size()) + " cameras)");
+    }
+  }
   return Status::Ok();
 }
 
@@ -193,6 +200,8 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     RenderJobReport report;
     const std::string& aname = o.alignment_name;
     SOFFIT_RETURN_IF_ERROR(CheckAlignmentMatchesSurvey(alignment, survey, aname));
+    // The cameras canvas_from_image was solved with: a pose-less alignment's estimated lens.
+    const std::vector<Camera> cameras = AlignedCameras(alignment, survey.cameras);
     CheckOutputOptions(o.out);
     const int ts = o.out.tile_size;
     if (ts < 16 || ts > 4096 || ts % 16 != 0) {
@@ -210,10 +219,10 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     int64_t largest_source = 1;
     for (const SurveyImage& im : survey.images) {
       files.push_back(im.file);
-      const Camera& c = survey.cameras[static_cast<size_t>(im.camera)];
+      const Camera& c = cameras[static_cast<size_t>(im.camera)];
       largest_source = std::max<int64_t>(largest_source, int64_t{c.width} * c.height);
     }
-    Result<FootprintIndex> index_or = FootprintIndex::Build(alignment, survey.cameras);
+    Result<FootprintIndex> index_or = FootprintIndex::Build(alignment, cameras);
     if (!index_or.ok()) return Status::Invalid(aname + ": " + index_or.status().message());
     const FootprintIndex index = std::move(index_or).value();
 
@@ -306,8 +315,8 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
 
     // Photometric model: reuse a stored one that was estimated from exactly these inputs.
     PhotometricModel photometric = PhotometricModel::Identity(
-        static_cast<int>(survey.cameras.size()), static_cast<int>(alignment.images.size()));
-    const PhotometricInputs pin{&alignment, &survey.cameras, &files, &index, &reader};
+        static_cast<int>(cameras.size()), static_cast<int>(alignment.images.size()));
+    const PhotometricInputs pin{&alignment, &cameras, &files, &index, &reader};
     report.photometric = "off";
     if (o.photometric != "off") {
       if (o.photometric != "auto" && o.photometric != "estimate") {
@@ -322,7 +331,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
       if (o.photometric == "auto" && std::filesystem::exists(pfile, ec)) {
         Result<StoredPhotometric> stored =
             LoadPhotometric(pfile, static_cast<int>(alignment.images.size()),
-                            static_cast<int>(survey.cameras.size()));
+                            static_cast<int>(cameras.size()));
         if (stored.ok() && stored->fingerprint == fingerprint) {
           photometric = stored->model;
           report.photometric_summary = stored->summary;
@@ -342,7 +351,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
         if (!est.ok()) return est.status();
         progress.Finish();
         stored.model = std::move(est).value();
-        SOFFIT_RETURN_IF_ERROR(SavePhotometric(stored, alignment, survey.cameras, pfile));
+        SOFFIT_RETURN_IF_ERROR(SavePhotometric(stored, alignment, cameras, pfile));
         photometric = stored.model;
         report.photometric_summary = stored.summary;
         report.photometric = "estimated";
@@ -354,7 +363,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     warp_options.mip_prefilter = o.mip_prefilter;
     report.interpolation = InterpolationName(o.interpolation);
     Result<std::unique_ptr<TileWarper>> warper_or =
-        TileWarper::Create(alignment, survey.cameras, files, &reader,
+        TileWarper::Create(alignment, cameras, files, &reader,
                            report.photometric == "off" ? nullptr : &photometric, warp_options);
     if (!warper_or.ok()) return warper_or.status();
     const std::unique_ptr<TileWarper> warper = std::move(warper_or).value();
@@ -372,7 +381,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                                [&](const auto& r) { return r.first == scale; });
         if (it == reduced.end()) {
           Result<std::unique_ptr<TileWarper>> made =
-              TileWarper::Create(ScaledAlignment(alignment, scale), survey.cameras, files,
+              TileWarper::Create(ScaledAlignment(alignment, scale), cameras, files,
                                  &reader, report.photometric == "off" ? nullptr : &photometric,
                                  warp_options);
           if (!made.ok()) return made.status();
@@ -381,7 +390,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
         }
         return it->second->Warp(image, cells, &warp_scratch, out);
       };
-      Result<SeamLabels> labels_or = FindGraphCutSeams(alignment, survey.cameras, seam_scale,
+      Result<SeamLabels> labels_or = FindGraphCutSeams(alignment, cameras, seam_scale,
                                                        warp, o.graph_cut, &report.graph_cut);
       if (!labels_or.ok()) return labels_or.status();
       labels = std::move(labels_or).value();

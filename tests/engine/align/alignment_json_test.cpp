@@ -98,6 +98,11 @@ Alignment PoselessAlignment() {
     im.world_from_camera.reset();
     im.world_from_rig.reset();
   }
+  // The lenses a pose-less solve estimated (format version 2), numbers needing 17 digits.
+  a.lenses.push_back({0, 1802.7756377319947, 1499.5, 999.5, -0.045123456789012345,
+                      0.0061234567890123457, true});
+  a.lenses.push_back({1, 1250.0000000000002, 999.5000000000001, 749.5, 1.0 / 3.0 * 1e-3, 0,
+                      false});
   return a;
 }
 
@@ -177,6 +182,17 @@ void ExpectSame(const Alignment& a, const Alignment& b) {
     EXPECT_EQ(x.final_cost, y.final_cost);
     EXPECT_EQ(x.seconds, y.seconds);
     EXPECT_EQ(x.termination, y.termination);
+  }
+  ASSERT_EQ(a.lenses.size(), b.lenses.size());
+  for (size_t i = 0; i < a.lenses.size(); ++i) {
+    const AlignedLens &x = a.lenses[i], &y = b.lenses[i];
+    EXPECT_EQ(x.camera, y.camera);
+    EXPECT_EQ(x.focal_px, y.focal_px);
+    EXPECT_EQ(x.cx, y.cx);
+    EXPECT_EQ(x.cy, y.cy);
+    EXPECT_EQ(x.k1, y.k1);
+    EXPECT_EQ(x.k2, y.k2);
+    EXPECT_EQ(x.estimated, y.estimated);
   }
   EXPECT_EQ(a.loop_closures, b.loop_closures);
   EXPECT_EQ(a.seconds, b.seconds);
@@ -312,8 +328,13 @@ TEST_F(AlignmentJsonTest, BrokenFilesNameTheField) {
             "alignment.json: images[3].canvas_from_image: expected 9 numbers, got 8");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["format"] = "soffit-survey"; }),
             "alignment.json: format: expected \"soffit-alignment\", got \"soffit-survey\"");
-  EXPECT_EQ(ErrorAfter([](Json& j) { j["version"] = 2; }),
-            "alignment.json: version: unsupported version 2 (this soffit reads version 1)");
+  EXPECT_EQ(ErrorAfter([](Json& j) { j["version"] = 3; }),
+            "alignment.json: version: unsupported version 3 (this soffit reads version 2)");
+  EXPECT_EQ(ErrorAfter([](Json& j) {
+              j["lenses"] = Json::array({{{"camera", 0}, {"focal_px", 1800.0}, {"cx", 1499.5},
+                                          {"cy", 999.5}, {"k1", -0.04}}});
+            }),
+            "alignment.json: lenses[0]: a posed alignment uses the survey's calibrated cameras");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["images"][2].erase("placed"); }),
             "alignment.json: images[2].placed: missing required field");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["images"][0].erase("canvas_from_image"); }),
@@ -362,6 +383,32 @@ TEST_F(AlignmentJsonTest, BrokenFilesNameTheField) {
             "alignment.json: pairs[0].dropped: given for a used pair");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["solver"][1]["iterations"] = 2.5; }),
             "alignment.json: solver[1].iterations: expected an integer, got the number 2.5");
+}
+
+TEST_F(AlignmentJsonTest, BrokenLensesNameTheField) {
+  const auto error_after = [](const std::function<void(Json&)>& edit) {
+    Json j = Json::parse(AlignmentToJson(PoselessAlignment()));
+    edit(j);
+    const Result<Alignment> r = ParseAlignment(j.dump(1), "alignment.json");
+    return r.ok() ? std::string("(parsed fine)") : r.status().message();
+  };
+  EXPECT_EQ(error_after([](Json&) {}), "(parsed fine)");
+  EXPECT_EQ(error_after([](Json& j) { j["lenses"][1]["focal_px"] = 0; }),
+            "alignment.json: lenses[1].focal_px: must be positive, got 0");
+  EXPECT_EQ(error_after([](Json& j) { j["lenses"][1]["camera"] = 0; }),
+            "alignment.json: lenses[1].camera: camera 0 has a lens already");
+  EXPECT_EQ(error_after([](Json& j) { j["lenses"][0].erase("k1"); }),
+            "alignment.json: lenses[0].k1: missing required field");
+  // A pose-less alignment without lenses (format version 1) still reads, and lends no lens.
+  const Result<Alignment> old = [&] {
+    Json j = Json::parse(AlignmentToJson(PoselessAlignment()));
+    j.erase("lenses");
+    j["version"] = 1;
+    return ParseAlignment(j.dump(1), "alignment.json");
+  }();
+  ASSERT_TRUE(old.ok()) << old.status().message();
+  EXPECT_TRUE(old->lenses.empty());
+  EXPECT_EQ(LensOf(*old, 0), nullptr);
 }
 
 TEST_F(AlignmentJsonTest, NotJsonAndMissingFile) {

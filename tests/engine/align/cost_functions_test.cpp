@@ -212,6 +212,69 @@ TEST(CostFunctionsTest, HomographyImagePointPairGradientsAndValue) {
   EXPECT_NEAR(r[1], -4, 1e-12);
 }
 
+TEST(CostFunctionsTest, HomographyLensPointPairGradientsAndValue) {
+  const RadialLensFrame frame{Eigen::Vector2d(1499.5, 999.5), 1802.8};
+  const Eigen::Vector2d pa(2800, 1900), pb(300, 150);
+  std::unique_ptr<ceres::CostFunction> cost(HomographyLensPointPairCost::Create(pa, pb, frame));
+  const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  const double hb[8] = {0.98, -0.03, 2500, 0.02, 1.02, 1700, -1e-5, 3e-5};
+  const double lens[2] = {-0.05, 0.01};
+  ExpectGradientsMatch(*cost, {ha, hb, lens});
+
+  // The undistortion inverts Camera's radial model: a point distorted by a camera with
+  // fx = fy = radius comes back to where it was, and with both maps the identity the residual
+  // is the distance of the undistorted points.
+  Camera camera;
+  camera.fx = camera.fy = frame.radius;
+  camera.cx = frame.centre.x();
+  camera.cy = frame.centre.y();
+  camera.k1 = lens[0];
+  camera.k2 = lens[1];
+  const Eigen::Vector2d ua(2900, 1950), ub(2700, 1800);
+  const HomographyLensPointPairCost value(camera.DistortPixel(ua), camera.DistortPixel(ub), frame);
+  const double identity[8] = {1, 0, 0, 0, 1, 0, 0, 0};
+  double r[2];
+  ASSERT_TRUE(value(identity, identity, lens, r));
+  EXPECT_NEAR(r[0], (ua - ub).x(), 1e-9);
+  EXPECT_NEAR(r[1], (ua - ub).y(), 1e-9);
+  // With no distortion it is HomographyImagePointPairCost.
+  const double none[2] = {0, 0};
+  const HomographyImagePointPairCost plain(pa, pb);
+  double r_plain[2];
+  ASSERT_TRUE(plain(ha, hb, r_plain));
+  const HomographyLensPointPairCost lensless(pa, pb, frame);
+  ASSERT_TRUE(lensless(ha, hb, none, r));
+  EXPECT_NEAR(r[0], r_plain[0], 1e-12);
+  EXPECT_NEAR(r[1], r_plain[1], 1e-12);
+}
+
+TEST(CostFunctionsTest, HomographyTwoLensPointPairGradientsAndValue) {
+  const RadialLensFrame fa{Eigen::Vector2d(1499.5, 999.5), 1802.8};
+  const RadialLensFrame fb{Eigen::Vector2d(999.5, 749.5), 1250.0};
+  const Eigen::Vector2d pa(2800, 1900), pb(100, 50);
+  std::unique_ptr<ceres::CostFunction> cost(
+      HomographyTwoLensPointPairCost::Create(pa, pb, fa, fb));
+  const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
+  const double hb[8] = {0.98, -0.03, 2500, 0.02, 1.02, 1700, -1e-5, 3e-5};
+  const double lens_a[2] = {-0.05, 0.01}, lens_b[2] = {0.03, -0.02};
+  ExpectGradientsMatch(*cost, {ha, hb, lens_a, lens_b});
+
+  // Each point is undistorted with its own camera's lens: swapping the lenses changes it.
+  const HomographyTwoLensPointPairCost value(pa, pb, fa, fb);
+  const HomographyLensPointPairCost shared_a(pa, pb, fa);
+  double r[2], r_other[2];
+  ASSERT_TRUE(value(ha, hb, lens_a, lens_b, r));
+  ASSERT_TRUE(value(ha, hb, lens_b, lens_a, r_other));
+  EXPECT_GT(std::abs(r[0] - r_other[0]) + std::abs(r[1] - r_other[1]), 1.0);
+  // With one lens and one frame it is the one-camera functor.
+  const HomographyTwoLensPointPairCost same(pa, pb, fa, fa);
+  double r_shared[2];
+  ASSERT_TRUE(same(ha, hb, lens_a, lens_a, r));
+  ASSERT_TRUE(shared_a(ha, hb, lens_a, r_shared));
+  EXPECT_NEAR(r[0], r_shared[0], 1e-12);
+  EXPECT_NEAR(r[1], r_shared[1], 1e-12);
+}
+
 TEST(CostFunctionsTest, HomographyDistortionGradientsAndValue) {
   std::unique_ptr<ceres::CostFunction> cost(HomographyDistortionCost::Create(100.0, 1.0, 3000));
   const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};

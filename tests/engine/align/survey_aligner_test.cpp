@@ -43,8 +43,11 @@ bool Inside(const Camera& c, const Eigen::Vector2d& p, double margin = 2) {
          p.y() <= c.height - 1 - margin;
 }
 
-// Matches from the truth: a grid of points of B mapped into A, with optional noise.
-SurveyMatches TruthMatches(const Fixture& f, double noise_px, uint64_t seed) {
+// Matches from the truth: a grid of points of B mapped into A, with optional noise. With
+// `recorded` the points are where each camera's lens records them (the truth maps undistorted
+// pixels), as a matcher finds them in distorted photos.
+SurveyMatches TruthMatches(const Fixture& f, double noise_px, uint64_t seed,
+                           bool recorded = false) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> noise(0.0, noise_px > 0 ? noise_px : 1.0);
   SurveyMatches out;
@@ -65,9 +68,13 @@ SurveyMatches TruthMatches(const Fixture& f, double noise_px, uint64_t seed) {
                                             : PairKind::kAlong;
       for (int gy = 0; gy < 12; ++gy) {
         for (int gx = 0; gx < 16; ++gx) {
-          const Eigen::Vector2d pb((gx + 0.5) * cb.width / 16.0, (gy + 0.5) * cb.height / 12.0);
-          const Eigen::Vector2d pa = ApplyHomography(a_from_b, pb);
-          if (!Inside(ca, pa)) continue;
+          Eigen::Vector2d pb((gx + 0.5) * cb.width / 16.0, (gy + 0.5) * cb.height / 12.0);
+          Eigen::Vector2d pa = ApplyHomography(a_from_b, pb);
+          if (recorded) {
+            pa = ca.DistortPixel(pa);
+            pb = cb.DistortPixel(pb);
+          }
+          if (!Inside(ca, pa) || !Inside(cb, pb)) continue;
           PointPair pp;
           pp.point_in_a = pa;
           pp.point_in_b = pb;
@@ -95,20 +102,25 @@ struct Errors {
   int placed = 0;
 };
 
-// Registration error against the truth on a grid of every placed image, after removing the
-// best rigid motion (and, with `similarity`, the best scale) of the canvas.
+// Registration error against the truth on a grid of every placed image's recorded pixels,
+// after removing the best rigid motion (and, with `similarity`, the best scale) of the
+// canvas. The truth undistorts with the true camera, the solution with the lens it carries
+// (a pose-less one's), or else with the same.
 Errors RegistrationError(const Fixture& f, const Alignment& a, bool similarity) {
   std::vector<Eigen::Vector2d> sol, tru;
   for (const AlignedImage& im : a.images) {
     if (!im.placed) continue;
     const Camera& c = f.survey.cameras[im.camera];
+    const Camera solved = AlignedCamera(a, f.survey.cameras, im.camera);
     for (int gy = 0; gy < 5; ++gy) {
       for (int gx = 0; gx < 5; ++gx) {
         const Eigen::Vector2d p(gx * (c.width - 1) / 4.0, gy * (c.height - 1) / 4.0);
         // Both canvases in metres on the plane, then in truth pixels.
-        sol.push_back(a.canvas.UvFromCanvas(ApplyHomography(im.canvas_from_image, p)) /
+        sol.push_back(a.canvas.UvFromCanvas(
+                          ApplyHomography(im.canvas_from_image, solved.UndistortPixel(p))) /
                       f.scene.layout.canvas().gsd_m);
-        tru.push_back(f.scene.layout.canvas().UvFromCanvas(ApplyHomography(f.truth[im.index], p)) /
+        tru.push_back(f.scene.layout.canvas().UvFromCanvas(
+                          ApplyHomography(f.truth[im.index], c.UndistortPixel(p))) /
                       f.scene.layout.canvas().gsd_m);
       }
     }
@@ -382,6 +394,71 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
   EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
   EXPECT_LT(e.median, 0.25);
   EXPECT_LT(e.max, 1.5);
+}
+
+// Distorted photos (k1 = -0.08, k2 = 0.02 at the true focal length, each of the rig's two
+// cameras a little different) in the folder form: no poses, no focal length, no lens. A
+// homography cannot map one distorted photo onto another, so the solve estimates k1 and k2
+// per camera; they come back within a few percent, and the registration error is that of
+// distortion-free photos. With the lens held at none (lens_terms 0) the same matches fit
+// tens of times worse.
+TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 10;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = -0.08;
+  p.k2 = 0.02;
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
+  }
+  const SurveyMatches matches = TruthMatches(f, 0.3, 5, /*recorded=*/true);
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  for (Camera& c : poseless.cameras) {  // as io/folder_survey.cpp makes them
+    c.fx = c.fy = c.k1 = c.k2 = c.p1 = c.p2 = 0;
+    c.cx = (c.width - 1) / 2.0;
+    c.cy = (c.height - 1) / 2.0;
+  }
+  ASSERT_EQ(poseless.cameras.size(), 2u);
+  const AlignInput input{&poseless, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  ASSERT_EQ(a.lenses.size(), 2u);
+  for (const AlignedLens& lens : a.lenses) {
+    const Camera& truth = f.survey.cameras[lens.camera];
+    EXPECT_TRUE(lens.estimated);
+    EXPECT_DOUBLE_EQ(lens.focal_px, 0.5 * std::hypot(truth.width, truth.height));
+    // The truth's lens at the alignment's normalisation (AlignedLens).
+    const double s2 = std::pow(lens.focal_px / truth.fx, 2);
+    EXPECT_NEAR(lens.k1, truth.k1 * s2, 0.05 * std::abs(truth.k1 * s2)) << lens.camera;
+    // k1 and k2 trade against each other; what matters is the radial displacement they make,
+    // R rho (k1 rho^2 + k2 rho^4), which agrees with the truth's to a fraction of a pixel out
+    // to the corners (rho = 1).
+    double worst = 0;
+    for (double rho = 0; rho <= 1.0; rho += 0.05) {
+      const double dk1 = lens.k1 - truth.k1 * s2, dk2 = lens.k2 - truth.k2 * s2 * s2;
+      worst = std::max(worst, lens.focal_px * rho * std::abs(dk1 * rho * rho + dk2 * std::pow(rho, 4)));
+    }
+    EXPECT_LT(worst, 0.3) << lens.camera;
+  }
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.median, 0.25);
+  EXPECT_LT(e.max, 1.5);
+
+  AlignOptions fixed = Quiet();
+  fixed.lens_terms = 0;
+  const Alignment without = AlignSurvey(input, fixed).value();
+  for (const AlignedLens& lens : without.lenses) {
+    EXPECT_FALSE(lens.estimated);
+    EXPECT_EQ(lens.k1, 0);
+  }
+  EXPECT_GT(RegistrationError(f, without, true).median, 10 * e.median);
 }
 
 }  // namespace
