@@ -75,6 +75,20 @@ int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
   return recovered;
 }
 
+// Matches of `undistorted` (whose cameras carry a lens the matcher undistorted with) back to
+// the recorded pixels of the same images: every point through Camera::DistortPixel. The
+// pair's homography stays as it was, in undistorted pixels: it only seeds the solve's chain.
+void RecordedPixels(const Survey& undistorted, SurveyMatches* matches) {
+  for (SurveyMatch& sm : matches->matches) {
+    const Camera& ca = undistorted.cameras[undistorted.images[sm.pair.a].camera];
+    const Camera& cb = undistorted.cameras[undistorted.images[sm.pair.b].camera];
+    for (PointPair& p : sm.match.pairs) {
+      p.point_in_a = ca.DistortPixel(p.point_in_a);
+      p.point_in_b = cb.DistortPixel(p.point_in_b);
+    }
+  }
+}
+
 std::vector<MarkerObservation> ObserveMarkers(const Survey& survey) {
   const MarkerDetectorOptions options;
   return ForEachImage<MarkerObservation>(
@@ -158,9 +172,16 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
                   "Pose-less input: radial lens terms estimated per camera (0 none, 1 k1, "
                   "2 k1 and k2)")
       ->check(CLI::Range(0, 2));
-  cmd->add_flag("--no-lens-rematch", options->no_lens_rematch,
-                "Pose-less input: keep the first matches instead of matching again with the "
-                "estimated lens");
+  cmd->add_flag("--lens-centre", options->lens_centre,
+                "Pose-less input: estimate the lens's distortion centre too (else the image "
+                "centre)");
+  cmd->add_option("--lens-centre-sigma", options->align.lens_centre_sigma,
+                  "Pose-less input: prior sigma of the distortion centre, as a fraction of the "
+                  "half diagonal");
+  cmd->add_option("--lens-rematches", options->lens_rematches,
+                  "Pose-less input: times to match again with the estimated lens and solve "
+                  "again (0: keep the first matches)")
+      ->check(CLI::Range(0, 5));
   cmd->add_option("--loss", options->loss, "Robust loss on matches: huber, cauchy or none")
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
   cmd->add_option("--loss-scale", options->align.loss_scale_px, "Robust loss scale, canvas pixels");
@@ -182,6 +203,7 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   args.align.use_lines = !args.no_lines;
   args.align.use_markers = !args.no_markers;
   args.align.use_loop_closures = !args.no_loop_closures;
+  args.align.lens_centre = args.lens_centre;
   args.align.threads = args.threads;
   ThrowIfError(args.align.Check());
   ThrowIfError(args.match.match.Check());
@@ -224,30 +246,30 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   Alignment a = ValueOrThrow(AlignSurvey(input, args.align));
   // A pose-less solve that estimated a lens matched distorted photos, which no homography
   // maps onto each other: the matcher's geometric filter kept only the points a homography
-  // fits (on the demo survey, 3 of 88 cross-strip pairs passed the loop-closure inlier
-  // ratio). So match again with the estimated lens as the cameras' calibration, which has the
-  // matcher undistort every image first, and solve on those matches, whose lens is then known
-  // (the aligner holds a calibrated camera's lens). The alignment keeps the estimated lens:
-  // its canvas_from_image maps pixels undistorted by it.
-  std::vector<AlignedLens> estimated_lenses;
-  const bool lens_estimated =
-      std::any_of(a.lenses.begin(), a.lenses.end(), [](const AlignedLens& l) {
-        return l.estimated && (l.k1 != 0 || l.k2 != 0);
-      });
-  if (!survey.has_poses() && !args.no_lens_rematch && lens_estimated) {
-    estimated_lenses = a.lenses;
-    survey.cameras = AlignedCameras(a, survey.cameras);
+  // fits, from the middle of each overlap (on the demo survey, 3 of 88 cross-strip pairs
+  // passed the loop-closure inlier ratio). So match again with the estimated lens as the
+  // cameras' calibration, which has the matcher undistort every image first, take the points
+  // back to the recorded pixels through the same lens, and solve again, the lens with it.
+  const auto lens_estimated = [](const Alignment& al) {
+    return std::any_of(al.lenses.begin(), al.lenses.end(), [](const AlignedLens& l) {
+      return l.estimated && (l.k1 != 0 || l.k2 != 0);
+    });
+  };
+  for (int pass = 0; pass < args.lens_rematches && !survey.has_poses() && lens_estimated(a);
+       ++pass) {
+    Survey undistorted = survey;
+    undistorted.cameras = AlignedCameras(a, survey.cameras);
     {
-      Progress progress("align: match with the estimated lens", 0, "pairs");
-      matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
+      Progress progress("align: match with the lens of pass " + std::to_string(pass + 1), 0,
+                        "pairs");
+      matches = ValueOrThrow(MatchSurvey(undistorted, args.match, store, &progress));
       progress.Finish();
     }
+    RecordedPixels(undistorted, &matches);
     a = ValueOrThrow(AlignSurvey(input, args.align));
-    a.lenses = estimated_lenses;
   }
   if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
     a = ValueOrThrow(AlignSurvey(input, args.align));
-    if (!estimated_lenses.empty()) a.lenses = estimated_lenses;
   }
   if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
     input.lines = ObserveLines(survey, a);

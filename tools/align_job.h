@@ -25,9 +25,13 @@ struct AlignJobOptions {
   bool no_lines = false;
   bool no_markers = false;
   bool no_loop_closures = false;
-  // Pose-less input whose solve estimated a lens: match again with it, then solve again
-  // (RunAlignJob; docs/alignment.md).
-  bool no_lens_rematch = false;
+  // Pose-less input whose solve estimated a lens: times to match again with it (the matcher
+  // undistorting every image) and solve again (RunAlignJob; docs/alignment.md). 0 by default:
+  // on the demo survey it admitted 66 loop closures instead of 3 but the median rose from 4.2
+  // to 5.0 px, at the cost of a second matching; with the centre estimated on a one-camera
+  // survey two of them took the median from 12.9 to 0.53 px.
+  int lens_rematches = 0;
+  bool lens_centre = false;  // AlignOptions::lens_centre
   AlignOptions align;
   SurveyMatchOptions match;
 };

@@ -151,6 +151,12 @@ NODIST_STORE="$WORK/store-$PRESET-nodist"
 "$PY" "$TOOLS" layout "$NODIST" "$WORK/layout-$PRESET-nodist.csv"
 align "$POSELESS" "pose-less folder form (k1=k2=0), cold store" poseless "$NODIST" "$NODIST" "$NODIST_STORE" \
   --layout "$WORK/layout-$PRESET-nodist.csv"
+# The folder form of the distorted survey itself: the solve estimates the lens and matches
+# again with it (docs/alignment.md, "The lens").
+[ "$KEEP_STORE" = 1 ] || rm -rf "$WORK/store-$PRESET-folder"
+"$PY" "$TOOLS" layout "$DEMO" "$WORK/layout-$PRESET.csv"
+align "$POSELESS" "pose-less folder form of the distorted survey, lens estimated, cold store" poseless-lens \
+  "$DEMO" "$DEMO" "$WORK/store-$PRESET-folder" --layout "$WORK/layout-$PRESET.csv"
 [ "$KEEP_STORE" = 1 ] || rm -rf "$WORK/store-$PRESET-nodist-posed"
 align "$POSELESS" "posed survey.json of the same survey (k1=k2=0), cold store" nodist-posed "$NODIST/survey.json" "$NODIST" \
   "$WORK/store-$PRESET-nodist-posed"
@@ -259,7 +265,7 @@ try:
 except (TypeError, ValueError, ZeroDivisionError):
     pass
 EOF
-"$PY" "$TOOLS" table "$POSELESS" "Pose-less: folder form vs survey.json, distortion-free $PRESET survey ($NODIST)"
+"$PY" "$TOOLS" table "$POSELESS" "Pose-less: folder form vs survey.json ($NODIST, distortion-free, and $DEMO)"
 "$PY" "$TOOLS" table "$SUBSET" "One strip (strip $STRIP, cameras $CAMERAS): soffit against OpenCV SCANS"
 "$PY" - "$SUBSET" <<'EOF'
 import sys

@@ -70,6 +70,7 @@ Status AlignOptions::Check() const {
   if (lens_terms < 0 || lens_terms > 2) {
     return Status::Invalid("lens_terms: must be 0, 1 or 2, got " + std::to_string(lens_terms));
   }
+  if (!(lens_centre_sigma > 0)) return Status::Invalid("lens_centre_sigma: must be positive");
   if (!(frame_shape_sigma > 0) || !(frame_perspective_sigma > 0)) {
     return Status::Invalid("frame_shape_sigma, frame_perspective_sigma: must be positive");
   }

@@ -68,6 +68,14 @@ struct AlignOptions {
   // map distorted photos onto each other, so without it the folder form of a survey shot with
   // a real lens misregisters by tens of pixels (docs/alignment.md).
   int lens_terms = 2;
+  // With the lens: whether its distortion centre is estimated too (else the principal point,
+  // the image centre in the folder form), and its prior sigma as a fraction of the half
+  // diagonal (LensCentrePriorCost; 0.02 is 36 px on a 3000 x 2000 frame). Off by default: on
+  // the demo survey, whose two rig cameras the folder form makes one camera, a free centre
+  // ran 100 px off and the median rose from 4.2 px to 116 px; on a one-camera survey it pays
+  // (docs/alignment.md, "The lens").
+  bool lens_centre = false;
+  double lens_centre_sigma = 0.02;
 
   // From a comma-separated list such as "group,strip,plane,global" or "chain,global".
   // Errors name the option.

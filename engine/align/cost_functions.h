@@ -499,14 +499,18 @@ struct HomographyImagePointPairCost {
   Eigen::Vector2d point_in_a_, point_in_b_;
 };
 
-// Pose-less input with lens estimation: radial distortion per camera, about the image centre.
-// Lens parameter block (2), the same layout in every functor:
+// Pose-less input with lens estimation: radial distortion per camera.
+// Lens parameter block (4), the same layout in every functor:
 //   [0] k1  [1] k2   of Camera's radial model (Camera::Distort) in the radius normalised by
 //                    `RadialLensFrame::radius`: recorded rho_d = rho_u (1 + k1 rho_u^2 +
-//                    k2 rho_u^4), rho = |pixel - centre| / radius.
+//                    k2 rho_u^4), rho = |pixel - distortion centre| / radius
+//   [2] dx  [3] dy   the distortion centre's offset from `RadialLensFrame::centre`, pixels
 // The folder form knows no focal length; the half diagonal as the radius keeps k1 and k2 of
 // order 0.1 (a lens with k1 = -0.08 at focal f reads -0.08 (radius / f)^2), so their steps
-// are commensurate with the homographies' and the problem stays well conditioned.
+// are commensurate with the homographies'. The centre is free because a real lens's
+// principal point is off the image centre by pixels (the synthetic demo cameras': up to
+// 0.4% of the frame), and with k1 = -0.08 an offset of 7 px bent the pose-less demo canvas by a
+// 3 px median where the true centre gave 0.3 px (docs/alignment.md).
 struct RadialLensFrame {
   Eigen::Vector2d centre = Eigen::Vector2d::Zero();  // the distortion centre, pixels
   double radius = 1;                                 // pixels
@@ -520,24 +524,28 @@ namespace align_internal {
 template <typename T>
 void UndistortRadial(const T* lens, const RadialLensFrame& frame, const Eigen::Vector2d& p,
                      T out[2]) {
-  const double dx = (p.x() - frame.centre.x()) / frame.radius;
-  const double dy = (p.y() - frame.centre.y()) / frame.radius;
-  const double rho_d = std::sqrt(dx * dx + dy * dy);
-  if (rho_d == 0) {
+  const T cx = T(frame.centre.x()) + lens[2], cy = T(frame.centre.y()) + lens[3];
+  const T dx = (T(p.x()) - cx) / T(frame.radius);
+  const T dy = (T(p.y()) - cy) / T(frame.radius);
+  using std::sqrt;
+  const T rho_d2 = dx * dx + dy * dy;
+  // At the centre itself the lens moves nothing (and sqrt has no derivative).
+  if (!(rho_d2 > T(1e-24))) {
     out[0] = T(p.x());
     out[1] = T(p.y());
     return;
   }
-  T rho = T(rho_d);
+  const T rho_d = sqrt(rho_d2);
+  T rho = rho_d;
   for (int step = 0; step < 6; ++step) {
     const T r2 = rho * rho;
-    const T f = rho * (T(1) + lens[0] * r2 + lens[1] * r2 * r2) - T(rho_d);
+    const T f = rho * (T(1) + lens[0] * r2 + lens[1] * r2 * r2) - rho_d;
     const T df = T(1) + T(3) * lens[0] * r2 + T(5) * lens[1] * r2 * r2;
     rho = rho - f / df;
   }
-  const T s = rho / T(rho_d);
-  out[0] = T(frame.centre.x()) + T(p.x() - frame.centre.x()) * s;
-  out[1] = T(frame.centre.y()) + T(p.y() - frame.centre.y()) * s;
+  const T s = rho / rho_d;
+  out[0] = cx + (T(p.x()) - cx) * s;
+  out[1] = cy + (T(p.y()) - cy) * s;
 }
 
 template <typename T>
@@ -571,7 +579,7 @@ void LensPairResidual(const T* h_a, const T* h_b, const T pa_u[2], const T pb_u[
 // HomographyImagePointPairCost for recorded (distorted) points of two images taken with one
 // camera: both points are undistorted with the camera's lens block before their homographies
 // map them. Residual (2), image pixels, as HomographyImagePointPairCost.
-// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] the lens (2).
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] the lens (4).
 struct HomographyLensPointPairCost {
   HomographyLensPointPairCost(const Eigen::Vector2d& point_in_a, const Eigen::Vector2d& point_in_b,
                               const RadialLensFrame& frame)
@@ -589,7 +597,7 @@ struct HomographyLensPointPairCost {
   static ceres::CostFunction* Create(const Eigen::Vector2d& point_in_a,
                                      const Eigen::Vector2d& point_in_b,
                                      const RadialLensFrame& frame) {
-    return new ceres::AutoDiffCostFunction<HomographyLensPointPairCost, 2, 8, 8, 2>(
+    return new ceres::AutoDiffCostFunction<HomographyLensPointPairCost, 2, 8, 8, 4>(
         new HomographyLensPointPairCost(point_in_a, point_in_b, frame));
   }
 
@@ -600,8 +608,8 @@ struct HomographyLensPointPairCost {
 
 // The same for images of two different cameras (Ceres cannot take one block twice, so the
 // one-camera case above is its own struct).
-// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] A's lens (2),
-// [3] B's lens (2).
+// Parameter blocks: [0] A's homography (8), [1] B's homography (8), [2] A's lens (4),
+// [3] B's lens (4).
 struct HomographyTwoLensPointPairCost {
   HomographyTwoLensPointPairCost(const Eigen::Vector2d& point_in_a,
                                  const Eigen::Vector2d& point_in_b,
@@ -622,13 +630,35 @@ struct HomographyTwoLensPointPairCost {
                                      const Eigen::Vector2d& point_in_b,
                                      const RadialLensFrame& frame_a,
                                      const RadialLensFrame& frame_b) {
-    return new ceres::AutoDiffCostFunction<HomographyTwoLensPointPairCost, 2, 8, 8, 2, 2>(
+    return new ceres::AutoDiffCostFunction<HomographyTwoLensPointPairCost, 2, 8, 8, 4, 4>(
         new HomographyTwoLensPointPairCost(point_in_a, point_in_b, frame_a, frame_b));
   }
 
  private:
   Eigen::Vector2d point_in_a_, point_in_b_;
   RadialLensFrame frame_a_, frame_b_;
+};
+
+// Where a lens's distortion centre may lie: near the image centre, by `sigma_px`. With little
+// distortion the matches barely see the centre (with none, not at all), and this keeps it from
+// wandering. Residual (2): the offset / sigma_px. Parameter blocks: [0] the lens (4).
+struct LensCentrePriorCost {
+  explicit LensCentrePriorCost(double sigma_px) : sigma_px_(sigma_px) {}
+
+  template <typename T>
+  bool operator()(const T* lens, T* residual) const {
+    residual[0] = lens[2] / T(sigma_px_);
+    residual[1] = lens[3] / T(sigma_px_);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double sigma_px) {
+    return new ceres::AutoDiffCostFunction<LensCentrePriorCost, 2, 4>(
+        new LensCentrePriorCost(sigma_px));
+  }
+
+ private:
+  double sigma_px_;
 };
 
 }  // namespace soffit

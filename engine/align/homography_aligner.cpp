@@ -17,6 +17,8 @@
 namespace soffit {
 namespace {
 
+constexpr int kLens = 4;  // the lens block's size (cost_functions.h)
+
 struct Edge {
   int match = 0;
   int a = 0, b = 0;
@@ -143,7 +145,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
   // are undistorted already and its lens block stays at none.
   const int cameras = static_cast<int>(survey.cameras.size());
   std::vector<RadialLensFrame> lens_frame(cameras);
-  std::vector<double> lens(static_cast<size_t>(cameras) * 2, 0.0);
+  std::vector<double> lens(static_cast<size_t>(cameras) * kLens, 0.0);
   std::vector<char> lens_free(cameras, 0);
   for (int c = 0; c < cameras; ++c) {
     const Camera& cam = survey.cameras[c];
@@ -154,7 +156,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
   const auto camera_of = [&](int image) { return survey.images[image].camera; };
   const auto undistorted = [&](int image, const Eigen::Vector2d& p) {
     const int c = camera_of(image);
-    return Undistorted(&lens[c * 2], lens_frame[c], p);
+    return Undistorted(&lens[c * kLens], lens_frame[c], p);
   };
   const bool estimate_lens = options.global && options.lens_terms > 0 &&
                             std::find(lens_free.begin(), lens_free.end(), 1) != lens_free.end();
@@ -225,25 +227,39 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
           if (ca == cb) {
             problem.AddResidualBlock(
                 HomographyLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca]), loss,
-                &h[edge.a * 8], &h[edge.b * 8], &lens[ca * 2]);
+                &h[edge.a * 8], &h[edge.b * 8], &lens[ca * kLens]);
           } else {
             problem.AddResidualBlock(
                 HomographyTwoLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca],
                                                        lens_frame[cb]),
-                loss, &h[edge.a * 8], &h[edge.b * 8], &lens[ca * 2], &lens[cb * 2]);
+                loss, &h[edge.a * 8], &h[edge.b * 8], &lens[ca * kLens], &lens[cb * kLens]);
           }
           camera_used[ca] = camera_used[cb] = 1;
           ++residuals;
         }
       }
-      // Every match term takes its cameras' lens blocks, held constant unless estimated.
+      // Every match term takes its cameras' lens blocks, held constant unless estimated; of
+      // an estimated one, k2 and the centre only as the options say.
+      const auto hold_lens_terms = [&](bool hold_centre) {
+        for (int c = 0; c < cameras; ++c) {
+          if (!camera_used[c]) continue;
+          std::vector<int> held;
+          if (options.lens_terms < 2) held.push_back(1);
+          if (hold_centre || !options.lens_centre) held.insert(held.end(), {2, 3});
+          problem.SetManifold(&lens[c * kLens],
+                              held.empty() ? nullptr : new ceres::SubsetManifold(kLens, held));
+        }
+      };
       for (int c = 0; c < cameras; ++c) {
         if (!camera_used[c]) continue;
-        problem.SetParameterBlockConstant(&lens[c * 2]);
-        if (options.lens_terms == 1) {
-          problem.SetManifold(&lens[c * 2], new ceres::SubsetManifold(2, {1}));
+        problem.SetParameterBlockConstant(&lens[c * kLens]);
+        if (options.lens_centre) {
+          problem.AddResidualBlock(
+              LensCentrePriorCost::Create(options.lens_centre_sigma * lens_frame[c].radius),
+              nullptr, &lens[c * kLens]);
         }
       }
+      hold_lens_terms(false);
       // Each frame's prior leaves it what a nearly square-on pinhole gives (a similarity about
       // its centre, a little perspective); together they fix the projective freedom of the
       // canvas that no match observes. The reference frame's local map is the identity, which
@@ -274,18 +290,28 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       so.function_tolerance = 1e-10;
       so.parameter_tolerance = 1e-10;
       ceres::Solver::Summary summary;
-      // The lens is freed only once the homographies fit the matches as well as they can
-      // without it: from the spanning-tree chain, whose pairwise homographies absorbed the
-      // distortion in different ways, a free lens starts far from its basin.
-      if (estimate_lens && round == 0) {
+      // The lens is freed in steps, each from where the last converged: from the
+      // spanning-tree chain, whose pairwise homographies absorbed the distortion in
+      // different ways, a free lens starts far from its basin, and with its centre free too
+      // it wandered off (on the one-camera demo survey, the centre to 2,800 px off the frame
+      // and k1 to +0.36). So: homographies alone, then with k1 and k2, then with the centre.
+      const auto solve_step = [&]() {
         ceres::Solve(so, &problem, &summary);
         total.problems += 1;
         total.iterations += static_cast<int>(summary.iterations.size());
-        total.initial_cost = summary.initial_cost;
-      }
+        if (total.problems == 1) total.initial_cost = summary.initial_cost;
+      };
       if (estimate_lens) {
+        if (round == 0) {
+          hold_lens_terms(true);
+          solve_step();
+        }
         for (int c = 0; c < cameras; ++c) {
-          if (camera_used[c] && lens_free[c]) problem.SetParameterBlockVariable(&lens[c * 2]);
+          if (camera_used[c] && lens_free[c]) problem.SetParameterBlockVariable(&lens[c * kLens]);
+        }
+        if (round == 0 && options.lens_centre) {
+          solve_step();
+          hold_lens_terms(false);
         }
       }
       ceres::Solve(so, &problem, &summary);
@@ -293,7 +319,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       total.parameter_blocks = placed_count;
       total.residuals = residuals;
       total.iterations += static_cast<int>(summary.iterations.size());
-      if (round == 0 && !estimate_lens) total.initial_cost = summary.initial_cost;
+      if (total.problems == 1) total.initial_cost = summary.initial_cost;
       total.final_cost = summary.final_cost;
       total.termination = summary.message;
       if (round >= options.max_drop_rounds) break;
@@ -304,10 +330,40 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
         live.push_back(rms[e]);
       }
       const double limit = std::max(options.drop_pair_rms_px, options.drop_pair_factor * Median(live));
-      int count = 0;
+      // Worst first; a pair whose drop would cut the match graph stays, since an image (or a
+      // strip) it alone connects would keep its place with nothing holding it there (on a
+      // one-camera demo survey the one cross-strip pair left joined the strips, and dropping it
+      // left one strip 330 px off).
+      std::vector<int> candidates;
       for (size_t e = 0; e < edges.size(); ++e) {
-        if (dropped[e] || rms[e] <= limit) continue;
+        if (!dropped[e] && rms[e] > limit) candidates.push_back(static_cast<int>(e));
+      }
+      std::sort(candidates.begin(), candidates.end(),
+                [&](int x, int y) { return rms[x] > rms[y]; });
+      const auto components = [&]() {
+        std::vector<int> parent(n);
+        for (int i = 0; i < n; ++i) parent[i] = i;
+        const auto find = [&](int i) {
+          while (parent[i] != i) i = parent[i] = parent[parent[i]];
+          return i;
+        };
+        int count = 0;
+        for (int i = 0; i < n; ++i) count += placed[i];
+        for (size_t e = 0; e < edges.size(); ++e) {
+          if (dropped[e] || !placed[edges[e].a] || !placed[edges[e].b]) continue;
+          const int ra = find(edges[e].a), rb = find(edges[e].b);
+          if (ra != rb) parent[ra] = rb, --count;
+        }
+        return count;
+      };
+      int count = 0;
+      const int connected = components();
+      for (int e : candidates) {
         dropped[e] = 1;
+        if (components() > connected) {
+          dropped[e] = 0;
+          continue;
+        }
         drop_reason[e] = "residual " + std::to_string(rms[e]) + " px after the global solve";
         ++count;
       }
@@ -368,10 +424,10 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     AlignedLens l;
     l.camera = c;
     l.focal_px = lens_frame[c].radius;
-    l.cx = lens_frame[c].centre.x();
-    l.cy = lens_frame[c].centre.y();
-    l.k1 = lens[c * 2];
-    l.k2 = lens[c * 2 + 1];
+    l.cx = lens_frame[c].centre.x() + lens[c * kLens + 2];
+    l.cy = lens_frame[c].centre.y() + lens[c * kLens + 3];
+    l.k1 = lens[c * kLens];
+    l.k2 = lens[c * kLens + 1];
     l.estimated = estimate_lens && camera_used[c];
     a.lenses.push_back(l);
   }

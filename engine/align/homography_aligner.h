@@ -14,6 +14,12 @@
 // rotation and origin. (The crack-detection paper's distortion term, Eqs. 4-6, which this
 // replaces, is taken about pixel (0, 0) and pulls every frame to unit scale and no
 // perspective; on the demo survey it bent the strips by several pixels: docs/alignment.md.)
+// The folder form knows no lens, so the global solve also estimates a radial lens per camera
+// (k1, k2, optionally the distortion centre; AlignOptions::lens_terms, lens_centre), in steps:
+// the homographies first, then the lens. The result's `lenses` records it (a camera whose
+// calibration the survey gives is undistorted by the matcher, and its lens held at none), and
+// every canvas_from_image maps pixels undistorted by it (alignment.h AlignedCamera). Pairs
+// whose residual stays high are dropped, but never one whose drop would cut the match graph.
 // The canvas is in the reference image's pixels; its plane is nominal (the survey's GSD only
 // names a pixel size), so the result is true up to a similarity, and, with the camera's
 // pixel aspect ratio unknown, up to a stretch of the canvas by that aspect.

@@ -218,7 +218,7 @@ TEST(CostFunctionsTest, HomographyLensPointPairGradientsAndValue) {
   std::unique_ptr<ceres::CostFunction> cost(HomographyLensPointPairCost::Create(pa, pb, frame));
   const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
   const double hb[8] = {0.98, -0.03, 2500, 0.02, 1.02, 1700, -1e-5, 3e-5};
-  const double lens[2] = {-0.05, 0.01};
+  const double lens[4] = {-0.05, 0.01, 7.5, -3.25};
   ExpectGradientsMatch(*cost, {ha, hb, lens});
 
   // The undistortion inverts Camera's radial model: a point distorted by a camera with
@@ -226,8 +226,8 @@ TEST(CostFunctionsTest, HomographyLensPointPairGradientsAndValue) {
   // is the distance of the undistorted points.
   Camera camera;
   camera.fx = camera.fy = frame.radius;
-  camera.cx = frame.centre.x();
-  camera.cy = frame.centre.y();
+  camera.cx = frame.centre.x() + lens[2];
+  camera.cy = frame.centre.y() + lens[3];
   camera.k1 = lens[0];
   camera.k2 = lens[1];
   const Eigen::Vector2d ua(2900, 1950), ub(2700, 1800);
@@ -238,7 +238,7 @@ TEST(CostFunctionsTest, HomographyLensPointPairGradientsAndValue) {
   EXPECT_NEAR(r[0], (ua - ub).x(), 1e-9);
   EXPECT_NEAR(r[1], (ua - ub).y(), 1e-9);
   // With no distortion it is HomographyImagePointPairCost.
-  const double none[2] = {0, 0};
+  const double none[4] = {0, 0, 0, 0};
   const HomographyImagePointPairCost plain(pa, pb);
   double r_plain[2];
   ASSERT_TRUE(plain(ha, hb, r_plain));
@@ -256,7 +256,7 @@ TEST(CostFunctionsTest, HomographyTwoLensPointPairGradientsAndValue) {
       HomographyTwoLensPointPairCost::Create(pa, pb, fa, fb));
   const double ha[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
   const double hb[8] = {0.98, -0.03, 2500, 0.02, 1.02, 1700, -1e-5, 3e-5};
-  const double lens_a[2] = {-0.05, 0.01}, lens_b[2] = {0.03, -0.02};
+  const double lens_a[4] = {-0.05, 0.01, 7.5, -3.25}, lens_b[4] = {0.03, -0.02, -4, 2};
   ExpectGradientsMatch(*cost, {ha, hb, lens_a, lens_b});
 
   // Each point is undistorted with its own camera's lens: swapping the lenses changes it.
@@ -273,6 +273,18 @@ TEST(CostFunctionsTest, HomographyTwoLensPointPairGradientsAndValue) {
   ASSERT_TRUE(shared_a(ha, hb, lens_a, r_shared));
   EXPECT_NEAR(r[0], r_shared[0], 1e-12);
   EXPECT_NEAR(r[1], r_shared[1], 1e-12);
+}
+
+TEST(CostFunctionsTest, LensCentrePriorGradientsAndValue) {
+  std::unique_ptr<ceres::CostFunction> cost(LensCentrePriorCost::Create(36.0));
+  const double lens[4] = {-0.05, 0.01, 7.5, -3.25};
+  ExpectGradientsMatch(*cost, {lens});
+  // Only the centre's offset counts, in sigmas; k1 and k2 are free.
+  const LensCentrePriorCost value(36.0);
+  double r[2];
+  ASSERT_TRUE(value(lens, r));
+  EXPECT_NEAR(r[0], 7.5 / 36, 1e-15);
+  EXPECT_NEAR(r[1], -3.25 / 36, 1e-15);
 }
 
 TEST(CostFunctionsTest, HomographyDistortionGradientsAndValue) {

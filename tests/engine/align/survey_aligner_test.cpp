@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -445,11 +446,35 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
       worst = std::max(worst, lens.focal_px * rho * std::abs(dk1 * rho * rho + dk2 * std::pow(rho, 4)));
     }
     EXPECT_LT(worst, 0.3) << lens.camera;
+    // The distortion centre is held at the image centre by default.
+    EXPECT_EQ(lens.cx, (truth.width - 1) / 2.0);
+    const double centre_error = std::hypot(lens.cx - truth.cx, lens.cy - truth.cy);
+    std::printf("lens of camera %d: k1 %.5f (truth %.5f), k2 %.5f (truth %.5f), centre off by "
+                "%.2f px (the image centre: %.2f px), radial error <= %.3f px\n",
+                lens.camera, lens.k1, truth.k1 * s2, lens.k2, truth.k2 * s2 * s2, centre_error,
+                std::hypot((truth.width - 1) / 2.0 - truth.cx, (truth.height - 1) / 2.0 - truth.cy),
+                worst);
   }
   const Errors e = RegistrationError(f, a, true);
   EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
   EXPECT_LT(e.median, 0.25);
   EXPECT_LT(e.max, 1.5);
+
+  // With the centre estimated too it comes out near the principal point, a pixel or two off
+  // the image centre. On frames this small the matches see it only to a couple of pixels
+  // (measured: 1.9 and 2.3 px off), which costs them nothing; it must not wander off (its
+  // prior's sigma is 8 px here).
+  AlignOptions centred = Quiet();
+  centred.lens_centre = true;
+  const Alignment with_centre = AlignSurvey(input, centred).value();
+  for (const AlignedLens& lens : with_centre.lenses) {
+    const Camera& truth = f.survey.cameras[lens.camera];
+    EXPECT_NE(lens.cx, (truth.width - 1) / 2.0);
+    EXPECT_LT(std::hypot(lens.cx - truth.cx, lens.cy - truth.cy), 4.0) << lens.camera;
+  }
+  const Errors e_centre = RegistrationError(f, with_centre, true);
+  EXPECT_LT(e_centre.median, 0.25);
+  EXPECT_LT(e_centre.max, 1.5);
 
   AlignOptions fixed = Quiet();
   fixed.lens_terms = 0;
@@ -458,7 +483,54 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
     EXPECT_FALSE(lens.estimated);
     EXPECT_EQ(lens.k1, 0);
   }
-  EXPECT_GT(RegistrationError(f, without, true).median, 10 * e.median);
+  const Errors e_without = RegistrationError(f, without, true);
+  std::printf("pose-less with the lens estimated: median %.3f px, max %.3f px; without: median "
+              "%.3f px, max %.3f px\n",
+              e.median, e.max, e_without.median, e_without.max);
+  EXPECT_GT(e_without.median, 10 * e.median);
+}
+
+// The pose-less drop rounds never cut the match graph: with one cross-strip pair left joining
+// the strips and that pair fitting badly (its points 12 px off), dropping it would leave the second
+// strip with nothing holding it to the first; it stays, flagged by its residual.
+TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 6;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = p.k2 = 0;
+  Fixture f;
+  f.scene = BuildSynthScene(p).value();
+  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
+  }
+  SurveyMatches matches = TruthMatches(f, 0.3, 6);
+  SurveyMatches kept;
+  int link = -1;
+  for (SurveyMatch& sm : matches.matches) {
+    if (sm.pair.kind == PairKind::kCross) {
+      if (link >= 0) continue;
+      link = static_cast<int>(kept.matches.size());
+      // Alternately 12 px left and right: no placement of the strip can absorb it.
+      for (size_t k = 0; k < sm.match.pairs.size(); ++k) {
+        sm.match.pairs[k].point_in_b += Eigen::Vector2d(k % 2 == 0 ? 12 : -12, 0);
+      }
+    }
+    kept.matches.push_back(sm);
+  }
+  ASSERT_GE(link, 0);
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  const AlignInput input{&poseless, &kept, {}, {}};
+  const Alignment a = AlignSurvey(input, Quiet()).value();
+  const PairResidual& r = a.pairs[static_cast<size_t>(link)];
+  EXPECT_EQ(r.kind, PairKind::kCross);
+  EXPECT_GT(r.rms_px, 3.0);  // above the drop limit, yet
+  EXPECT_TRUE(r.used) << r.dropped;
+  EXPECT_EQ(RegistrationError(f, a, true).placed, static_cast<int>(f.survey.images.size()));
 }
 
 }  // namespace

@@ -206,6 +206,36 @@ TEST_F(EvaluateRegistrationTest, PoselessAlignmentIsJudgedUpToASimilarity) {
   EXPECT_LT(r->registration.max_px, 1e-6);
 }
 
+// A pose-less alignment's canvas_from_image maps pixels undistorted by the lens it carries
+// (alignment.json's lenses), not by the truth camera: the truth's own homographies with a lens
+// of no distortion misplace the distorted photos' content; with the truth's lens written as an
+// AlignedLens they score (next to) zero.
+TEST_F(EvaluateRegistrationTest, PoselessAlignmentIsJudgedThroughItsOwnLens) {
+  Alignment a = AlignmentFromTruth(truth());
+  a.posed = false;
+  for (AlignedImage& im : a.images) {
+    im.world_from_camera.reset();
+    im.world_from_rig.reset();
+  }
+  const std::vector<Camera>& cameras = truth().scene.layout.cameras();
+  ASSERT_NE(cameras[0].k1, 0);
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    a.lenses.push_back({static_cast<int>(c), cameras[c].fx, cameras[c].cx, cameras[c].cy, 0, 0,
+                        true});
+  }
+  const Result<RegistrationReport> none = EvaluateRegistration(a, truth(), RegistrationOptions());
+  ASSERT_TRUE(none.ok()) << none.status().message();
+  EXPECT_GT(none->registration.max_px, 1.0);
+  for (AlignedLens& lens : a.lenses) {
+    lens.k1 = cameras[lens.camera].k1;
+    lens.k2 = cameras[lens.camera].k2;
+  }
+  const Result<RegistrationReport> own = EvaluateRegistration(a, truth(), RegistrationOptions());
+  ASSERT_TRUE(own.ok()) << own.status().message();
+  // Only the cameras' fy / fx - 1 (up to 5e-4), which an AlignedLens does not carry, remains.
+  EXPECT_LT(own->registration.max_px, 0.05);
+}
+
 TEST_F(EvaluateRegistrationTest, UnplacedImagesAreCountedNotSampled) {
   Alignment a = AlignmentFromTruth(truth());
   a.images[3].placed = false;
