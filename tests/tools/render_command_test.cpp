@@ -318,6 +318,67 @@ TEST_F(RenderCommandTest, TilesNoImageTouchesAreTransparent) {
   }
 }
 
+// The folder form (no calibration: its camera has no focal length and no lens) renders
+// through the lens its pose-less alignment carries (alignment.json's lenses). Built from the
+// truth: its homographies, camera 0's true lens as the folder camera's. It agrees with the
+// calibrated render far better than the same alignment with a lens of no distortion (the
+// folder camera is both rig cameras, whose lenses differ a little, so not exactly).
+TEST_F(RenderCommandTest, TheFolderFormRendersThroughTheAlignmentsLens) {
+  {
+    std::ofstream csv(root_ / "layout.csv");
+    csv << "path,strip,order\n";
+    for (const SynthImageTruth& t : truth_->images) {
+      csv << t.path << "," << t.strip << "," << 2 * t.order + t.camera << "\n";
+    }
+  }
+  const Camera& c0 = truth_->scene.layout.cameras()[0];
+  Alignment folder = AlignmentFromTruth(*truth_);
+  folder.posed = false;
+  for (AlignedImage& im : folder.images) {
+    im.world_from_camera.reset();
+    im.world_from_rig.reset();
+    im.camera = 0;  // the folder form's one camera for one image size
+  }
+  folder.lenses = {{0, c0.fx, c0.cx, c0.cy, c0.k1, c0.k2, true}};
+  ASSERT_TRUE(SaveAlignment(folder, root_ / "folder.json").ok());
+  Alignment no_lens = folder;
+  no_lens.lenses[0].k1 = no_lens.lenses[0].k2 = 0;
+  ASSERT_TRUE(SaveAlignment(no_lens, root_ / "folder_no_lens.json").ok());
+  const auto render_folder = [&](const std::string& name, const fs::path& alignment) {
+    return RunSoffit("-q render " + Quoted(survey_) + " --layout " + Quoted(root_ / "layout.csv") +
+                     " " + Quoted(alignment) + " -o " + Quoted(root_ / name) +
+                     " --format tiff --compression zstd --photometric off");
+  };
+  auto r = render_folder("folder", root_ / "folder.json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = render_folder("folder_no_lens", root_ / "folder_no_lens.json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Render("calibrated", "--photometric off");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Raster8 calibrated = ReadImageFile(root_ / "calibrated.tif").value();
+  const auto mean_difference = [&](const Raster8& other) {
+    EXPECT_EQ(other.width, calibrated.width);
+    EXPECT_EQ(other.height, calibrated.height);
+    double sum = 0;
+    int64_t n = 0;
+    for (int y = 0; y < calibrated.height; ++y) {
+      for (int x = 0; x < calibrated.width; ++x) {
+        if (calibrated.at(x, y, 3) != 255 || other.at(x, y, 3) != 255) continue;
+        for (int c = 0; c < 3; ++c) sum += std::abs(calibrated.at(x, y, c) - other.at(x, y, c));
+        ++n;
+      }
+    }
+    EXPECT_GT(n, int64_t{calibrated.width} * calibrated.height / 2);
+    return sum / (3.0 * std::max<int64_t>(n, 1));
+  };
+  const double with_lens = mean_difference(ReadImageFile(root_ / "folder.tif").value());
+  const double without = mean_difference(ReadImageFile(root_ / "folder_no_lens.tif").value());
+  std::printf("render, folder form: mean difference to the calibrated render %.2f grey levels "
+              "through the alignment's lens, %.2f with a lens of no distortion\n",
+              with_lens, without);
+  EXPECT_LT(with_lens, 0.5 * without);
+}
+
 TEST_F(RenderCommandTest, ErrorsAreOneLineNamingTheFileOrField) {
   const auto one_line = [](const std::string& err) {
     return !err.empty() && err.find('\n') == err.size() - 1;
