@@ -10,11 +10,14 @@
 
 #include "engine/align/cost_functions.h"
 #include "engine/check.h"
+#include "engine/match/survey_image_cache.h"
 #include "io/canvas.h"
 #include "io/progress.h"
 
 namespace soffit {
 namespace {
+
+constexpr int kLens = 4;  // the lens block's size (cost_functions.h)
 
 struct Edge {
   int match = 0;
@@ -32,6 +35,14 @@ void ToBlock(Eigen::Matrix3d m, double* h) {
   m /= m(2, 2);
   const double v[8] = {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1)};
   std::copy(v, v + 8, h);
+}
+
+// A recorded pixel undistorted by a lens block (cost_functions.h's layout).
+Eigen::Vector2d Undistorted(const double* lens, const RadialLensFrame& frame,
+                            const Eigen::Vector2d& p) {
+  double out[2];
+  align_internal::UndistortRadial(lens, frame, p, out);
+  return {out[0], out[1]};
 }
 
 double Median(std::vector<double> v) {
@@ -127,6 +138,30 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     push_edges(fresh);
   }
 
+  // One radial lens per camera (cost_functions.h's lens block), about the camera's principal
+  // point (the folder form's image centre), the radius normalised by the half diagonal,
+  // starting from none. A camera with a calibrated lens is the matcher's business: it
+  // undistorted the images before matching (engine/match/survey_matching.h), so its points
+  // are undistorted already and its lens block stays at none.
+  const int cameras = static_cast<int>(survey.cameras.size());
+  std::vector<RadialLensFrame> lens_frame(cameras);
+  std::vector<double> lens(static_cast<size_t>(cameras) * kLens, 0.0);
+  std::vector<char> lens_free(cameras, 0);
+  for (int c = 0; c < cameras; ++c) {
+    const Camera& cam = survey.cameras[c];
+    lens_frame[c].centre = Eigen::Vector2d(cam.cx, cam.cy);
+    lens_frame[c].radius = 0.5 * std::hypot(cam.width, cam.height);
+    lens_free[c] = !NeedsUndistortion(cam);
+  }
+  const auto camera_of = [&](int image) { return survey.images[image].camera; };
+  const auto undistorted = [&](int image, const Eigen::Vector2d& p) {
+    const int c = camera_of(image);
+    return Undistorted(&lens[c * kLens], lens_frame[c], p);
+  };
+  const bool estimate_lens = options.global && options.lens_terms > 0 &&
+                            std::find(lens_free.begin(), lens_free.end(), 1) != lens_free.end();
+  std::vector<char> camera_used(cameras, 0);
+
   Alignment a;
   a.survey_name = survey.name;
   a.survey_manifest = survey.manifest.string();
@@ -156,7 +191,9 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     double sum = 0, mx = 0;
     std::vector<double> d;
     for (size_t k = 0; k < edge.pa.size(); ++k) {
-      const double r = (ApplyHomography(ha, edge.pa[k]) - ApplyHomography(hb, edge.pb[k])).norm();
+      const double r = (ApplyHomography(ha, undistorted(edge.a, edge.pa[k])) -
+                        ApplyHomography(hb, undistorted(edge.b, edge.pb[k])))
+                           .norm();
       sum += r * r;
       mx = std::max(mx, r);
       d.push_back(r);
@@ -176,6 +213,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       for (int i = 0; i < n; ++i) {
         if (placed[i]) problem.AddParameterBlock(&h[i * 8], 8);
       }
+      std::fill(camera_used.begin(), camera_used.end(), 0);
       int residuals = 0;
       for (size_t e = 0; e < edges.size(); ++e) {
         const Edge& edge = edges[e];
@@ -185,11 +223,43 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
               options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
               : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
                                                     : nullptr;
-          problem.AddResidualBlock(HomographyImagePointPairCost::Create(edge.pa[k], edge.pb[k]),
-                                   loss, &h[edge.a * 8], &h[edge.b * 8]);
+          const int ca = camera_of(edge.a), cb = camera_of(edge.b);
+          if (ca == cb) {
+            problem.AddResidualBlock(
+                HomographyLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca]), loss,
+                &h[edge.a * 8], &h[edge.b * 8], &lens[ca * kLens]);
+          } else {
+            problem.AddResidualBlock(
+                HomographyTwoLensPointPairCost::Create(edge.pa[k], edge.pb[k], lens_frame[ca],
+                                                       lens_frame[cb]),
+                loss, &h[edge.a * 8], &h[edge.b * 8], &lens[ca * kLens], &lens[cb * kLens]);
+          }
+          camera_used[ca] = camera_used[cb] = 1;
           ++residuals;
         }
       }
+      // Every match term takes its cameras' lens blocks, held constant unless estimated; of
+      // an estimated one, k2 and the centre only as the options say.
+      const auto hold_lens_terms = [&](bool hold_centre) {
+        for (int c = 0; c < cameras; ++c) {
+          if (!camera_used[c]) continue;
+          std::vector<int> held;
+          if (options.lens_terms < 2) held.push_back(1);
+          if (hold_centre || !options.lens_centre) held.insert(held.end(), {2, 3});
+          problem.SetManifold(&lens[c * kLens],
+                              held.empty() ? nullptr : new ceres::SubsetManifold(kLens, held));
+        }
+      };
+      for (int c = 0; c < cameras; ++c) {
+        if (!camera_used[c]) continue;
+        problem.SetParameterBlockConstant(&lens[c * kLens]);
+        if (options.lens_centre) {
+          problem.AddResidualBlock(
+              LensCentrePriorCost::Create(options.lens_centre_sigma * lens_frame[c].radius),
+              nullptr, &lens[c * kLens]);
+        }
+      }
+      hold_lens_terms(false);
       // Each frame's prior leaves it what a nearly square-on pinhole gives (a similarity about
       // its centre, a little perspective); together they fix the projective freedom of the
       // canvas that no match observes. The reference frame's local map is the identity, which
@@ -220,12 +290,36 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       so.function_tolerance = 1e-10;
       so.parameter_tolerance = 1e-10;
       ceres::Solver::Summary summary;
+      // The lens is freed in steps, each from where the last converged: from the
+      // spanning-tree chain, whose pairwise homographies absorbed the distortion in
+      // different ways, a free lens starts far from its basin, and with its centre free too
+      // it wandered off (on the one-camera demo survey, the centre to 2,800 px off the frame
+      // and k1 to +0.36). So: homographies alone, then with k1 and k2, then with the centre.
+      const auto solve_step = [&]() {
+        ceres::Solve(so, &problem, &summary);
+        total.problems += 1;
+        total.iterations += static_cast<int>(summary.iterations.size());
+        if (total.problems == 1) total.initial_cost = summary.initial_cost;
+      };
+      if (estimate_lens) {
+        if (round == 0) {
+          hold_lens_terms(true);
+          solve_step();
+        }
+        for (int c = 0; c < cameras; ++c) {
+          if (camera_used[c] && lens_free[c]) problem.SetParameterBlockVariable(&lens[c * kLens]);
+        }
+        if (round == 0 && options.lens_centre) {
+          solve_step();
+          hold_lens_terms(false);
+        }
+      }
       ceres::Solve(so, &problem, &summary);
       total.problems += 1;
       total.parameter_blocks = placed_count;
       total.residuals = residuals;
       total.iterations += static_cast<int>(summary.iterations.size());
-      if (round == 0) total.initial_cost = summary.initial_cost;
+      if (total.problems == 1) total.initial_cost = summary.initial_cost;
       total.final_cost = summary.final_cost;
       total.termination = summary.message;
       if (round >= options.max_drop_rounds) break;
@@ -236,10 +330,40 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
         live.push_back(rms[e]);
       }
       const double limit = std::max(options.drop_pair_rms_px, options.drop_pair_factor * Median(live));
-      int count = 0;
+      // Worst first; a pair whose drop would cut the match graph stays, since an image (or a
+      // strip) it alone connects would keep its place with nothing holding it there (on a
+      // one-camera demo survey the one cross-strip pair left joined the strips, and dropping it
+      // left one strip 330 px off).
+      std::vector<int> candidates;
       for (size_t e = 0; e < edges.size(); ++e) {
-        if (dropped[e] || rms[e] <= limit) continue;
+        if (!dropped[e] && rms[e] > limit) candidates.push_back(static_cast<int>(e));
+      }
+      std::sort(candidates.begin(), candidates.end(),
+                [&](int x, int y) { return rms[x] > rms[y]; });
+      const auto components = [&]() {
+        std::vector<int> parent(n);
+        for (int i = 0; i < n; ++i) parent[i] = i;
+        const auto find = [&](int i) {
+          while (parent[i] != i) i = parent[i] = parent[parent[i]];
+          return i;
+        };
+        int count = 0;
+        for (int i = 0; i < n; ++i) count += placed[i];
+        for (size_t e = 0; e < edges.size(); ++e) {
+          if (dropped[e] || !placed[edges[e].a] || !placed[edges[e].b]) continue;
+          const int ra = find(edges[e].a), rb = find(edges[e].b);
+          if (ra != rb) parent[ra] = rb, --count;
+        }
+        return count;
+      };
+      int count = 0;
+      const int connected = components();
+      for (int e : candidates) {
         dropped[e] = 1;
+        if (components() > connected) {
+          dropped[e] = 0;
+          continue;
+        }
         drop_reason[e] = "residual " + std::to_string(rms[e]) + " px after the global solve";
         ++count;
       }
@@ -256,10 +380,11 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     if (!placed[i]) continue;
     const Camera& c = survey.cameras[survey.images[i].camera];
     const Eigen::Matrix3d hi = FromBlock(&h[i * 8]);
+    // With barrel distortion the undistorted frame reaches furthest at its corners.
     for (const Eigen::Vector2d& corner :
          {Eigen::Vector2d(0, 0), Eigen::Vector2d(c.width - 1, 0), Eigen::Vector2d(0, c.height - 1),
           Eigen::Vector2d(c.width - 1, c.height - 1)}) {
-      const Eigen::Vector2d q = ApplyHomography(hi, corner);
+      const Eigen::Vector2d q = ApplyHomography(hi, undistorted(i, corner));
       x0 = std::min(x0, q.x()), x1 = std::max(x1, q.x());
       y0 = std::min(y0, q.y()), y1 = std::max(y1, q.y());
     }
@@ -293,6 +418,18 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       a.dropped.push_back({"image " + std::to_string(i) + " (" + im.path + ")", ai.reason});
     }
     a.images.push_back(std::move(ai));
+  }
+  for (int c = 0; c < cameras; ++c) {
+    if (!lens_free[c]) continue;  // the survey's calibrated camera it is
+    AlignedLens l;
+    l.camera = c;
+    l.focal_px = lens_frame[c].radius;
+    l.cx = lens_frame[c].centre.x() + lens[c * kLens + 2];
+    l.cy = lens_frame[c].centre.y() + lens[c * kLens + 3];
+    l.k1 = lens[c * kLens];
+    l.k2 = lens[c * kLens + 1];
+    l.estimated = estimate_lens && camera_used[c];
+    a.lenses.push_back(l);
   }
   std::vector<int> edge_of_match(matches.matches.size(), -1);
   for (size_t e = 0; e < edges.size(); ++e) edge_of_match[edges[e].match] = static_cast<int>(e);
