@@ -87,7 +87,8 @@ std::vector<ViewerFootprint> Footprints(const Survey& survey, const Alignment& a
   std::vector<ViewerFootprint> out;
   for (const AlignedImage& im : a.images) {
     if (!im.placed) continue;
-    const Camera& c = survey.cameras[im.camera];
+    // The alignment's lens (a pose-less one estimates it), not the survey's.
+    const Camera c = AlignedCamera(a, survey.cameras, im.camera);
     ViewerFootprint f{im.index, im.strip, im.path, {}};
     for (int k = 0; k < 4; ++k) {
       for (int s = 0; s < 4; ++s) {
