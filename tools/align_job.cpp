@@ -355,6 +355,14 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   }
   if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
     input.lines = ObserveLines(survey, a);
+    if (args.memory_budget > 0 && !input.lines.empty()) {
+      // The line samples are residuals of the last solve too: make room for them.
+      int64_t samples = 0;
+      for (const LineSamples& l : input.lines) samples += static_cast<int64_t>(l.samples.size());
+      args.align.max_points_per_pair = ValueOrThrow(PointsPerPairForBudget(
+          matches, args.memory_budget - samples * kSolveBytesPerPoint,
+          args.align.max_points_per_pair));
+    }
     if (!input.lines.empty()) a = ValueOrThrow(AlignSurvey(input, args.align));
   }
   a.survey_manifest = manifest;
