@@ -137,15 +137,18 @@ void RunPyramid(const PyramidArgs& a) {
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   // A fixed token count bounds the tiles in flight (and so the read buffers). Z order: every
-  // 16 tiles the producer waits until the writers' backlog is at most a quarter of the tile
-  // cache (and at least enough to keep every thread encoding). Raster order (untiled inputs,
-  // so each band is decoded once): before each tile row the producer waits until the writers
-  // are at most a third of the tile cache behind, so their backlog never spills.
+  // 16 tiles the producer waits until the writers' backlog is at most 4 tiles per thread:
+  // enough to keep every thread encoding (the writers run 2 tokens per thread), and no more,
+  // because every backlogged tile is resident. A backlog of a quarter of the tile cache, as
+  // before, bought no throughput and cost 16 MiB of peak RSS at --memory 256MiB
+  // (docs/tile-cache.md, "Measured"). Raster order (untiled inputs, so each band is decoded
+  // once): before each tile row the producer waits until the writers are at most a third of
+  // the tile cache behind, so their backlog never spills.
   tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
   ZOrder z(tiles_x, tiles_y);
-  const int64_t max_backlog = std::max<int64_t>(4 * threads, plan.tile_cache / tile_bytes / 4);
+  const int64_t max_backlog = int64_t{4} * threads;
   const int64_t row_bytes = tiles_x * tile_bytes;
   // At least two of the tallest bands a writer consumes at once (its tile plus overlap), or
   // the wait could never end: a writer consumes nothing until a whole band of its is ready.
