@@ -10,7 +10,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <deque>
+#include <mutex>
 #include <system_error>
+#include <unordered_map>
 
 #include "io/atomic_file.h"
 #include "io/jpeg_codec.h"
@@ -68,6 +71,8 @@ Status DziOptions::Check() const {
   }
   if (tokens < 0) return Status::Invalid(where + "tokens: must be >= 0 (0: automatic)");
   if (max_queued_tiles < 1) return Status::Invalid(where + "max_queued_tiles: must be >= 1");
+  if (max_staged_bytes < 0) return Status::Invalid(where + "max_staged_bytes: must be >= 0");
+  if (stage_after < 0) return Status::Invalid(where + "stage_after: must be >= 0");
   return Status::Ok();
 }
 
@@ -147,8 +152,34 @@ class DziWriter::Impl final : public TileJobHandler {
 
   const std::filesystem::path& path() const { return path_; }
   int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
+  int64_t peak_staged_bytes() const { return peak_staged_bytes_.load(); }
 
  private:
+  // A grid tile announced while some Deep Zoom tile over it still waited.
+  struct HeldTile {
+    int level = 0;  // pyramid level
+    int64_t tx = 0;
+    int64_t ty = 0;
+    int64_t seq = 0;  // announcements before it
+  };
+  // The part of grid tile (gx, gy) one waiting Deep Zoom tile needs, copied out.
+  struct StagedPart {
+    int64_t gx = 0;
+    int64_t gy = 0;
+    TileRect rect;  // in the level's pixels
+    std::vector<uint8_t> pixels;
+  };
+  static uint64_t Key(const OutputTile& t) {
+    return (static_cast<uint64_t>(t.output) << 56) | (static_cast<uint64_t>(t.row) << 28) |
+           static_cast<uint64_t>(t.col);
+  }
+  TileRect GridRect(int level, int64_t tx, int64_t ty) const;
+  Status Stage(const HeldTile& held);
+  // Reads Deep Zoom tile `t` (rectangle r) into `out` from its staged parts and the grid
+  // tiles it did not stage, then lets go of the grid tiles.
+  Status ReadStaged(const OutputTile& t, const TileRect& r, std::vector<StagedPart>* parts,
+                    uint8_t* out);
+
   struct LevelState {
     int pyramid_level = 0;
     std::string folder;  // ".../NAME_files.tmp-*/LEVEL/"
@@ -179,6 +210,16 @@ class DziWriter::Impl final : public TileJobHandler {
   std::filesystem::path temp_folder_;
   tbb::enumerable_thread_specific<Scratch> scratch_;
   std::unique_ptr<TileJobRunner> runner_;
+
+  // Seam staging. held_ and waiting_ belong to the TileReady thread; staged_ is filled
+  // there and emptied by the encoding threads, under staged_mu_.
+  std::deque<HeldTile> held_;
+  int64_t announced_ = 0;
+  std::vector<OutputTile> waiting_;
+  std::mutex staged_mu_;
+  std::unordered_map<uint64_t, std::vector<StagedPart>> staged_;
+  std::atomic<int64_t> staged_bytes_{0};
+  std::atomic<int64_t> peak_staged_bytes_{0};
 };
 
 Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader) {
@@ -254,8 +295,125 @@ Status DziWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
   if (!begun_ || finished_ || runner_ == nullptr) {
     return Status::Internal(path_.string() + ": TileReady() outside Begin()..Finish()");
   }
-  return SubmitCompletedTiles(path_.string(), level, tx, ty, tracker_.get(), *reader_,
-                              runner_.get(), &ready_, &jobs_);
+  SOFFIT_RETURN_IF_ERROR(SubmitCompletedTiles(path_.string(), level, tx, ty, tracker_.get(),
+                                              *reader_, runner_.get(), &ready_, &jobs_));
+  if (options_.max_staged_bytes == 0) return Status::Ok();
+  waiting_.clear();
+  tracker_->WaitingOutputs(level, tx, ty, &waiting_);
+  if (!waiting_.empty()) held_.push_back({level, tx, ty, announced_});
+  ++announced_;
+  // Tiles of a small Z block wait for each other briefly; only one still held after
+  // `stage_after` more announcements waits on a far seam and is worth copying from.
+  while (!held_.empty() && announced_ - held_.front().seq > options_.stage_after) {
+    const HeldTile held = held_.front();
+    held_.pop_front();
+    SOFFIT_RETURN_IF_ERROR(Stage(held));
+  }
+  return Status::Ok();
+}
+
+TileRect DziWriter::Impl::GridRect(int level, int64_t tx, int64_t ty) const {
+  const int64_t ts = reader_->tile_size();
+  TileRect g;
+  g.x = tx * ts;
+  g.y = ty * ts;
+  g.w = std::min(ts, info_.level_width(level) - g.x);
+  g.h = std::min(ts, info_.level_height(level) - g.y);
+  return g;
+}
+
+namespace {
+
+TileRect Intersect(const TileRect& a, const TileRect& b) {
+  TileRect r;
+  r.x = std::max(a.x, b.x);
+  r.y = std::max(a.y, b.y);
+  r.w = std::max<int64_t>(0, std::min(a.x + a.w, b.x + b.w) - r.x);
+  r.h = std::max<int64_t>(0, std::min(a.y + a.h, b.y + b.h) - r.y);
+  return r;
+}
+
+// Copies `src` (rows of src_rect.w pixels) into `dst` (rows of dst_rect.w pixels) where
+// src_rect lies inside dst_rect.
+void CopyInto(const uint8_t* src, const TileRect& src_rect, uint8_t* dst, const TileRect& dst_rect,
+              int64_t bpp) {
+  const size_t row_bytes = static_cast<size_t>(src_rect.w * bpp);
+  for (int64_t y = 0; y < src_rect.h; ++y) {
+    std::memcpy(dst + ((src_rect.y - dst_rect.y + y) * dst_rect.w + (src_rect.x - dst_rect.x)) * bpp,
+                src + y * src_rect.w * bpp, row_bytes);
+  }
+}
+
+}  // namespace
+
+Status DziWriter::Impl::Stage(const HeldTile& held) {
+  waiting_.clear();
+  tracker_->WaitingOutputs(held.level, held.tx, held.ty, &waiting_);
+  const TileRect grid = GridRect(held.level, held.tx, held.ty);
+  const int64_t bpp = info_.bytes_per_pixel();
+  for (const OutputTile& t : waiting_) {
+    const TileRect part = Intersect(layout_->tile(t.output, t.col, t.row), grid);
+    const int64_t bytes = part.w * part.h * bpp;
+    // Past the cap the grid tile simply stays held for the tiles not staged.
+    if (staged_bytes_.load(std::memory_order_relaxed) + bytes > options_.max_staged_bytes) break;
+    StagedPart p{held.tx, held.ty, part, std::vector<uint8_t>(static_cast<size_t>(bytes))};
+    const Status status = reader_->Read(held.level, part.x, part.y, part.w, part.h, p.pixels.data());
+    if (!status.ok()) {
+      return Status(status.code(), path_.string() + ": reading level " +
+                                       std::to_string(held.level) + ": " + status.message());
+    }
+    const int64_t now = staged_bytes_.fetch_add(bytes) + bytes;
+    int64_t peak = peak_staged_bytes_.load();
+    while (now > peak && !peak_staged_bytes_.compare_exchange_weak(peak, now)) {
+    }
+    {
+      std::lock_guard<std::mutex> lock(staged_mu_);
+      staged_[Key(t)].push_back(std::move(p));
+    }
+    tracker_->DropGridTile(t, held.tx, held.ty,
+                           [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
+  }
+  return Status::Ok();
+}
+
+Status DziWriter::Impl::ReadStaged(const OutputTile& t, const TileRect& r,
+                                   std::vector<StagedPart>* parts, uint8_t* out) {
+  const LevelState& l = levels_[static_cast<size_t>(t.output)];
+  const int64_t ts = reader_->tile_size();
+  const int64_t bpp = info_.bytes_per_pixel();
+  const auto staged = [&](int64_t gx, int64_t gy) -> const StagedPart* {
+    for (const StagedPart& p : *parts) {
+      if (p.gx == gx && p.gy == gy) return &p;
+    }
+    return nullptr;
+  };
+  std::vector<uint8_t> buffer;
+  for (int64_t gy = r.y / ts; gy <= (r.y + r.h - 1) / ts; ++gy) {
+    for (int64_t gx = r.x / ts; gx <= (r.x + r.w - 1) / ts; ++gx) {
+      if (const StagedPart* p = staged(gx, gy)) {
+        CopyInto(p->pixels.data(), p->rect, out, r, bpp);
+        continue;
+      }
+      const TileRect part = Intersect(r, GridRect(l.pyramid_level, gx, gy));
+      buffer.resize(static_cast<size_t>(part.w * part.h * bpp));
+      const Status status =
+          reader_->Read(l.pyramid_level, part.x, part.y, part.w, part.h, buffer.data());
+      if (!status.ok()) {
+        return Status(status.code(), path_.string() + ": reading level " +
+                                         std::to_string(l.pyramid_level) + ": " +
+                                         status.message());
+      }
+      CopyInto(buffer.data(), part, out, r, bpp);
+    }
+  }
+  tracker_->OutputTileRead(
+      t, [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); },
+      [&](int64_t gx, int64_t gy) { return staged(gx, gy) != nullptr; });
+  int64_t bytes = 0;
+  for (const StagedPart& p : *parts) bytes += static_cast<int64_t>(p.pixels.size());
+  parts->clear();
+  staged_bytes_.fetch_sub(bytes);
+  return Status::Ok();
 }
 
 Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* encoded) {
@@ -263,15 +421,30 @@ Status DziWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8_t>* enc
   const TileRect r = layout_->tile(job.level, job.col, job.row);
   Scratch& s = scratch_.local();
   s.pixels.resize(static_cast<size_t>(r.w * r.h * info_.bytes_per_pixel()));
-  Status status = reader_->Read(l.pyramid_level, r.x, r.y, r.w, r.h, s.pixels.data());
-  if (!status.ok()) {
-    return Status(status.code(), path_.string() + ": reading level " +
-                                     std::to_string(l.pyramid_level) + ": " + status.message());
+  const OutputTile tile{job.level, job.col, job.row};
+  std::vector<StagedPart> parts;
+  if (options_.max_staged_bytes > 0) {
+    std::lock_guard<std::mutex> lock(staged_mu_);
+    const auto it = staged_.find(Key(tile));
+    if (it != staged_.end()) {
+      parts = std::move(it->second);
+      staged_.erase(it);
+    }
   }
-  // Read once: the grid tiles no other Deep Zoom tile needs are free while this one encodes.
-  tracker_->OutputTileRead(
-      {job.level, job.col, job.row},
-      [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
+  Status status;
+  if (!parts.empty()) {
+    status = ReadStaged(tile, r, &parts, s.pixels.data());
+    if (!status.ok()) return status;
+  } else {
+    status = reader_->Read(l.pyramid_level, r.x, r.y, r.w, r.h, s.pixels.data());
+    if (!status.ok()) {
+      return Status(status.code(), path_.string() + ": reading level " +
+                                       std::to_string(l.pyramid_level) + ": " + status.message());
+    }
+    // Read once: the grid tiles no other Deep Zoom tile needs are free while this one encodes.
+    tracker_->OutputTileRead(
+        tile, [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
+  }
   const int w = static_cast<int>(r.w);
   const int h = static_cast<int>(r.h);
   if (options_.format == DziOptions::Format::kJpeg) {
@@ -349,5 +522,6 @@ Status DziWriter::Finish() { return impl_->Finish(); }
 
 std::string DziWriter::name() const { return impl_->path().string(); }
 int64_t DziWriter::backlog() const { return impl_->backlog(); }
+int64_t DziWriter::peak_staged_bytes() const { return impl_->peak_staged_bytes(); }
 
 }  // namespace soffit

@@ -27,7 +27,16 @@
 // Contract: the PyramidSink call order (io/pyramid_sink.h), calls from one thread at a time;
 // the writer reads the LevelReader from its own threads until Finish() returns. Input:
 // 1 to 4 channels of 8-bit samples; 16-bit samples only with PNG tiles (16-bit PNG).
-// Memory: about tokens x 2 tile buffers; no level is held.
+// Memory: about tokens x 2 tile buffers; no level is held. A Deep Zoom tile (254 + 2 px of
+// overlap) straddles the builder's grid tiles (256 px), so it needs grid tiles that a Z-order
+// producer finishes far apart in time: at the seams between large Z blocks, a row and a
+// column of grid tiles stay resident (about 80 MiB at 32768^2 RGB) although the tiles still
+// waiting need only the parts under them. With max_staged_bytes > 0 the writer copies those
+// parts out of a grid tile that has waited `stage_after` announcements and releases it, so
+// a seam holds about a third of the pixels (measured, docs/pyramid-outputs.md). The copies
+// are the writer's own memory, at most max_staged_bytes (past it, grid tiles stay held as
+// without staging); peak_staged_bytes() reports the most held at once. Staging changes no
+// output byte.
 #pragma once
 
 #include <array>
@@ -56,6 +65,11 @@ struct DziOptions {
   int tokens = 0;
   // How many complete tiles may wait for encoding before TileReady() blocks.
   int64_t max_queued_tiles = 4096;
+  // Seam staging (see the class comment): a grid tile still held for some Deep Zoom tile
+  // `stage_after` announcements after its own has the parts those tiles need copied out,
+  // and is released; the copies take at most `max_staged_bytes` (0: no staging).
+  int64_t max_staged_bytes = 0;
+  int64_t stage_after = 64;
 
   Status Check() const;
   // "jpeg" or "png": the descriptor's Format and the tile files' extension.
@@ -120,6 +134,8 @@ class DziWriter final : public PyramidSink {
   bool reports_consumption() const override { return true; }
   // Deep Zoom tiles complete but not yet written.
   int64_t backlog() const override;
+  // The most bytes of staged parts held at once (<= DziOptions::max_staged_bytes).
+  int64_t peak_staged_bytes() const;
 
   // "DIR/NAME_files" for "DIR/NAME.dzi".
   static std::filesystem::path TilesFolder(const std::filesystem::path& dzi_path);

@@ -35,6 +35,32 @@ TileGridTracker::Span TileGridTracker::Cover(const Output& o, int64_t col, int64
   return {x0 / grid_, (x1 - 1) / grid_, y0 / grid_, (y1 - 1) / grid_};
 }
 
+TileGridTracker::Span TileGridTracker::OutputsOver(const Output& o, int64_t tx,
+                                                   int64_t ty) const {
+  const GridLevel& g = grid_levels_[static_cast<size_t>(o.level)];
+  const int64_t gx0 = tx * grid_, gy0 = ty * grid_;
+  const int64_t gx1 = std::min(g.width, gx0 + grid_), gy1 = std::min(g.height, gy0 + grid_);
+  // Output tiles whose (overlap-widened) span meets [gx0, gx1) x [gy0, gy1).
+  return {std::max<int64_t>(0, FloorDiv(gx0 - o.overlap, o.tile_size)),
+          std::min(o.cols - 1, (gx1 - 1 + o.overlap) / o.tile_size),
+          std::max<int64_t>(0, FloorDiv(gy0 - o.overlap, o.tile_size)),
+          std::min(o.rows - 1, (gy1 - 1 + o.overlap) / o.tile_size)};
+}
+
+void TileGridTracker::WaitingOutputs(int level, int64_t tx, int64_t ty,
+                                     std::vector<OutputTile>* waiting) const {
+  const GridLevel& g = grid_levels_[static_cast<size_t>(level)];
+  for (const int id : g.outputs) {
+    const Output& o = outputs_[static_cast<size_t>(id)];
+    const Span s = OutputsOver(o, tx, ty);
+    for (int64_t row = s.y0; row <= s.y1; ++row) {
+      for (int64_t col = s.x0; col <= s.x1; ++col) {
+        if (o.need[static_cast<size_t>(row * o.cols + col)] > 0) waiting->push_back({id, col, row});
+      }
+    }
+  }
+}
+
 int TileGridTracker::AddOutput(int level, int tile_size, int overlap) {
   GridLevel& g = grid_levels_[static_cast<size_t>(level)];
   Output o;
@@ -80,17 +106,11 @@ Status TileGridTracker::GridTileReady(const std::string& who, int level, int64_t
     return Status::Internal(who + ": TileReady(): " + tile + " announced twice");
   }
   *unused = g.refs[index].load(std::memory_order_relaxed) == 0;
-  const int64_t gx0 = tx * grid_, gy0 = ty * grid_;
-  const int64_t gx1 = std::min(g.width, gx0 + grid_), gy1 = std::min(g.height, gy0 + grid_);
   for (const int id : g.outputs) {
     Output& o = outputs_[static_cast<size_t>(id)];
-    // Output tiles whose (overlap-widened) span meets [gx0, gx1) x [gy0, gy1).
-    const int64_t c0 = std::max<int64_t>(0, FloorDiv(gx0 - o.overlap, o.tile_size));
-    const int64_t c1 = std::min(o.cols - 1, (gx1 - 1 + o.overlap) / o.tile_size);
-    const int64_t r0 = std::max<int64_t>(0, FloorDiv(gy0 - o.overlap, o.tile_size));
-    const int64_t r1 = std::min(o.rows - 1, (gy1 - 1 + o.overlap) / o.tile_size);
-    for (int64_t row = r0; row <= r1; ++row) {
-      for (int64_t col = c0; col <= c1; ++col) {
+    const Span s = OutputsOver(o, tx, ty);
+    for (int64_t row = s.y0; row <= s.y1; ++row) {
+      for (int64_t col = s.x0; col <= s.x1; ++col) {
         if (--o.need[static_cast<size_t>(row * o.cols + col)] == 0) {
           ready->push_back({id, col, row});
           --outstanding_;

@@ -71,6 +71,40 @@ class TileGridTracker {
     }
   }
 
+  // The same, for an output tile that copied some of its grid tiles' pixels earlier (a
+  // Deep Zoom tile's staged parts): `skip(gx, gy)` is true for the grid tiles it already let
+  // go of through DropGridTile.
+  template <typename Release, typename Skip>
+  void OutputTileRead(const OutputTile& tile, Release&& release, Skip&& skip) {
+    const Output& o = outputs_[static_cast<size_t>(tile.output)];
+    GridLevel& g = grid_levels_[static_cast<size_t>(o.level)];
+    const Span s = Cover(o, tile.col, tile.row);
+    for (int64_t gy = s.y0; gy <= s.y1; ++gy) {
+      for (int64_t gx = s.x0; gx <= s.x1; ++gx) {
+        if (skip(gx, gy)) continue;
+        if (g.refs[gy * g.tiles_x + gx].fetch_sub(1, std::memory_order_acq_rel) == 1) {
+          release(o.level, gx, gy);
+        }
+      }
+    }
+  }
+
+  // Output tile `tile`, not yet complete, will not read grid tile (gx, gy) after all (it
+  // copied its part): drops that one reference, calling release(level, gx, gy) if it was
+  // the last. At most once per pair, and the later OutputTileRead must skip (gx, gy).
+  template <typename Release>
+  void DropGridTile(const OutputTile& tile, int64_t gx, int64_t gy, Release&& release) {
+    const Output& o = outputs_[static_cast<size_t>(tile.output)];
+    GridLevel& g = grid_levels_[static_cast<size_t>(o.level)];
+    if (g.refs[gy * g.tiles_x + gx].fetch_sub(1, std::memory_order_acq_rel) == 1) {
+      release(o.level, gx, gy);
+    }
+  }
+
+  // Appends to `waiting` the output tiles over grid tile (tx, ty) of `level` that still
+  // wait for some other grid tile. Same thread as GridTileReady.
+  void WaitingOutputs(int level, int64_t tx, int64_t ty, std::vector<OutputTile>* waiting) const;
+
   // Output tiles not yet completed by GridTileReady, over every output.
   int64_t outstanding() const { return outstanding_; }
   int64_t cols(int output) const { return outputs_[static_cast<size_t>(output)].cols; }
@@ -100,6 +134,8 @@ class TileGridTracker {
 
   // The grid tiles output tile (col, row) covers.
   Span Cover(const Output& o, int64_t col, int64_t row) const;
+  // The output tiles of `o` that grid tile (tx, ty) of its level feeds.
+  Span OutputsOver(const Output& o, int64_t tx, int64_t ty) const;
 
   int64_t grid_;
   std::vector<GridLevel> grid_levels_;

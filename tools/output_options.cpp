@@ -77,7 +77,8 @@ std::filesystem::path OutputBase(const std::filesystem::path& o) {
 }
 
 std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path& base,
-                                                    const OutputOptions& o) {
+                                                    const OutputOptions& o,
+                                                    int64_t dzi_staged_bytes) {
   CheckOutputOptions(o);
   std::vector<std::unique_ptr<PyramidSink>> sinks;
   if (o.tiff()) {
@@ -106,6 +107,7 @@ std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path&
     d.overlap = o.dzi_overlap;
     d.jpeg_quality = o.quality;
     d.format = o.dzi_format == "png" ? DziOptions::Format::kPng : DziOptions::Format::kJpeg;
+    d.max_staged_bytes = dzi_staged_bytes;
     const Status s = d.Check();
     if (!s.ok()) throw StatusError(Status::Invalid(s.message()));
     std::filesystem::path path = base;

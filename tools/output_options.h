@@ -39,7 +39,10 @@ void CheckOutputOptions(const OutputOptions& options);
 std::filesystem::path OutputBase(const std::filesystem::path& o);
 
 // One writer per requested format: BASE.tif and BASE.dzi (+ BASE_files/).
+// `dzi_staged_bytes`: the Deep Zoom writer's seam staging cap (DziOptions::max_staged_bytes,
+// memory the caller's plan sets aside; 0: no staging).
 std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path& base,
-                                                    const OutputOptions& options);
+                                                    const OutputOptions& options,
+                                                    int64_t dzi_staged_bytes = 0);
 
 }  // namespace soffit

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "io/byte_size.h"
+#include "io/dzi_writer.h"
 #include "io/image_reader.h"
 #include "io/progress.h"
 #include "io/tiff_tile_reader.h"
@@ -114,15 +115,23 @@ void RunPyramid(const PyramidArgs& a) {
                                       " is the fixed cost of the libraries)"));
   }
 
+  // The Deep Zoom writer's seam copies (io/dzi_writer.h) replace grid tiles the cache would
+  // otherwise hold, so they come out of the tile cache's share: half of it, as long as the
+  // cache keeps what the builder needs. At 32768^2 RGB they peak at 25 MiB and the cache at
+  // 13 MiB, against 70 MiB of held grid tiles (and 8 MiB spilled) without them.
+  const int64_t builder_bytes = PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads);
+  const int64_t staged =
+      a.out.dzi() ? std::clamp<int64_t>(plan.tile_cache - builder_bytes, 0, plan.tile_cache / 2)
+                  : 0;
   TileCacheOptions cache_options;
-  cache_options.budget_bytes = plan.tile_cache;
+  cache_options.budget_bytes = plan.tile_cache - staged;
   cache_options.store.scratch_dir =
       a.scratch.empty() ? base.parent_path() : std::filesystem::path(a.scratch);
   if (cache_options.store.scratch_dir.empty()) cache_options.store.scratch_dir = ".";
   cache_options.store.compression = TileCompression::kZstd;
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
 
-  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out);
+  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out, staged);
   std::vector<PyramidSink*> sink_ptrs;
   for (auto& s : sinks) sink_ptrs.push_back(s.get());
 
@@ -227,11 +236,19 @@ void RunPyramid(const PyramidArgs& a) {
               static_cast<long long>(info.width), static_cast<long long>(info.height),
               info.channels, info.level_count(), info.width * info.height / 1e6 / seconds);
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
-  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s\n",
+  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s",
               FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
-              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+              FormatBytes(static_cast<double>(cache_options.budget_bytes)).c_str(),
               FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
               FormatBytes(static_cast<double>(plan.image_cache)).c_str());
+  for (const auto& s : sinks) {
+    if (const auto* dzi = dynamic_cast<const DziWriter*>(s.get()); dzi != nullptr) {
+      std::printf(", Deep Zoom seams peak %s of %s",
+                  FormatBytes(static_cast<double>(dzi->peak_staged_bytes())).c_str(),
+                  FormatBytes(static_cast<double>(staged)).c_str());
+    }
+  }
+  std::printf("\n");
 }
 
 }  // namespace

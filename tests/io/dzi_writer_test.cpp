@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -323,6 +324,71 @@ TEST(DziWriterTest, RejectsBadOptions) {
   options = {};
   options.png_compression = 10;
   EXPECT_EQ(options.Check().code(), StatusCode::kInvalidInput);
+  options = {};
+  options.max_staged_bytes = -1;
+  EXPECT_NE(options.Check().message().find("max_staged_bytes"), std::string::npos);
+  options = {};
+  options.stage_after = -1;
+  EXPECT_NE(options.Check().message().find("stage_after"), std::string::npos);
+}
+
+// Every file under `folder`, by relative path, with its bytes.
+std::map<std::string, std::string> FilesUnder(const fs::path& folder) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(folder)) {
+    if (!e.is_regular_file()) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    files[fs::relative(e.path(), folder).string()] = bytes.str();
+  }
+  return files;
+}
+
+// Seam staging copies the parts of grid tiles that waiting Deep Zoom tiles need and
+// releases the grid tiles early: the tiles written are byte for byte those written without
+// it, every grid tile is still released exactly once (ReferencePyramid checks), and the
+// copies never exceed their cap, including a cap too small for most parts.
+TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
+  TempDir dir;
+  const PyramidInfo info = MakeInfo(1100, 900, 3);
+  for (const Format format : {Format::kPng, Format::kJpeg}) {
+    DziOptions plain;
+    plain.format = format;
+    {
+      ReferencePyramid ref(info);
+      DziWriter writer(dir.path() / "plain.dzi", plain);
+      const Status status = ref.Feed({&writer}, 64);
+      ASSERT_TRUE(status.ok()) << status.message();
+      EXPECT_EQ(writer.peak_staged_bytes(), 0);
+    }
+    const auto expected = FilesUnder(dir.path() / "plain_files");
+    ASSERT_GT(expected.size(), 10u);
+    const int64_t grid_tile_bytes = 64 * 64 * info.bytes_per_pixel();
+    for (const int64_t cap : {int64_t{1} << 30, 2 * grid_tile_bytes}) {
+      for (const int64_t after : {0, 3, 40}) {
+        SCOPED_TRACE(std::string(plain.format_name()) + " cap " + std::to_string(cap) +
+                     " after " + std::to_string(after));
+        DziOptions staged = plain;
+        staged.max_staged_bytes = cap;
+        staged.stage_after = after;
+        ReferencePyramid ref(info);
+        DziWriter writer(dir.path() / "staged.dzi", staged);
+        const Status status = ref.Feed({&writer}, 64);
+        ASSERT_TRUE(status.ok()) << status.message();
+        EXPECT_EQ(ref.bad_reads(), 0);
+        EXPECT_GT(writer.peak_staged_bytes(), 0);
+        EXPECT_LE(writer.peak_staged_bytes(), cap);
+        EXPECT_TRUE(FilesUnder(dir.path() / "staged_files") == expected);
+      }
+    }
+  }
+  // And against the reference pixels, with a grid that does not divide the tiles.
+  DziOptions staged;
+  staged.format = Format::kPng;
+  staged.max_staged_bytes = 1 << 30;
+  staged.stage_after = 2;
+  WriteAndCheck(dir.path() / "odd_grid.dzi", MakeInfo(700, 530, 3), staged, 29);
 }
 
 TEST(DziWriterTest, ReplacesAPreviousOutputWhole) {
