@@ -153,6 +153,7 @@ class DziWriter::Impl final : public TileJobHandler {
   const std::filesystem::path& path() const { return path_; }
   int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
   int64_t peak_staged_bytes() const { return peak_staged_bytes_.load(); }
+  void SetLevel0Source(Level0Source source) { level0_source_ = std::move(source); }
 
  private:
   // A grid tile announced while some Deep Zoom tile over it still waited.
@@ -167,7 +168,7 @@ class DziWriter::Impl final : public TileJobHandler {
     int64_t gx = 0;
     int64_t gy = 0;
     TileRect rect;  // in the level's pixels
-    std::vector<uint8_t> pixels;
+    std::vector<uint8_t> pixels;  // empty: level 0, read again from level0_source_
   };
   static uint64_t Key(const OutputTile& t) {
     return (static_cast<uint64_t>(t.output) << 56) | (static_cast<uint64_t>(t.row) << 28) |
@@ -220,6 +221,7 @@ class DziWriter::Impl final : public TileJobHandler {
   std::unordered_map<uint64_t, std::vector<StagedPart>> staged_;
   std::atomic<int64_t> staged_bytes_{0};
   std::atomic<int64_t> peak_staged_bytes_{0};
+  Level0Source level0_source_;
 };
 
 Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader) {
@@ -351,8 +353,19 @@ Status DziWriter::Impl::Stage(const HeldTile& held) {
   tracker_->WaitingOutputs(held.level, held.tx, held.ty, &waiting_);
   const TileRect grid = GridRect(held.level, held.tx, held.ty);
   const int64_t bpp = info_.bytes_per_pixel();
+  const bool from_source = held.level == 0 && level0_source_ != nullptr;
   for (const OutputTile& t : waiting_) {
     const TileRect part = Intersect(layout_->tile(t.output, t.col, t.row), grid);
+    if (from_source) {
+      {
+        std::lock_guard<std::mutex> lock(staged_mu_);
+        staged_[Key(t)].push_back(StagedPart{held.tx, held.ty, part, {}});
+      }
+      tracker_->DropGridTile(t, held.tx, held.ty, [this](int level, int64_t gx, int64_t gy) {
+        reader_->Release(level, gx, gy);
+      });
+      continue;
+    }
     const int64_t bytes = part.w * part.h * bpp;
     // Past the cap the grid tile simply stays held for the tiles not staged.
     if (staged_bytes_.load(std::memory_order_relaxed) + bytes > options_.max_staged_bytes) break;
@@ -391,7 +404,18 @@ Status DziWriter::Impl::ReadStaged(const OutputTile& t, const TileRect& r,
   for (int64_t gy = r.y / ts; gy <= (r.y + r.h - 1) / ts; ++gy) {
     for (int64_t gx = r.x / ts; gx <= (r.x + r.w - 1) / ts; ++gx) {
       if (const StagedPart* p = staged(gx, gy)) {
-        CopyInto(p->pixels.data(), p->rect, out, r, bpp);
+        if (!p->pixels.empty()) {
+          CopyInto(p->pixels.data(), p->rect, out, r, bpp);
+          continue;
+        }
+        buffer.resize(static_cast<size_t>(p->rect.w * p->rect.h * bpp));
+        const Status status =
+            level0_source_(p->rect.x, p->rect.y, p->rect.w, p->rect.h, buffer.data());
+        if (!status.ok()) {
+          return Status(status.code(), path_.string() + ": reading level 0 again: " +
+                                           status.message());
+        }
+        CopyInto(buffer.data(), p->rect, out, r, bpp);
         continue;
       }
       const TileRect part = Intersect(r, GridRect(l.pyramid_level, gx, gy));
@@ -523,5 +547,8 @@ Status DziWriter::Finish() { return impl_->Finish(); }
 std::string DziWriter::name() const { return impl_->path().string(); }
 int64_t DziWriter::backlog() const { return impl_->backlog(); }
 int64_t DziWriter::peak_staged_bytes() const { return impl_->peak_staged_bytes(); }
+void DziWriter::SetLevel0Source(Level0Source source) {
+  impl_->SetLevel0Source(std::move(source));
+}
 
 }  // namespace soffit

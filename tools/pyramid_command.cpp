@@ -1,5 +1,6 @@
 // soffit pyramid IN -o OUT: any image OpenImageIO reads to a pyramidal TIFF and/or Deep Zoom,
 // streaming through the ImageCache and the tile cache in bounded memory.
+#include <malloc.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -8,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <vector>
 
@@ -64,6 +66,12 @@ void RunPyramid(const PyramidArgs& a) {
   const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
   const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  // glibc gives each thread that allocates a heap of its own (up to 8 per core); a tile
+  // buffer freed on another thread than the one that allocated it then sits in that heap's
+  // free lists, and the heaps together keep more than the caches hold. One heap per four
+  // threads (set before the TBB workers first allocate): -4 MiB of peak RSS at 2 threads on
+  // the 1-gigapixel bench, with no measurable CPU time (docs/tile-cache.md, "Measured").
+  mallopt(M_ARENA_MAX, std::max(1, threads / 4));
 
   const std::filesystem::path base = OutputBase(a.output);
   std::error_code ec;
@@ -131,9 +139,32 @@ void RunPyramid(const PyramidArgs& a) {
   cache_options.store.compression = TileCompression::kZstd;
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
 
+  // With the tiles decoded by libtiff, level 0 can be read again from the input: the Deep
+  // Zoom writer then keeps no copy of its level-0 seams and decodes those tiles a second time
+  // instead (about a quarter of the input tiles), so the seams stop growing with the canvas
+  // width at level 0. Same decode as the producer's below, so the same pixels.
+  tbb::enumerable_thread_specific<std::vector<uint8_t>> source_buffers;
+  const auto read_level0 = [&](int64_t x, int64_t y, int64_t w, int64_t h, void* out) -> Status {
+    std::vector<uint8_t>& buf = source_buffers.local();
+    buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+    const int64_t tx = x / cache_tile, ty = y / cache_tile;
+    SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(tx, ty, buf.data()));
+    const int64_t bpp = info.bytes_per_pixel();
+    for (int64_t row = 0; row < h; ++row) {
+      std::memcpy(static_cast<uint8_t*>(out) + row * w * bpp,
+                  buf.data() + ((y - ty * cache_tile + row) * cache_tile + (x - tx * cache_tile)) * bpp,
+                  static_cast<size_t>(w * bpp));
+    }
+    return Status::Ok();
+  };
   std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out, staged);
   std::vector<PyramidSink*> sink_ptrs;
-  for (auto& s : sinks) sink_ptrs.push_back(s.get());
+  for (auto& s : sinks) {
+    sink_ptrs.push_back(s.get());
+    if (auto* dzi = dynamic_cast<DziWriter*>(s.get()); dzi != nullptr && tiff_tiles != nullptr) {
+      dzi->SetLevel0Source(read_level0);
+    }
+  }
 
   const auto start = std::chrono::steady_clock::now();
   // Progress counts level-0 tiles: what the user waits on; reductions follow close behind.
@@ -146,7 +177,7 @@ void RunPyramid(const PyramidArgs& a) {
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   // A fixed token count bounds the tiles in flight (and so the read buffers). Z order: every
-  // 16 tiles the producer waits until the writers' backlog is at most 4 tiles per thread:
+  // 4 tiles the producer waits until the writers' backlog is at most 4 tiles per thread:
   // enough to keep every thread encoding (the writers run 2 tokens per thread), and no more,
   // because every backlogged tile is resident. A backlog of a quarter of the tile cache, as
   // before, bought no throughput and cost 16 MiB of peak RSS at --memory 256MiB
@@ -175,7 +206,7 @@ void RunPyramid(const PyramidArgs& a) {
                                           return 0;
                                         }
                                         if (z_order) {
-                                          if (next % 16 == 0) {
+                                          if (next % 4 == 0) {
                                             ThrowIfError(builder->WaitForTileSinks(max_backlog));
                                           }
                                           ++next;

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -382,6 +384,55 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
         EXPECT_TRUE(FilesUnder(dir.path() / "staged_files") == expected);
       }
     }
+  }
+  // With level 0 read again from the producer's input, level-0 parts take no memory: the
+  // same bytes again, the source asked only for rectangles inside one grid tile, and only
+  // the reduced levels' parts counted.
+  {
+    DziOptions staged;
+    staged.format = Format::kPng;
+    staged.max_staged_bytes = 1 << 30;
+    staged.stage_after = 3;
+    ReferencePyramid ref(info);
+    std::atomic<int> calls{0}, outside{0};
+    const std::vector<uint8_t> level0 = ref.level(0);
+    DziWriter writer(dir.path() / "sourced.dzi", staged);
+    writer.SetLevel0Source([&](int64_t x, int64_t y, int64_t w, int64_t h, void* out) {
+      ++calls;
+      if (x / 64 != (x + w - 1) / 64 || y / 64 != (y + h - 1) / 64) ++outside;
+      const std::vector<uint8_t> part = Crop(level0, info.width, info.bytes_per_pixel(), x, y, w, h);
+      std::memcpy(out, part.data(), part.size());
+      return Status::Ok();
+    });
+    const Status status = ref.Feed({&writer}, 64);
+    ASSERT_TRUE(status.ok()) << status.message();
+    EXPECT_GT(calls.load(), 0);
+    EXPECT_EQ(outside.load(), 0);
+    EXPECT_GT(writer.peak_staged_bytes(), 0);  // the reduced levels' seams
+    DziOptions plain_png;
+    plain_png.format = Format::kPng;
+    {
+      ReferencePyramid plain_ref(info);
+      DziWriter plain(dir.path() / "plain_png.dzi", plain_png);
+      ASSERT_TRUE(plain_ref.Feed({&plain}, 64).ok());
+    }
+    EXPECT_TRUE(FilesUnder(dir.path() / "sourced_files") == FilesUnder(dir.path() / "plain_png_files"));
+  }
+  // A source that fails fails the write, naming what it was reading.
+  {
+    DziOptions staged;
+    staged.max_staged_bytes = 1 << 30;
+    staged.stage_after = 0;
+    ReferencePyramid ref(info);
+    DziWriter writer(dir.path() / "failing.dzi", staged);
+    writer.SetLevel0Source([](int64_t, int64_t, int64_t, int64_t, void*) {
+      return Status::IoError("input.tif: tile (3,4): bad JPEG data");
+    });
+    const Status status = ref.Feed({&writer}, 64);
+    EXPECT_FALSE(status.ok());
+    EXPECT_NE(status.message().find("reading level 0 again: input.tif"), std::string::npos)
+        << status.message();
+    EXPECT_FALSE(fs::exists(dir.path() / "failing.dzi"));
   }
   // And against the reference pixels, with a grid that does not divide the tiles.
   DziOptions staged;
