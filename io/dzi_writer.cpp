@@ -153,7 +153,10 @@ class DziWriter::Impl final : public TileJobHandler {
   const std::filesystem::path& path() const { return path_; }
   int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
   int64_t peak_staged_bytes() const { return peak_staged_bytes_.load(); }
-  void SetLevel0Source(Level0Source source) { level0_source_ = std::move(source); }
+  void SetSourceReader(SourceReader source, int levels) {
+    source_ = std::move(source);
+    source_levels_ = source_ != nullptr ? levels : 0;
+  }
 
  private:
   // A grid tile announced while some Deep Zoom tile over it still waited.
@@ -168,7 +171,7 @@ class DziWriter::Impl final : public TileJobHandler {
     int64_t gx = 0;
     int64_t gy = 0;
     TileRect rect;  // in the level's pixels
-    std::vector<uint8_t> pixels;  // empty: level 0, read again from level0_source_
+    std::vector<uint8_t> pixels;  // empty: read again from source_
   };
   static uint64_t Key(const OutputTile& t) {
     return (static_cast<uint64_t>(t.output) << 56) | (static_cast<uint64_t>(t.row) << 28) |
@@ -221,7 +224,8 @@ class DziWriter::Impl final : public TileJobHandler {
   std::unordered_map<uint64_t, std::vector<StagedPart>> staged_;
   std::atomic<int64_t> staged_bytes_{0};
   std::atomic<int64_t> peak_staged_bytes_{0};
-  Level0Source level0_source_;
+  SourceReader source_;
+  int source_levels_ = 0;  // pyramid levels source_ computes
 };
 
 Status DziWriter::Impl::Begin(const PyramidInfo& info, const LevelReader& reader) {
@@ -353,7 +357,7 @@ Status DziWriter::Impl::Stage(const HeldTile& held) {
   tracker_->WaitingOutputs(held.level, held.tx, held.ty, &waiting_);
   const TileRect grid = GridRect(held.level, held.tx, held.ty);
   const int64_t bpp = info_.bytes_per_pixel();
-  const bool from_source = held.level == 0 && level0_source_ != nullptr;
+  const bool from_source = held.level < source_levels_;
   for (const OutputTile& t : waiting_) {
     const TileRect part = Intersect(layout_->tile(t.output, t.col, t.row), grid);
     if (from_source) {
@@ -409,11 +413,12 @@ Status DziWriter::Impl::ReadStaged(const OutputTile& t, const TileRect& r,
           continue;
         }
         buffer.resize(static_cast<size_t>(p->rect.w * p->rect.h * bpp));
-        const Status status =
-            level0_source_(p->rect.x, p->rect.y, p->rect.w, p->rect.h, buffer.data());
+        const Status status = source_(l.pyramid_level, p->rect.x, p->rect.y, p->rect.w,
+                                      p->rect.h, buffer.data());
         if (!status.ok()) {
-          return Status(status.code(), path_.string() + ": reading level 0 again: " +
-                                           status.message());
+          return Status(status.code(), path_.string() + ": reading level " +
+                                           std::to_string(l.pyramid_level) +
+                                           " again: " + status.message());
         }
         CopyInto(buffer.data(), p->rect, out, r, bpp);
         continue;
@@ -547,8 +552,8 @@ Status DziWriter::Finish() { return impl_->Finish(); }
 std::string DziWriter::name() const { return impl_->path().string(); }
 int64_t DziWriter::backlog() const { return impl_->backlog(); }
 int64_t DziWriter::peak_staged_bytes() const { return impl_->peak_staged_bytes(); }
-void DziWriter::SetLevel0Source(Level0Source source) {
-  impl_->SetLevel0Source(std::move(source));
+void DziWriter::SetSourceReader(SourceReader source, int levels) {
+  impl_->SetSourceReader(std::move(source), levels);
 }
 
 }  // namespace soffit

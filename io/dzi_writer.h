@@ -36,10 +36,10 @@
 // a seam holds about a third of the pixels (measured, docs/pyramid-outputs.md). The copies
 // are the writer's own memory, at most max_staged_bytes (past it, grid tiles stay held as
 // without staging); peak_staged_bytes() reports the most held at once. Staging changes no
-// output byte. A producer that can read level 0 again from its input (SetLevel0Source) lets
-// the writer keep no copy of level-0 parts at all: it reads them again when their Deep Zoom
-// tile completes, trading a second decode of the seam tiles for their memory, so what the
-// seams hold no longer grows with the canvas width at level 0.
+// output byte. A producer that can compute levels 0 and 1 again from its input
+// (SetSourceReader) lets the writer keep no copy of their parts at all: it reads them again
+// when their Deep Zoom tile completes, trading a second decode of the seam tiles for their
+// memory, so only the seams of levels 2 and up (a sixteenth of the pixels) are copied.
 #pragma once
 
 #include <array>
@@ -141,14 +141,14 @@ class DziWriter final : public PyramidSink {
   // The most bytes of staged parts held at once (<= DziOptions::max_staged_bytes).
   int64_t peak_staged_bytes() const;
 
-  // Reads [x, x+w) x [y, y+h) of level 0 (rows of w pixels, packed) from the producer's own
-  // input; the rectangle always lies inside one of the reader's grid tiles.
-  using Level0Source =
-      std::function<Status(int64_t x, int64_t y, int64_t w, int64_t h, void* out)>;
-  // Optional, before Begin(): with staging on, level-0 parts are read again through `source`
-  // instead of being copied. It must return exactly the pixels the LevelReader's level 0
-  // holds, and be callable from many threads at once.
-  void SetLevel0Source(Level0Source source);
+  // Computes [x, x+w) x [y, y+h) of pyramid `level` (rows of w pixels, packed) from the
+  // producer's own input; the rectangle always lies inside one of the reader's grid tiles.
+  using SourceReader = std::function<Status(int level, int64_t x, int64_t y, int64_t w,
+                                            int64_t h, void* out)>;
+  // Optional, before Begin(): with staging on, parts of pyramid levels below `levels` are
+  // read again through `source` instead of being copied. It must return exactly the pixels
+  // the LevelReader holds, and be callable from many threads at once.
+  void SetSourceReader(SourceReader source, int levels);
 
   // "DIR/NAME_files" for "DIR/NAME.dzi".
   static std::filesystem::path TilesFolder(const std::filesystem::path& dzi_path);

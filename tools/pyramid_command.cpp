@@ -18,6 +18,7 @@
 #include "io/image_reader.h"
 #include "io/progress.h"
 #include "io/tiff_tile_reader.h"
+#include "tiles/downsample.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
 #include "tiles/z_order.h"
@@ -139,20 +140,57 @@ void RunPyramid(const PyramidArgs& a) {
   cache_options.store.compression = TileCompression::kZstd;
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
 
-  // With the tiles decoded by libtiff, level 0 can be read again from the input: the Deep
-  // Zoom writer then keeps no copy of its level-0 seams and decodes those tiles a second time
-  // instead (about a quarter of the input tiles), so the seams stop growing with the canvas
-  // width at level 0. Same decode as the producer's below, so the same pixels.
-  tbb::enumerable_thread_specific<std::vector<uint8_t>> source_buffers;
-  const auto read_level0 = [&](int64_t x, int64_t y, int64_t w, int64_t h, void* out) -> Status {
-    std::vector<uint8_t>& buf = source_buffers.local();
-    buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
-    const int64_t tx = x / cache_tile, ty = y / cache_tile;
-    SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(tx, ty, buf.data()));
+  // With the tiles decoded by libtiff, levels 0 and 1 can be computed again from the input:
+  // the Deep Zoom writer then keeps no copy of their seams (io/dzi_writer.h) and decodes
+  // those tiles a second time instead, so its seams stop growing with the canvas width but
+  // for levels 2 and up. The same decode as the producer's below and the builder's own
+  // reduction (Downsample2x2 of the four level-0 tiles under a level-1 tile), so the same
+  // pixels.
+  struct SourceScratch {
+    std::vector<uint8_t> tiles[2][2];
+    std::vector<uint8_t> reduced;
+  };
+  tbb::enumerable_thread_specific<SourceScratch> source_scratch;
+  PyramidBuilderOptions builder_options;
+  builder_options.tile_size = cache_tile;
+  const auto read_source = [&](int level, int64_t x, int64_t y, int64_t w, int64_t h,
+                               void* out) -> Status {
+    SourceScratch& scratch = source_scratch.local();
     const int64_t bpp = info.bytes_per_pixel();
+    const int64_t tx = x / cache_tile, ty = y / cache_tile;
+    const uint8_t* tile = nullptr;
+    if (level == 0) {
+      std::vector<uint8_t>& buf = scratch.tiles[0][0];
+      buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+      SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(tx, ty, buf.data()));
+      tile = buf.data();
+    } else {
+      DownsampleQuad quad;
+      quad.src_width = std::min<int64_t>(2 * cache_tile, info.width - 2 * tx * cache_tile);
+      quad.src_height = std::min<int64_t>(2 * cache_tile, info.height - 2 * ty * cache_tile);
+      for (int dy = 0; dy < 2; ++dy) {
+        for (int dx = 0; dx < 2; ++dx) {
+          if (dx * cache_tile >= quad.src_width || dy * cache_tile >= quad.src_height) continue;
+          std::vector<uint8_t>& buf = scratch.tiles[dy][dx];
+          buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+          SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(2 * tx + dx, 2 * ty + dy, buf.data()));
+          quad.src[dy][dx] = reinterpret_cast<const std::byte*>(buf.data());
+        }
+      }
+      DownsampleFormat format;
+      format.tile_size = cache_tile;
+      format.channels = info.channels;
+      format.sample = info.sample;
+      format.alpha = builder_options.alpha_weighted && (info.channels == 2 || info.channels == 4);
+      scratch.reduced.resize(static_cast<size_t>(tile_bytes));
+      const int row0 = static_cast<int>(y - ty * cache_tile);
+      Downsample2x2(quad, format, reinterpret_cast<std::byte*>(scratch.reduced.data()), row0,
+                    row0 + static_cast<int>(h));
+      tile = scratch.reduced.data();
+    }
     for (int64_t row = 0; row < h; ++row) {
       std::memcpy(static_cast<uint8_t*>(out) + row * w * bpp,
-                  buf.data() + ((y - ty * cache_tile + row) * cache_tile + (x - tx * cache_tile)) * bpp,
+                  tile + ((y - ty * cache_tile + row) * cache_tile + (x - tx * cache_tile)) * bpp,
                   static_cast<size_t>(w * bpp));
     }
     return Status::Ok();
@@ -162,7 +200,7 @@ void RunPyramid(const PyramidArgs& a) {
   for (auto& s : sinks) {
     sink_ptrs.push_back(s.get());
     if (auto* dzi = dynamic_cast<DziWriter*>(s.get()); dzi != nullptr && tiff_tiles != nullptr) {
-      dzi->SetLevel0Source(read_level0);
+      dzi->SetSourceReader(read_source, 2);
     }
   }
 
@@ -171,8 +209,6 @@ void RunPyramid(const PyramidArgs& a) {
   const int64_t tiles_x = (info.width + cache_tile - 1) / cache_tile;
   const int64_t tiles_y = (info.height + cache_tile - 1) / cache_tile;
   Progress progress("pyramid", tiles_x * tiles_y, "tiles");
-  PyramidBuilderOptions builder_options;
-  builder_options.tile_size = cache_tile;
   std::unique_ptr<PyramidBuilder> builder =
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 

@@ -385,29 +385,36 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
       }
     }
   }
-  // With level 0 read again from the producer's input, level-0 parts take no memory: the
-  // same bytes again, the source asked only for rectangles inside one grid tile, and only
-  // the reduced levels' parts counted.
+  // With levels 0 and 1 read again from the producer's input, their parts take no memory:
+  // the same bytes again, the source asked only for those levels and for rectangles inside
+  // one grid tile, and only the smaller levels' parts counted.
   {
     DziOptions staged;
     staged.format = Format::kPng;
     staged.max_staged_bytes = 1 << 30;
     staged.stage_after = 3;
     ReferencePyramid ref(info);
-    std::atomic<int> calls{0}, outside{0};
-    const std::vector<uint8_t> level0 = ref.level(0);
+    std::atomic<int> calls[2] = {0, 0};
+    std::atomic<int> wrong{0};
     DziWriter writer(dir.path() / "sourced.dzi", staged);
-    writer.SetLevel0Source([&](int64_t x, int64_t y, int64_t w, int64_t h, void* out) {
-      ++calls;
-      if (x / 64 != (x + w - 1) / 64 || y / 64 != (y + h - 1) / 64) ++outside;
-      const std::vector<uint8_t> part = Crop(level0, info.width, info.bytes_per_pixel(), x, y, w, h);
-      std::memcpy(out, part.data(), part.size());
-      return Status::Ok();
-    });
+    writer.SetSourceReader(
+        [&](int level, int64_t x, int64_t y, int64_t w, int64_t h, void* out) {
+          if (level < 0 || level > 1 || x / 64 != (x + w - 1) / 64 || y / 64 != (y + h - 1) / 64) {
+            ++wrong;
+            return Status::Internal("unexpected source read");
+          }
+          ++calls[level];
+          const std::vector<uint8_t> part = Crop(ref.level(level), info.level_width(level),
+                                                 info.bytes_per_pixel(), x, y, w, h);
+          std::memcpy(out, part.data(), part.size());
+          return Status::Ok();
+        },
+        2);
     const Status status = ref.Feed({&writer}, 64);
     ASSERT_TRUE(status.ok()) << status.message();
-    EXPECT_GT(calls.load(), 0);
-    EXPECT_EQ(outside.load(), 0);
+    EXPECT_GT(calls[0].load(), 0);
+    EXPECT_GT(calls[1].load(), 0);
+    EXPECT_EQ(wrong.load(), 0);
     EXPECT_GT(writer.peak_staged_bytes(), 0);  // the reduced levels' seams
     DziOptions plain_png;
     plain_png.format = Format::kPng;
@@ -425,9 +432,11 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
     staged.stage_after = 0;
     ReferencePyramid ref(info);
     DziWriter writer(dir.path() / "failing.dzi", staged);
-    writer.SetLevel0Source([](int64_t, int64_t, int64_t, int64_t, void*) {
-      return Status::IoError("input.tif: tile (3,4): bad JPEG data");
-    });
+    writer.SetSourceReader(
+        [](int, int64_t, int64_t, int64_t, int64_t, void*) {
+          return Status::IoError("input.tif: tile (3,4): bad JPEG data");
+        },
+        1);
     const Status status = ref.Feed({&writer}, 64);
     EXPECT_FALSE(status.ok());
     EXPECT_NE(status.message().find("reading level 0 again: input.tif"), std::string::npos)
