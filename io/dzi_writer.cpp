@@ -73,6 +73,7 @@ Status DziOptions::Check() const {
   if (max_queued_tiles < 1) return Status::Invalid(where + "max_queued_tiles: must be >= 1");
   if (max_staged_bytes < 0) return Status::Invalid(where + "max_staged_bytes: must be >= 0");
   if (stage_after < 0) return Status::Invalid(where + "stage_after: must be >= 0");
+  if (source_after < 0) return Status::Invalid(where + "source_after: must be >= 0");
   return Status::Ok();
 }
 
@@ -168,6 +169,7 @@ class DziWriter::Impl final : public TileJobHandler {
   };
   // The part of grid tile (gx, gy) one waiting Deep Zoom tile needs, copied out.
   struct StagedPart {
+    int level = 0;  // pyramid level
     int64_t gx = 0;
     int64_t gy = 0;
     TileRect rect;  // in the level's pixels
@@ -218,6 +220,8 @@ class DziWriter::Impl final : public TileJobHandler {
   // Seam staging. held_ and waiting_ belong to the TileReady thread; staged_ is filled
   // there and emptied by the encoding threads, under staged_mu_.
   std::deque<HeldTile> held_;
+  // Copies of parts of levels source_ computes: (Deep Zoom tile key, its grid tile's seq).
+  std::deque<std::pair<uint64_t, int64_t>> copied_;
   int64_t announced_ = 0;
   std::vector<OutputTile> waiting_;
   std::mutex staged_mu_;
@@ -315,6 +319,18 @@ Status DziWriter::Impl::TileReady(int level, int64_t tx, int64_t ty) {
     held_.pop_front();
     SOFFIT_RETURN_IF_ERROR(Stage(held));
   }
+  while (!copied_.empty() && announced_ - copied_.front().second > options_.source_after) {
+    const uint64_t key = copied_.front().first;
+    copied_.pop_front();
+    std::lock_guard<std::mutex> lock(staged_mu_);
+    const auto it = staged_.find(key);
+    if (it == staged_.end()) continue;  // its tile was read already
+    for (StagedPart& p : it->second) {
+      if (p.level >= source_levels_ || p.pixels.empty()) continue;
+      staged_bytes_.fetch_sub(static_cast<int64_t>(p.pixels.size()));
+      std::vector<uint8_t>().swap(p.pixels);
+    }
+  }
   return Status::Ok();
 }
 
@@ -357,31 +373,29 @@ Status DziWriter::Impl::Stage(const HeldTile& held) {
   tracker_->WaitingOutputs(held.level, held.tx, held.ty, &waiting_);
   const TileRect grid = GridRect(held.level, held.tx, held.ty);
   const int64_t bpp = info_.bytes_per_pixel();
-  const bool from_source = held.level < source_levels_;
+  const bool sourced = held.level < source_levels_;
   for (const OutputTile& t : waiting_) {
     const TileRect part = Intersect(layout_->tile(t.output, t.col, t.row), grid);
-    if (from_source) {
-      {
-        std::lock_guard<std::mutex> lock(staged_mu_);
-        staged_[Key(t)].push_back(StagedPart{held.tx, held.ty, part, {}});
-      }
-      tracker_->DropGridTile(t, held.tx, held.ty, [this](int level, int64_t gx, int64_t gy) {
-        reader_->Release(level, gx, gy);
-      });
-      continue;
-    }
     const int64_t bytes = part.w * part.h * bpp;
-    // Past the cap the grid tile simply stays held for the tiles not staged.
-    if (staged_bytes_.load(std::memory_order_relaxed) + bytes > options_.max_staged_bytes) break;
-    StagedPart p{held.tx, held.ty, part, std::vector<uint8_t>(static_cast<size_t>(bytes))};
-    const Status status = reader_->Read(held.level, part.x, part.y, part.w, part.h, p.pixels.data());
-    if (!status.ok()) {
-      return Status(status.code(), path_.string() + ": reading level " +
-                                       std::to_string(held.level) + ": " + status.message());
-    }
-    const int64_t now = staged_bytes_.fetch_add(bytes) + bytes;
-    int64_t peak = peak_staged_bytes_.load();
-    while (now > peak && !peak_staged_bytes_.compare_exchange_weak(peak, now)) {
+    // Past the cap the grid tile simply stays held for the tiles not staged, unless the
+    // source can compute the part: then it is staged with no copy at once.
+    const bool fits =
+        staged_bytes_.load(std::memory_order_relaxed) + bytes <= options_.max_staged_bytes;
+    if (!fits && !sourced) break;
+    StagedPart p{held.level, held.tx, held.ty, part, {}};
+    if (fits) {
+      p.pixels.resize(static_cast<size_t>(bytes));
+      const Status status =
+          reader_->Read(held.level, part.x, part.y, part.w, part.h, p.pixels.data());
+      if (!status.ok()) {
+        return Status(status.code(), path_.string() + ": reading level " +
+                                         std::to_string(held.level) + ": " + status.message());
+      }
+      const int64_t now = staged_bytes_.fetch_add(bytes) + bytes;
+      int64_t peak = peak_staged_bytes_.load();
+      while (now > peak && !peak_staged_bytes_.compare_exchange_weak(peak, now)) {
+      }
+      if (sourced) copied_.emplace_back(Key(t), held.seq);
     }
     {
       std::lock_guard<std::mutex> lock(staged_mu_);

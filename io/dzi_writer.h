@@ -37,9 +37,10 @@
 // are the writer's own memory, at most max_staged_bytes (past it, grid tiles stay held as
 // without staging); peak_staged_bytes() reports the most held at once. Staging changes no
 // output byte. A producer that can compute levels 0 and 1 again from its input
-// (SetSourceReader) lets the writer keep no copy of their parts at all: it reads them again
-// when their Deep Zoom tile completes, trading a second decode of the seam tiles for their
-// memory, so only the seams of levels 2 and up (a sixteenth of the pixels) are copied.
+// (SetSourceReader) lets the writer drop the copies of their parts that have waited
+// `source_after` announcements: it computes them again when their Deep Zoom tile completes,
+// trading a second decode of the far seam tiles for their memory, so what the seams hold no
+// longer grows with the canvas width but for levels 2 and up (a sixteenth of the pixels).
 #pragma once
 
 #include <array>
@@ -74,6 +75,10 @@ struct DziOptions {
   // and is released; the copies take at most `max_staged_bytes` (0: no staging).
   int64_t max_staged_bytes = 0;
   int64_t stage_after = 64;
+  // With a source (SetSourceReader): a copied part of a level the source computes is freed,
+  // to be computed again instead, once its grid tile is `source_after` announcements old, so
+  // only the far seams (the ones that grow with the canvas) pay for the second decode.
+  int64_t source_after = 256;
 
   Status Check() const;
   // "jpeg" or "png": the descriptor's Format and the tile files' extension.

@@ -332,6 +332,9 @@ TEST(DziWriterTest, RejectsBadOptions) {
   options = {};
   options.stage_after = -1;
   EXPECT_NE(options.Check().message().find("stage_after"), std::string::npos);
+  options = {};
+  options.source_after = -1;
+  EXPECT_NE(options.Check().message().find("source_after"), std::string::npos);
 }
 
 // Every file under `folder`, by relative path, with its bytes.
@@ -385,14 +388,18 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
       }
     }
   }
-  // With levels 0 and 1 read again from the producer's input, their parts take no memory:
-  // the same bytes again, the source asked only for those levels and for rectangles inside
-  // one grid tile, and only the smaller levels' parts counted.
-  {
+  // With levels 0 and 1 computed again from the producer's input, their old copies are
+  // dropped (source_after 0: at once; 5: after a while; a cap too small for any copy: no
+  // copy at all): the same bytes again, the source asked only for those levels and for
+  // rectangles inside one grid tile.
+  for (const auto& [source_after, cap] : std::vector<std::pair<int64_t, int64_t>>{
+           {0, int64_t{1} << 30}, {5, int64_t{1} << 30}, {5, 1}}) {
+    SCOPED_TRACE("source_after " + std::to_string(source_after) + " cap " + std::to_string(cap));
     DziOptions staged;
     staged.format = Format::kPng;
-    staged.max_staged_bytes = 1 << 30;
+    staged.max_staged_bytes = cap;
     staged.stage_after = 3;
+    staged.source_after = source_after;
     ReferencePyramid ref(info);
     std::atomic<int> calls[2] = {0, 0};
     std::atomic<int> wrong{0};
@@ -415,7 +422,7 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
     EXPECT_GT(calls[0].load(), 0);
     EXPECT_GT(calls[1].load(), 0);
     EXPECT_EQ(wrong.load(), 0);
-    EXPECT_GT(writer.peak_staged_bytes(), 0);  // the reduced levels' seams
+    EXPECT_LE(writer.peak_staged_bytes(), cap);
     DziOptions plain_png;
     plain_png.format = Format::kPng;
     {
@@ -430,6 +437,7 @@ TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
     DziOptions staged;
     staged.max_staged_bytes = 1 << 30;
     staged.stage_after = 0;
+    staged.source_after = 0;
     ReferencePyramid ref(info);
     DziWriter writer(dir.path() / "failing.dzi", staged);
     writer.SetSourceReader(
