@@ -36,11 +36,12 @@
 // a seam holds about a third of the pixels (measured, docs/pyramid-outputs.md). The copies
 // are the writer's own memory, at most max_staged_bytes (past it, grid tiles stay held as
 // without staging); peak_staged_bytes() reports the most held at once. Staging changes no
-// output byte. A producer that can compute levels 0 and 1 again from its input
-// (SetSourceReader) lets the writer drop the copies of their parts that have waited
-// `source_after` announcements: it computes them again when their Deep Zoom tile completes,
-// trading a second decode of the far seam tiles for their memory, so what the seams hold no
-// longer grows with the canvas width but for levels 2 and up (a sixteenth of the pixels).
+// output byte. A producer that can compute the first levels again from its input
+// (SetSourceReader; soffit pyramid: levels 0 and 1) lets the writer drop the copies of their
+// parts that have waited `source_after` announcements (or make none, past the cap): it
+// computes them again when their Deep Zoom tile completes, trading a second decode of the
+// far seam tiles for their memory, so what the seams hold no longer grows with the canvas
+// width but for the levels above (a sixteenth of the pixels from level 2 up).
 #pragma once
 
 #include <array>

@@ -58,6 +58,8 @@ summary() {
       printf "  memory flatness (dzi): %.1f MiB vs %.1f MiB (%+.1f%%)\n", rss["soffit dzi (big)"], rss["soffit dzi"], 100 * (rss["soffit dzi (big)"] / rss["soffit dzi"] - 1)
   }' "$RESULTS"
   echo "raw rows: $RESULTS"
+  [ -s "$WORK/memory.log" ] && { echo "soffit's memory lines:"; cat "$WORK/memory.log"; }
+  return 0
 }
 if [ "$REPORT_ONLY" = 1 ]; then summary; exit 0; fi
 
@@ -69,6 +71,7 @@ done
 command -v vips >/dev/null || { echo "bench/pyramid: vips not found (apt-get install libvips-tools)" >&2; exit 1; }
 mkdir -p "$WORK"
 printf 'name\tpixels\twall_s\tcpu_s\trss_mib\n' > "$RESULTS"
+: > "$WORK/memory.log"
 
 make_input() {  # SIDE -> path
   local side="$1" path="$WORK/input_${1}.tif"
@@ -92,6 +95,8 @@ run() {
     /Maximum resident set size/ { rss = $2 / 1024 }
     END { printf "%s\t%.0f\t%.2f\t%.2f\t%.1f\n", name, px, wall, user + sys, rss }' "$log" >> "$RESULTS"
   tail -1 "$RESULTS" >&2
+  # soffit's own account of its memory (tile cache and Deep Zoom seam peaks), per run.
+  grep '^memory' "$WORK/run.log" | sed "s/^memory */$name: /" >> "$WORK/memory.log" || true
   rm -rf "$WORK/out"
 }
 
