@@ -1,5 +1,6 @@
 // soffit pyramid IN -o OUT: any image OpenImageIO reads to a pyramidal TIFF and/or Deep Zoom,
 // streaming through the ImageCache and the tile cache in bounded memory.
+#include <malloc.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -8,13 +9,16 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <vector>
 
 #include "io/byte_size.h"
+#include "io/dzi_writer.h"
 #include "io/image_reader.h"
 #include "io/progress.h"
 #include "io/tiff_tile_reader.h"
+#include "tiles/downsample.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
 #include "tiles/z_order.h"
@@ -63,6 +67,12 @@ void RunPyramid(const PyramidArgs& a) {
   const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
   const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+  // glibc gives each thread that allocates a heap of its own (up to 8 per core); a tile
+  // buffer freed on another thread than the one that allocated it then sits in that heap's
+  // free lists, and the heaps together keep more than the caches hold. One heap per four
+  // threads (set before the TBB workers first allocate): -4 MiB of peak RSS at 2 threads on
+  // the 1-gigapixel bench, with no measurable CPU time (docs/tile-cache.md, "Measured").
+  mallopt(M_ARENA_MAX, std::max(1, threads / 4));
 
   const std::filesystem::path base = OutputBase(a.output);
   std::error_code ec;
@@ -114,38 +124,107 @@ void RunPyramid(const PyramidArgs& a) {
                                       " is the fixed cost of the libraries)"));
   }
 
+  // The Deep Zoom writer's seam copies (io/dzi_writer.h) replace grid tiles the cache would
+  // otherwise hold, so they come out of the tile cache's share: half of it, as long as the
+  // cache keeps what the builder needs. At 32768^2 RGB they peak at 25 MiB and the cache at
+  // 13 MiB, against 70 MiB of held grid tiles (and 8 MiB spilled) without them.
+  const int64_t builder_bytes = PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads);
+  const int64_t staged =
+      a.out.dzi() ? std::clamp<int64_t>(plan.tile_cache - builder_bytes, 0, plan.tile_cache / 2)
+                  : 0;
   TileCacheOptions cache_options;
-  cache_options.budget_bytes = plan.tile_cache;
+  cache_options.budget_bytes = plan.tile_cache - staged;
   cache_options.store.scratch_dir =
       a.scratch.empty() ? base.parent_path() : std::filesystem::path(a.scratch);
   if (cache_options.store.scratch_dir.empty()) cache_options.store.scratch_dir = ".";
   cache_options.store.compression = TileCompression::kZstd;
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
 
-  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out);
+  // With the tiles decoded by libtiff, levels 0 and 1 can be computed again from the input:
+  // the Deep Zoom writer then keeps no copy of their seams (io/dzi_writer.h) and decodes
+  // those tiles a second time instead, so its seams stop growing with the canvas width but
+  // for levels 2 and up. The same decode as the producer's below and the builder's own
+  // reduction (Downsample2x2 of the four level-0 tiles under a level-1 tile), so the same
+  // pixels.
+  struct SourceScratch {
+    std::vector<uint8_t> tiles[2][2];
+    std::vector<uint8_t> reduced;
+  };
+  tbb::enumerable_thread_specific<SourceScratch> source_scratch;
+  PyramidBuilderOptions builder_options;
+  builder_options.tile_size = cache_tile;
+  const auto read_source = [&](int level, int64_t x, int64_t y, int64_t w, int64_t h,
+                               void* out) -> Status {
+    SourceScratch& scratch = source_scratch.local();
+    const int64_t bpp = info.bytes_per_pixel();
+    const int64_t tx = x / cache_tile, ty = y / cache_tile;
+    const uint8_t* tile = nullptr;
+    if (level == 0) {
+      std::vector<uint8_t>& buf = scratch.tiles[0][0];
+      buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+      SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(tx, ty, buf.data()));
+      tile = buf.data();
+    } else {
+      DownsampleQuad quad;
+      quad.src_width = std::min<int64_t>(2 * cache_tile, info.width - 2 * tx * cache_tile);
+      quad.src_height = std::min<int64_t>(2 * cache_tile, info.height - 2 * ty * cache_tile);
+      for (int dy = 0; dy < 2; ++dy) {
+        for (int dx = 0; dx < 2; ++dx) {
+          if (dx * cache_tile >= quad.src_width || dy * cache_tile >= quad.src_height) continue;
+          std::vector<uint8_t>& buf = scratch.tiles[dy][dx];
+          buf.resize(static_cast<size_t>(tiff_tiles->tile_bytes()));
+          SOFFIT_RETURN_IF_ERROR(tiff_tiles->ReadTile(2 * tx + dx, 2 * ty + dy, buf.data()));
+          quad.src[dy][dx] = reinterpret_cast<const std::byte*>(buf.data());
+        }
+      }
+      DownsampleFormat format;
+      format.tile_size = cache_tile;
+      format.channels = info.channels;
+      format.sample = info.sample;
+      format.alpha = builder_options.alpha_weighted && (info.channels == 2 || info.channels == 4);
+      scratch.reduced.resize(static_cast<size_t>(tile_bytes));
+      const int row0 = static_cast<int>(y - ty * cache_tile);
+      Downsample2x2(quad, format, reinterpret_cast<std::byte*>(scratch.reduced.data()), row0,
+                    row0 + static_cast<int>(h));
+      tile = scratch.reduced.data();
+    }
+    for (int64_t row = 0; row < h; ++row) {
+      std::memcpy(static_cast<uint8_t*>(out) + row * w * bpp,
+                  tile + ((y - ty * cache_tile + row) * cache_tile + (x - tx * cache_tile)) * bpp,
+                  static_cast<size_t>(w * bpp));
+    }
+    return Status::Ok();
+  };
+  std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, a.out, staged);
   std::vector<PyramidSink*> sink_ptrs;
-  for (auto& s : sinks) sink_ptrs.push_back(s.get());
+  for (auto& s : sinks) {
+    sink_ptrs.push_back(s.get());
+    if (auto* dzi = dynamic_cast<DziWriter*>(s.get()); dzi != nullptr && tiff_tiles != nullptr) {
+      dzi->SetSourceReader(read_source, 2);
+    }
+  }
 
   const auto start = std::chrono::steady_clock::now();
   // Progress counts level-0 tiles: what the user waits on; reductions follow close behind.
   const int64_t tiles_x = (info.width + cache_tile - 1) / cache_tile;
   const int64_t tiles_y = (info.height + cache_tile - 1) / cache_tile;
   Progress progress("pyramid", tiles_x * tiles_y, "tiles");
-  PyramidBuilderOptions builder_options;
-  builder_options.tile_size = cache_tile;
   std::unique_ptr<PyramidBuilder> builder =
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   // A fixed token count bounds the tiles in flight (and so the read buffers). Z order: every
-  // 16 tiles the producer waits until the writers' backlog is at most a quarter of the tile
-  // cache (and at least enough to keep every thread encoding). Raster order (untiled inputs,
-  // so each band is decoded once): before each tile row the producer waits until the writers
-  // are at most a third of the tile cache behind, so their backlog never spills.
+  // 4 tiles the producer waits until the writers' backlog is at most 4 tiles per thread:
+  // enough to keep every thread encoding (the writers run 2 tokens per thread), and no more,
+  // because every backlogged tile is resident. A backlog of a quarter of the tile cache, as
+  // before, bought no throughput and cost 16 MiB of peak RSS at --memory 256MiB
+  // (docs/tile-cache.md, "Measured"). Raster order (untiled inputs, so each band is decoded
+  // once): before each tile row the producer waits until the writers are at most a third of
+  // the tile cache behind, so their backlog never spills.
   tbb::enumerable_thread_specific<std::vector<uint8_t>> buffers;
   int64_t next = 0;
   const int64_t total = tiles_x * tiles_y;
   ZOrder z(tiles_x, tiles_y);
-  const int64_t max_backlog = std::max<int64_t>(4 * threads, plan.tile_cache / tile_bytes / 4);
+  const int64_t max_backlog = int64_t{4} * threads;
   const int64_t row_bytes = tiles_x * tile_bytes;
   // At least two of the tallest bands a writer consumes at once (its tile plus overlap), or
   // the wait could never end: a writer consumes nothing until a whole band of its is ready.
@@ -163,7 +242,7 @@ void RunPyramid(const PyramidArgs& a) {
                                           return 0;
                                         }
                                         if (z_order) {
-                                          if (next % 16 == 0) {
+                                          if (next % 4 == 0) {
                                             ThrowIfError(builder->WaitForTileSinks(max_backlog));
                                           }
                                           ++next;
@@ -224,11 +303,19 @@ void RunPyramid(const PyramidArgs& a) {
               static_cast<long long>(info.width), static_cast<long long>(info.height),
               info.channels, info.level_count(), info.width * info.height / 1e6 / seconds);
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
-  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s\n",
+  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s",
               FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
-              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+              FormatBytes(static_cast<double>(cache_options.budget_bytes)).c_str(),
               FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
               FormatBytes(static_cast<double>(plan.image_cache)).c_str());
+  for (const auto& s : sinks) {
+    if (const auto* dzi = dynamic_cast<const DziWriter*>(s.get()); dzi != nullptr) {
+      std::printf(", Deep Zoom seams peak %s of %s",
+                  FormatBytes(static_cast<double>(dzi->peak_staged_bytes())).c_str(),
+                  FormatBytes(static_cast<double>(staged)).c_str());
+    }
+  }
+  std::printf("\n");
 }
 
 }  // namespace

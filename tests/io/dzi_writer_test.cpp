@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -323,6 +326,137 @@ TEST(DziWriterTest, RejectsBadOptions) {
   options = {};
   options.png_compression = 10;
   EXPECT_EQ(options.Check().code(), StatusCode::kInvalidInput);
+  options = {};
+  options.max_staged_bytes = -1;
+  EXPECT_NE(options.Check().message().find("max_staged_bytes"), std::string::npos);
+  options = {};
+  options.stage_after = -1;
+  EXPECT_NE(options.Check().message().find("stage_after"), std::string::npos);
+  options = {};
+  options.source_after = -1;
+  EXPECT_NE(options.Check().message().find("source_after"), std::string::npos);
+}
+
+// Every file under `folder`, by relative path, with its bytes.
+std::map<std::string, std::string> FilesUnder(const fs::path& folder) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(folder)) {
+    if (!e.is_regular_file()) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    files[fs::relative(e.path(), folder).string()] = bytes.str();
+  }
+  return files;
+}
+
+// Seam staging copies the parts of grid tiles that waiting Deep Zoom tiles need and
+// releases the grid tiles early: the tiles written are byte for byte those written without
+// it, every grid tile is still released exactly once (ReferencePyramid checks), and the
+// copies never exceed their cap, including a cap too small for most parts.
+TEST(DziWriterTest, SeamStagingChangesNoByteAndStaysUnderItsCap) {
+  TempDir dir;
+  const PyramidInfo info = MakeInfo(1100, 900, 3);
+  for (const Format format : {Format::kPng, Format::kJpeg}) {
+    DziOptions plain;
+    plain.format = format;
+    {
+      ReferencePyramid ref(info);
+      DziWriter writer(dir.path() / "plain.dzi", plain);
+      const Status status = ref.Feed({&writer}, 64);
+      ASSERT_TRUE(status.ok()) << status.message();
+      EXPECT_EQ(writer.peak_staged_bytes(), 0);
+    }
+    const auto expected = FilesUnder(dir.path() / "plain_files");
+    ASSERT_GT(expected.size(), 10u);
+    const int64_t grid_tile_bytes = 64 * 64 * info.bytes_per_pixel();
+    for (const int64_t cap : {int64_t{1} << 30, 2 * grid_tile_bytes}) {
+      for (const int64_t after : {0, 3, 40}) {
+        SCOPED_TRACE(std::string(plain.format_name()) + " cap " + std::to_string(cap) +
+                     " after " + std::to_string(after));
+        DziOptions staged = plain;
+        staged.max_staged_bytes = cap;
+        staged.stage_after = after;
+        ReferencePyramid ref(info);
+        DziWriter writer(dir.path() / "staged.dzi", staged);
+        const Status status = ref.Feed({&writer}, 64);
+        ASSERT_TRUE(status.ok()) << status.message();
+        EXPECT_EQ(ref.bad_reads(), 0);
+        EXPECT_GT(writer.peak_staged_bytes(), 0);
+        EXPECT_LE(writer.peak_staged_bytes(), cap);
+        EXPECT_TRUE(FilesUnder(dir.path() / "staged_files") == expected);
+      }
+    }
+  }
+  // With levels 0 and 1 computed again from the producer's input, their old copies are
+  // dropped (source_after 0: at once; 5: after a while; a cap too small for any copy: no
+  // copy at all): the same bytes again, the source asked only for those levels and for
+  // rectangles inside one grid tile.
+  for (const auto& [source_after, cap] : std::vector<std::pair<int64_t, int64_t>>{
+           {0, int64_t{1} << 30}, {5, int64_t{1} << 30}, {5, 1}}) {
+    SCOPED_TRACE("source_after " + std::to_string(source_after) + " cap " + std::to_string(cap));
+    DziOptions staged;
+    staged.format = Format::kPng;
+    staged.max_staged_bytes = cap;
+    staged.stage_after = 3;
+    staged.source_after = source_after;
+    ReferencePyramid ref(info);
+    std::atomic<int> calls[2] = {0, 0};
+    std::atomic<int> wrong{0};
+    DziWriter writer(dir.path() / "sourced.dzi", staged);
+    writer.SetSourceReader(
+        [&](int level, int64_t x, int64_t y, int64_t w, int64_t h, void* out) {
+          if (level < 0 || level > 1 || x / 64 != (x + w - 1) / 64 || y / 64 != (y + h - 1) / 64) {
+            ++wrong;
+            return Status::Internal("unexpected source read");
+          }
+          ++calls[level];
+          const std::vector<uint8_t> part = Crop(ref.level(level), info.level_width(level),
+                                                 info.bytes_per_pixel(), x, y, w, h);
+          std::memcpy(out, part.data(), part.size());
+          return Status::Ok();
+        },
+        2);
+    const Status status = ref.Feed({&writer}, 64);
+    ASSERT_TRUE(status.ok()) << status.message();
+    EXPECT_GT(calls[0].load(), 0);
+    EXPECT_GT(calls[1].load(), 0);
+    EXPECT_EQ(wrong.load(), 0);
+    EXPECT_LE(writer.peak_staged_bytes(), cap);
+    DziOptions plain_png;
+    plain_png.format = Format::kPng;
+    {
+      ReferencePyramid plain_ref(info);
+      DziWriter plain(dir.path() / "plain_png.dzi", plain_png);
+      ASSERT_TRUE(plain_ref.Feed({&plain}, 64).ok());
+    }
+    EXPECT_TRUE(FilesUnder(dir.path() / "sourced_files") == FilesUnder(dir.path() / "plain_png_files"));
+  }
+  // A source that fails fails the write, naming what it was reading.
+  {
+    DziOptions staged;
+    staged.max_staged_bytes = 1 << 30;
+    staged.stage_after = 0;
+    staged.source_after = 0;
+    ReferencePyramid ref(info);
+    DziWriter writer(dir.path() / "failing.dzi", staged);
+    writer.SetSourceReader(
+        [](int, int64_t, int64_t, int64_t, int64_t, void*) {
+          return Status::IoError("input.tif: tile (3,4): bad JPEG data");
+        },
+        1);
+    const Status status = ref.Feed({&writer}, 64);
+    EXPECT_FALSE(status.ok());
+    EXPECT_NE(status.message().find("reading level 0 again: input.tif"), std::string::npos)
+        << status.message();
+    EXPECT_FALSE(fs::exists(dir.path() / "failing.dzi"));
+  }
+  // And against the reference pixels, with a grid that does not divide the tiles.
+  DziOptions staged;
+  staged.format = Format::kPng;
+  staged.max_staged_bytes = 1 << 30;
+  staged.stage_after = 2;
+  WriteAndCheck(dir.path() / "odd_grid.dzi", MakeInfo(700, 530, 3), staged, 29);
 }
 
 TEST(DziWriterTest, ReplacesAPreviousOutputWhole) {
