@@ -2,7 +2,7 @@
 //
 // Peak RSS = fixed overhead + the parts below, each bounded by its own cache. The fixed overhead
 // is dominated by Debian's OpenImageIO, which loads about 260 shared libraries (ffmpeg, GDAL,
-// OpenVDB, ...): `soffit --version` already has a peak RSS of about 134 MiB, 42 MiB of it
+// OpenVDB, ...): `soffit --version` already has a peak RSS of about 137 MiB, 42 MiB of it
 // private (static initialisers, relocations) and the rest clean file-backed pages. With thread
 // stacks and allocator slack, kFixedOverheadBytes is what the plan sets aside for it.
 //   - source images: OpenImageIO's ImageCache (io/image_reader.h), a fifth of the rest;
