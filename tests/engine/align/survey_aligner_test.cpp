@@ -24,12 +24,8 @@ struct Fixture {
   std::vector<Eigen::Matrix3d> truth;  // canvas_from_image of the truth canvas
 };
 
-Fixture MakeFixture(int strips, int frames) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = strips;
-  p.frames = frames;
-  p.duplicates = 0;
-  p.blurred = 0;
+// The scene of `p`, its survey and the true canvas_from_image of every image.
+Fixture MakeFixture(const SynthParams& p) {
   Fixture f;
   f.scene = BuildSynthScene(p).value();
   f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
@@ -37,6 +33,15 @@ Fixture MakeFixture(int strips, int frames) {
     f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
   }
   return f;
+}
+
+Fixture MakeFixture(int strips, int frames) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = strips;
+  p.frames = frames;
+  p.duplicates = 0;
+  p.blurred = 0;
+  return MakeFixture(p);
 }
 
 bool Inside(const Camera& c, const Eigen::Vector2d& p, double margin = 2) {
@@ -307,12 +312,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPoses) {
   p.duplicates = 0;
   p.blurred = 0;
   p.k1 = p.k2 = 0;  // the folder form knows no lens
-  Fixture f;
-  f.scene = BuildSynthScene(p).value();
-  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
-  for (size_t i = 0; i < f.survey.images.size(); ++i) {
-    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
-  }
+  Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 2);
   Survey poseless = f.survey;
   for (SurveyImage& im : poseless.images) im.rough_pose.reset();
@@ -343,12 +343,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
   p.duplicates = 0;
   p.blurred = 0;
   p.k1 = p.k2 = 0;
-  Fixture f;
-  f.scene = BuildSynthScene(p).value();
-  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
-  for (size_t i = 0; i < f.survey.images.size(); ++i) {
-    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
-  }
+  Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 3);
   Survey poseless = f.survey;
   for (SurveyImage& im : poseless.images) im.rough_pose.reset();
@@ -411,12 +406,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
   p.blurred = 0;
   p.k1 = -0.08;
   p.k2 = 0.02;
-  Fixture f;
-  f.scene = BuildSynthScene(p).value();
-  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
-  for (size_t i = 0; i < f.survey.images.size(); ++i) {
-    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
-  }
+  Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 5, /*recorded=*/true);
   Survey poseless = f.survey;
   for (SurveyImage& im : poseless.images) im.rough_pose.reset();
@@ -500,12 +490,7 @@ TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
   p.duplicates = 0;
   p.blurred = 0;
   p.k1 = p.k2 = 0;
-  Fixture f;
-  f.scene = BuildSynthScene(p).value();
-  f.survey = f.scene.layout.MakeSurvey(*f.scene.surface, "/nonexistent/survey.json");
-  for (size_t i = 0; i < f.survey.images.size(); ++i) {
-    f.truth.push_back(f.scene.layout.TrueCanvasFromImage(static_cast<int>(i)));
-  }
+  Fixture f = MakeFixture(p);
   SurveyMatches matches = TruthMatches(f, 0.3, 6);
   SurveyMatches kept;
   int link = -1;
