@@ -171,4 +171,6 @@ int64_t ImageReader::cache_bytes_used() const {
   return mem;
 }
 
+void ImageReader::ReleaseCache() const { impl_->cache_->invalidate_all(true); }
+
 }  // namespace soffit

@@ -71,6 +71,11 @@ class ImageReader {
   // that need one sample this after their reads).
   int64_t cache_bytes_used() const;
 
+  // Frees every decoded tile and closes the files (a later read opens and decodes again), for
+  // a caller that has finished reading and goes on to other work in the same process. Must not
+  // overlap with any other call on this reader.
+  void ReleaseCache() const;
+
  private:
   class Impl;
   std::unique_ptr<Impl> impl_;

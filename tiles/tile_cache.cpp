@@ -2,6 +2,11 @@
 
 #include <tbb/task_arena.h>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <new>
@@ -162,6 +167,16 @@ void TileCache::AddHeld(int64_t delta) {
   if (delta > 0) UpdatePeak(now);
 }
 
+void TileCache::ReturnFreed(int64_t bytes) {
+  // "Freed memory" (tile_cache.h). One thread trims per period; the others go on.
+  const int64_t period = std::max<int64_t>(budget_ / 8, int64_t{4} << 20);
+  int64_t freed = freed_since_trim_.fetch_add(bytes, std::memory_order_relaxed) + bytes;
+  if (freed < period || !freed_since_trim_.compare_exchange_strong(freed, 0)) return;
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
 void TileCache::UpdatePeak(int64_t now) {
   int64_t peak = peak_.load(std::memory_order_relaxed);
   while (now > peak && !peak_.compare_exchange_weak(peak, now, std::memory_order_relaxed)) {
@@ -230,12 +245,16 @@ Status TileCache::DropLayer(uint32_t id) {
         }
       }
     }
+    int64_t bytes = 0;
     for (auto& e : freed) {
       if (e->pixels) {
         AddHeld(-e->size);
+        bytes += e->size;
         tiles_held_.fetch_sub(1, std::memory_order_relaxed);
       }
     }
+    freed.clear();
+    if (bytes > 0) ReturnFreed(bytes);
   }
   std::lock_guard lock(layers_mutex_);
   if (!pinned_key.empty()) {
@@ -373,8 +392,11 @@ bool TileCache::Discard(TileKey key) {
   }
   // The clock ring keeps the key until the hand meets it and finds no tile (a stale slot).
   if (gone && gone->pixels) {
-    AddHeld(-gone->size);
+    const int64_t size = gone->size;
+    AddHeld(-size);
     tiles_held_.fetch_sub(1, std::memory_order_relaxed);
+    gone.reset();
+    ReturnFreed(size);
   }
   return true;
 }
@@ -520,7 +542,9 @@ Status TileCache::Evict(Victim& victim, std::unique_ptr<std::byte[]>* keep_buffe
     } else {
       AddHeld(-size);
     }
+    const bool freed = victim.owned->pixels != nullptr;
     victim.owned.reset();
+    if (freed) ReturnFreed(size);
     tiles_held_.fetch_sub(1, std::memory_order_relaxed);
     Bump(counters.evictions);
   }

@@ -16,6 +16,13 @@
 // budget and small next to it. Size the budget from the run's `--memory` minus the other
 // consumers (OpenImageIO's ImageCache, per-thread scratch); see docs/tile-cache.md.
 //
+// Freed memory. Tiles of a layer set come in several sizes (a stage's canvases, its pyramids'
+// levels) and are freed in an order no allocator predicts, so glibc's heap fragments: freed
+// buffers it cannot reuse for the next size stay resident (measured on the crack stage: 186 MB
+// of live heap under 440 MB of RSS). Every budget/8 of freed tile bytes the cache therefore
+// asks glibc to return the free pages of its heaps (malloc_trim), keeping RSS near what is
+// held. Elsewhere (no glibc) this does nothing.
+//
 // Eviction. A clock (second-chance) sweep over resident tiles, run under one clock lock by
 // the thread that needs room: a tile used since the hand last passed gets a second chance,
 // pinned and loading tiles are skipped. A *clean* victim (unchanged since it was filled or
@@ -229,6 +236,9 @@ class TileCache {
   std::atomic<int64_t> pinned_{0};
   std::atomic<int64_t> tiles_held_{0};
   std::atomic<int> evictions_in_flight_{0};
+  // Bytes of tile buffers freed since the heap was last trimmed (ReturnFreedMemory).
+  std::atomic<int64_t> freed_since_trim_{0};
+  void ReturnFreed(int64_t bytes);  // after `bytes` of tile buffers were freed
   std::mutex room_mutex_;  // with room_cv_: wait for a spill in flight to free its bytes
   std::condition_variable room_cv_;
 };

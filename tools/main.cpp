@@ -1,5 +1,7 @@
 #include <malloc.h>
 
+#include <cstdlib>
+
 #include "tools/cli.h"
 
 int main(int argc, char** argv) {
@@ -10,6 +12,7 @@ int main(int argc, char** argv) {
   // also turns that adjustment off (docs/mosaic.md, "Memory"). Measured on the demo survey's
   // first 150 s of `soffit align`: 596 MB peak RSS against 603 MB without, so this bounds a
   // risk more than it saves today.
-  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  // glibc's own tunable, when the user sets it, wins (it is how the threshold is measured).
+  if (std::getenv("MALLOC_MMAP_THRESHOLD_") == nullptr) mallopt(M_MMAP_THRESHOLD, 1 << 20);
   return soffit::RunCli(argc, argv, SOFFIT_VERSION);
 }

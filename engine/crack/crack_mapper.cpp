@@ -186,6 +186,7 @@ Result<CrackMapSummary> MapCracks(const CrackCanvasSource& source,
                 progress.Advance();
               }));
       progress.Finish();
+      source.ReadsDone();
     }
 
     // Pass 1b: hysteresis on the block grid, per block tile with a margin of `steps` blocks.

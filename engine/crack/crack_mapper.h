@@ -52,6 +52,10 @@ class CrackCanvasSource {
   // Grey (0..255) and validity (0 = no data) of [x, x + w) x [y, y + h), which lies inside
   // the canvas, as packed rows. Called from many threads at once.
   virtual Status Read(int64_t x, int64_t y, int w, int h, uint8_t* grey, uint8_t* valid) const = 0;
+  // Called once, after the last Read (the blocks pass), from the calling thread: the later
+  // passes read only the block canvases, so a source may free its caches here to give their
+  // memory to the pyramids.
+  virtual void ReadsDone() const {}
 };
 
 struct CrackMapOptions {

@@ -347,6 +347,50 @@ TEST(TileCacheTest, DropLayerFreesMemoryAndDisk) {
   EXPECT_EQ(fresh->bytes()[0], std::byte{0});
 }
 
+#if defined(__GLIBC__)
+int64_t ResidentBytes() {
+  long pages_total = 0, pages_resident = 0;
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f == nullptr) return -1;
+  const int n = std::fscanf(f, "%ld %ld", &pages_total, &pages_resident);
+  std::fclose(f);
+  return n == 2 ? int64_t{pages_resident} * 4096 : -1;
+}
+
+// Tiles of two sizes interleaved on the heap, then the smaller ones dropped: their holes are
+// too small for the next, larger tiles, so without the cache handing freed pages back
+// ("Freed memory", tile_cache.h) they stay resident beside the new tiles.
+TEST(TileCacheTest, FreedTileMemoryGoesBackToTheSystem) {
+  constexpr int64_t kMiB = int64_t{1} << 20;
+  auto cache = MakeCache(64 * kMiB);
+  auto layer = [&](int64_t bytes) {
+    Result<uint32_t> id = cache->RegisterLayer({"sized", bytes, nullptr});
+    EXPECT_TRUE(id.ok());
+    return *id;
+  };
+  const uint32_t small = layer(48 << 10), large = layer(80 << 10);
+  for (uint32_t i = 0; i < 480; ++i) {
+    for (uint32_t id : {small, large}) {
+      Result<TileHandle> h = cache->Acquire(TileKey{id, 0, i, 0}, TileAccess::kWrite);
+      ASSERT_TRUE(h.ok());
+      std::memset(h->mutable_bytes().data(), 1, h->mutable_bytes().size());
+    }
+  }
+  const int64_t before = ResidentBytes();
+  ASSERT_GT(before, 0);
+  ASSERT_TRUE(cache->DropLayer(small).ok());  // 22.5 MiB of 48 KiB holes
+  const uint32_t larger = layer(96 << 10);
+  for (uint32_t i = 0; i < 240; ++i) {  // 22.5 MiB more, within the budget: nothing evicted
+    Result<TileHandle> h = cache->Acquire(TileKey{larger, 0, i, 0}, TileAccess::kWrite);
+    ASSERT_TRUE(h.ok());
+    std::memset(h->mutable_bytes().data(), 2, h->mutable_bytes().size());
+  }
+  EXPECT_EQ(cache->stats().evictions, 0);
+  // Kept, the holes would add their 22.5 MiB to the new tiles' 22.5 MiB.
+  EXPECT_LT(ResidentBytes() - before, 11 * kMiB);
+}
+#endif
+
 TEST(TileCacheTest, DropLayerRefusesWhileATileIsPinned) {
   auto cache = MakeCache(4 * kTileBytes);
   const uint32_t a = AddZeroLayer(*cache);

@@ -1,6 +1,7 @@
 #include "tools/crack/crack_job.h"
 
 #include <OpenImageIO/imageio.h>
+#include <malloc.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
@@ -49,6 +50,13 @@ class ImageCrackSource final : public CrackCanvasSource {
       valid[i] = alpha_ >= 0 ? (p[alpha_] != 0) : 1;
     }
     return Status::Ok();
+  }
+  // The decoded mosaic tiles (the image cache's share of the budget) are of no use to the
+  // passes after the blocks; freeing them, and handing the freed heap back to the system,
+  // leaves that memory to the pyramids the maps pass builds.
+  void ReadsDone() const override {
+    reader_.ReleaseCache();
+    malloc_trim(0);
   }
 
  private:
