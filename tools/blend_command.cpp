@@ -70,6 +70,11 @@ struct Layer {
   int64_t x1() const { return place.x + place.width; }
   int64_t y1() const { return place.y + place.height; }
 };
+// A rectangle [x0, x1) x [y0, y1).
+struct Rect64 {
+  int64_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
 // Per-thread buffers of one blend tile; sized on first use, reused after.
 struct TileWork {
   BlendScratch scratch;
@@ -90,9 +95,17 @@ struct TileWork {
   std::vector<float> out_rgb;
   std::vector<float> out_alpha;
   std::vector<uint8_t> pixels;  // the tile in the output's sample type
+  std::vector<uint16_t> block_owner;  // per block: a candidate, kMixed or kEmpty
+  std::vector<Rect64> rects;          // blended rectangles, in blocks
+  TopExpansion expansion;             // single-owner blocks' coarse correction
+  std::vector<float> zeros;           // their correction in one stage
 };
 
+// Owner codes: a candidate index, or none; blocks also take kMixed (blended) and kEmpty
+// (nothing covered).
 constexpr uint16_t kNoOwner = 0xFFFF;
+constexpr uint16_t kMixed = 0xFFFE;
+constexpr uint16_t kEmpty = 0xFFFD;
 
 // The region of tile (tx, ty): the tile plus the halo, clipped to the canvas (outside it no
 // layer is valid, which the blender treats exactly like a footprint's outside).
@@ -117,21 +130,28 @@ std::vector<int> Candidates(const std::vector<Layer>& layers, int64_t x0, int64_
 
 class Blender {
  public:
-  // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`.
+  // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`, and
+  // `coarse_layers` every layer's box means at that level.
   Blender(const std::vector<Layer>& layers, const ImageReader& reader, int bands, int tile,
-          int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse)
+          int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse,
+          const std::vector<CoarseLayer>* coarse_layers)
       : layers_(layers),
         reader_(reader),
         blender_(MultiBandOptions{bands}),
         bands_(bands),
         halo_(BlendHaloAligned(bands)),
+        block_(BlockSize(bands)),
         coarse_(coarse),
+        coarse_layers_(coarse_layers),
         coarse_top_(coarse != nullptr ? coarse->top() : CoarseTop{}),
         tile_(tile),
         canvas_w_(canvas_w),
         canvas_h_(canvas_h),
         sample_(sample) {}
 
+  // Blocks sorted into single-owner and blended ones: on the 2^bands grid, so a blended
+  // rectangle of them needs only the aligned halo.
+  static int BlockSize(int bands) { return std::max(64, 1 << bands); }
 
   // Blends tile (tx, ty) into `work.pixels` (tw x th pixels, RGBA in the output sample type).
   Status BlendTile(int64_t tx, int64_t ty, TileWork& work) const;
@@ -142,7 +162,9 @@ class Blender {
     return MultiBandBlender::ScratchBytes(static_cast<int>(r), static_cast<int>(r), tile, tile,
                                           bands) +
            candidates * px * 9 + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
-           int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r;
+           int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r +
+           // The single-owner runs' correction: 3 floats per pixel and node of a block row.
+           int64_t{tile} * BlockSize(bands) * 12 * 2 + int64_t{tile} * 4;
   }
 
  private:
@@ -151,17 +173,28 @@ class Blender {
   // at least half) over the whole region.
   Status ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
                    TileWork::Candidate* out) const;
-  // Colour as floats in [0, 1] over the candidate's rectangle; the rest of `rgb` is left as it
-  // is (the blender reads colour only where the layer is valid).
+  // Colour as floats in [0, 1] over region pixels [lx0, lx1) x [ly0, ly1) (inside the
+  // candidate's rectangle); the rest of `rgb` is left as it is (the blender reads colour only
+  // where the layer is valid).
   void ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0, int64_t rw,
-               float* rgb) const;
+               int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1, float* rgb) const;
+  // Tile pixels [px0, px0 + w) x [py0, py0 + h) of the tile at canvas (tile_x, tile_y), every
+  // one within the aligned halo owned by layer `k` (candidate `in`): its pixels plus the
+  // coarse correction, straight into work.pixels (`tw` pixels per row).
+  void WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y,
+                  int64_t px0, int64_t py0, int64_t w, int64_t h, int64_t tw,
+                  TileWork& work) const;
+  // Blended colour and coverage to `n` output pixels (RGB rounded, alpha = coverage).
+  void StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const;
 
   const std::vector<Layer>& layers_;
   const ImageReader& reader_;
   MultiBandBlender blender_;
   int bands_;
   int halo_;
+  int block_;
   const CoarseLevel* coarse_;
+  const std::vector<CoarseLayer>* coarse_layers_;
   CoarseTop coarse_top_;
   int tile_;
   int64_t canvas_w_, canvas_h_;
@@ -197,16 +230,18 @@ Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, in
 }
 
 void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0,
-                      int64_t rw, float* rgb) const {
-  const int64_t iw = in.ix1 - in.ix0, ih = in.iy1 - in.iy0;
+                      int64_t rw, int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1,
+                      float* rgb) const {
+  const int64_t iw = in.ix1 - in.ix0;
   const int channels = l.place.alpha_channel + 1;
   const bool grey = l.colour_channels == 1;
   const bool sixteen = l.place.bits_per_sample == 16;
   const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
-  for (int64_t y = 0; y < ih; ++y) {
-    float* o = rgb + ((in.iy0 - y0 + y) * rw + (in.ix0 - x0)) * 3;
+  for (int64_t y = ly0; y < ly1; ++y) {
+    float* o = rgb + (y * rw + lx0) * 3;
+    const int64_t first = ((y0 + y - in.iy0) * iw + (x0 + lx0 - in.ix0)) * channels;
     const auto convert = [&](const auto* px) {
-      for (int64_t x = 0; x < iw; ++x) {
+      for (int64_t x = 0; x < lx1 - lx0; ++x) {
         const auto* p = px + x * channels;
         o[3 * x] = p[0] * scale;
         o[3 * x + 1] = p[grey ? 0 : 1] * scale;
@@ -214,9 +249,108 @@ void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0,
       }
     };
     if (sixteen) {
-      convert(reinterpret_cast<const uint16_t*>(in.samples.data()) + y * iw * channels);
+      convert(reinterpret_cast<const uint16_t*>(in.samples.data()) + first);
     } else {
-      convert(in.samples.data() + y * iw * channels);
+      convert(in.samples.data() + first);
+    }
+  }
+}
+
+namespace {
+
+// One row of a single-owner run: the layer's samples (kChannels per pixel, colour then alpha)
+// as floats plus the correction, rounded to the output's samples, alpha full. The same
+// arithmetic as ToFloat, Session::Finish after AddAlone and StoreRow, so the same bits.
+template <typename In, typename Out, int kChannels>
+void AloneRow(const In* __restrict px, float scale, const float* __restrict cr,
+              const float* __restrict cg, const float* __restrict cb, int64_t n,
+              Out* __restrict out) {
+  constexpr float kMax = sizeof(Out) == 1 ? 255.0f : 65535.0f;
+  constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
+  for (int64_t x = 0; x < n; ++x) {
+    const In* p = px + x * kChannels;
+    const float r = std::clamp(p[0] * scale + cr[x], 0.0f, 1.0f);
+    const float g = std::clamp(p[kG] * scale + cg[x], 0.0f, 1.0f);
+    const float b = std::clamp(p[kB] * scale + cb[x], 0.0f, 1.0f);
+    out[4 * x] = static_cast<Out>(r * kMax + 0.5f);
+    out[4 * x + 1] = static_cast<Out>(g * kMax + 0.5f);
+    out[4 * x + 2] = static_cast<Out>(b * kMax + 0.5f);
+    out[4 * x + 3] = static_cast<Out>(kMax);
+  }
+}
+
+template <typename In, typename Out>
+void AloneRowFor(int channels, const In* px, float scale, const float* cr, const float* cg,
+                 const float* cb, int64_t n, Out* out) {
+  if (channels == 4) {
+    AloneRow<In, Out, 4>(px, scale, cr, cg, cb, n, out);
+  } else {
+    AloneRow<In, Out, 2>(px, scale, cr, cg, cb, n, out);
+  }
+}
+
+}  // namespace
+
+void Blender::WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y,
+                         int64_t px0, int64_t py0, int64_t w, int64_t h, int64_t tw,
+                         TileWork& work) const {
+  const Layer& l = layers_[k];
+  const bool corrected = coarse_ != nullptr;
+  if (corrected) {
+    work.expansion.Prepare(bands_, tile_x + px0, tile_y + py0, static_cast<int>(w),
+                           static_cast<int>(h));
+    FillAloneTop(*coarse_, (*coarse_layers_)[k], &work.expansion);
+    work.expansion.Run();
+  } else {
+    work.zeros.assign(static_cast<size_t>(w), 0.0f);  // one stage: the pixels themselves
+  }
+  const int channels = l.place.alpha_channel + 1;
+  const bool sixteen = l.place.bits_per_sample == 16;
+  const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+  const int64_t iw = in.ix1 - in.ix0;
+  const int out_bytes = BytesPerSample(sample_);
+  for (int64_t y = 0; y < h; ++y) {
+    const float* cr = corrected ? work.expansion.row(0, static_cast<int>(y)) : work.zeros.data();
+    const float* cg = corrected ? work.expansion.row(1, static_cast<int>(y)) : work.zeros.data();
+    const float* cb = corrected ? work.expansion.row(2, static_cast<int>(y)) : work.zeros.data();
+    const int64_t first =
+        ((tile_y + py0 + y - in.iy0) * iw + (tile_x + px0 - in.ix0)) * channels;
+    uint8_t* out = work.pixels.data() + ((py0 + y) * tw + px0) * 4 * out_bytes;
+    if (sixteen) {
+      const auto* px = reinterpret_cast<const uint16_t*>(in.samples.data()) + first;
+      if (out_bytes == 2) {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
+      } else {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, out);
+      }
+    } else {
+      const uint8_t* px = in.samples.data() + first;
+      if (out_bytes == 2) {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
+      } else {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, out);
+      }
+    }
+  }
+}
+
+void Blender::StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const {
+  if (sample_ == SampleType::kUint16) {
+    auto* p = reinterpret_cast<uint16_t*>(out);
+    for (int64_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(rgb[i * 3 + k], 0.0f, 1.0f);
+        p[i * 4 + k] = static_cast<uint16_t>(v * 65535.0f + 0.5f);
+      }
+      p[i * 4 + 3] = alpha[i] > 0.5f ? 65535 : 0;
+    }
+  } else {
+    for (int64_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(rgb[i * 3 + k], 0.0f, 1.0f);
+        out[i * 4 + k] = static_cast<uint8_t>(v * 255.0f + 0.5f);
+      }
+      out[i * 4 + 3] = alpha[i] > 0.5f ? 255 : 0;
     }
   }
 }
@@ -229,8 +363,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   const int64_t tw = std::min<int64_t>(tile_, canvas_w_ - tx * tile_);
   const int64_t th = std::min<int64_t>(tile_, canvas_h_ - ty * tile_);
   const std::vector<int> cand = Candidates(layers_, x0, y0, x1, y1);
-  if (cand.size() >= kNoOwner) {
-    return Status::Invalid("blend: more than 65534 layers overlap one tile");
+  if (cand.size() >= kEmpty) {
+    return Status::Invalid("blend: more than 65532 layers overlap one tile");
   }
   const int bpp = 4 * BytesPerSample(sample_);
   work.pixels.assign(static_cast<size_t>(tw * th * bpp), 0);
@@ -309,84 +443,161 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       x = e;
     }
   }
-  int owners = 0, only = -1;
-  for (size_t c = 0; c < cand.size(); ++c) {
-    if (owned[c] > 0) {
-      ++owners;
-      only = static_cast<int>(c);
-    }
-  }
+  int owners = 0;
+  for (size_t c = 0; c < cand.size(); ++c) owners += owned[c] > 0 ? 1 : 0;
   if (owners == 0) return Status::Ok();
 
-  work.out_rgb.resize(static_cast<size_t>(tw * th * 3));
-  work.out_alpha.resize(static_cast<size_t>(tw * th));
-  if (owners == 1 && coarse_ == nullptr) {
-    // One owner over the whole region: the pyramids would telescope to its pixels, so copy
-    // them (what the blend gives, to float rounding) and skip the work. (In two stages the
-    // coarse bands blend across far more than a tile's halo: Session::AddAlone below.)
-    work.rgb.resize(static_cast<size_t>(rw * rh * 3));
-    ToFloat(layers_[cand[only]], work.cand[only], x0, y0, rw, work.rgb.data());
-    for (int64_t y = 0; y < th; ++y) {
-      for (int64_t x = 0; x < tw; ++x) {
-        const size_t r = static_cast<size_t>((oy + y) * rw + ox + x);
-        const size_t o = static_cast<size_t>(y * tw + x);
-        const bool covered = work.owner[r] != kNoOwner;
-        for (int k = 0; k < 3; ++k) work.out_rgb[o * 3 + k] = covered ? work.rgb[r * 3 + k] : 0.0f;
-        work.out_alpha[o] = covered ? 1.0f : 0.0f;
+  // Blocks of `block_` pixels on the canvas's grid. A block whose every pixel within the
+  // aligned halo (all it depends on) belongs to one layer gets that layer's pixels plus the
+  // coarse correction: there every band below the top is that layer's alone and telescopes
+  // (Session::AddAlone; one stage: its pixels). Only the others, near seams and the union's
+  // edges, are blended. The test reads owners only, which are pointwise, so every tiling
+  // sorts a block the same way.
+  const int64_t nbx = (tw + block_ - 1) / block_, nby = (th + block_ - 1) / block_;
+  work.block_owner.assign(static_cast<size_t>(nbx * nby), kMixed);
+  for (int64_t by = 0; by < nby; ++by) {
+    for (int64_t bx = 0; bx < nbx; ++bx) {
+      const int64_t bx0 = ox + bx * block_, by0 = oy + by * block_;
+      const int64_t bx1 = std::min(bx0 + block_, ox + tw), by1 = std::min(by0 + block_, oy + th);
+      uint16_t& state = work.block_owner[static_cast<size_t>(by * nbx + bx)];
+      const int64_t dx0 = bx0 - halo_, dy0 = by0 - halo_, dx1 = bx1 + halo_, dy1 = by1 + halo_;
+      if (dx0 >= 0 && dy0 >= 0 && dx1 <= rw && dy1 <= rh) {
+        const uint16_t k = work.owner[static_cast<size_t>(dy0 * rw + dx0)];
+        uint32_t differs = k == kNoOwner ? 1 : 0;
+        for (int64_t y = dy0; y < dy1 && differs == 0; ++y) {
+          const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
+          for (int64_t x = dx0; x < dx1; ++x) differs |= static_cast<uint32_t>(own[x] ^ k);
+        }
+        if (differs == 0) {
+          state = k;
+          continue;
+        }
+      }
+      // Nothing covered in the block itself: it stays transparent black, as a blend gives.
+      uint32_t covered = 0;
+      for (int64_t y = by0; y < by1; ++y) {
+        const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
+        for (int64_t x = bx0; x < bx1; ++x) covered |= own[x] != kNoOwner ? 1u : 0u;
+      }
+      if (covered == 0) state = kEmpty;
+    }
+  }
+
+  // Single-owner runs along each block row.
+  for (int64_t by = 0; by < nby; ++by) {
+    for (int64_t bx = 0; bx < nbx;) {
+      const uint16_t k = work.block_owner[static_cast<size_t>(by * nbx + bx)];
+      int64_t e = bx + 1;
+      while (e < nbx && work.block_owner[static_cast<size_t>(by * nbx + e)] == k) ++e;
+      if (k < kEmpty) {
+        const int64_t px0 = bx * block_, py0 = by * block_;
+        const int64_t px1 = std::min(e * block_, tw), py1 = std::min(py0 + block_, th);
+        WriteAlone(cand[k], work.cand[k], tx * tile_, ty * tile_, px0, py0, px1 - px0,
+                   py1 - py0, tw, work);
+      }
+      bx = e;
+    }
+  }
+
+  // The mixed blocks, blended: as one rectangle, or one per block row or column, whichever
+  // reads the fewest pixels with their halos.
+  std::vector<Rect64>& rects = work.rects;
+  rects.clear();
+  {
+    Rect64 hull{nbx, nby, -1, -1};
+    std::vector<Rect64> rows, cols;
+    for (int64_t by = 0; by < nby; ++by) {
+      for (int64_t bx = 0; bx < nbx; ++bx) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        hull = {std::min(hull.x0, bx), std::min(hull.y0, by), std::max(hull.x1, bx + 1),
+                std::max(hull.y1, by + 1)};
+        if (rows.empty() || rows.back().y0 != by) rows.push_back({bx, by, bx + 1, by + 1});
+        rows.back().x1 = bx + 1;
       }
     }
-  } else {
+    for (int64_t bx = 0; bx < nbx; ++bx) {
+      for (int64_t by = 0; by < nby; ++by) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        if (cols.empty() || cols.back().x0 != bx) cols.push_back({bx, by, bx + 1, by + 1});
+        cols.back().y1 = by + 1;
+      }
+    }
+    const auto cost = [&](const std::vector<Rect64>& rs) {
+      int64_t n = 0;
+      for (const Rect64& r : rs) {
+        n += ((r.x1 - r.x0) * block_ + 2 * halo_) * ((r.y1 - r.y0) * block_ + 2 * halo_);
+      }
+      return n;
+    };
+    if (hull.x1 > hull.x0) {
+      rects = {hull};
+      if (cost(rows) < cost(rects)) rects = rows;
+      if (cost(cols) < cost(rects)) rects = cols;
+    }
+  }
+  for (const Rect64& r : rects) {
+    // The blended rectangle in region pixels, and the sub-region it depends on (its origin
+    // stays on the 2^bands grid: tile, block and halo are multiples of it).
+    const int64_t px0 = ox + r.x0 * block_, py0 = oy + r.y0 * block_;
+    const int64_t px1 = std::min(ox + r.x1 * block_, ox + tw);
+    const int64_t py1 = std::min(oy + r.y1 * block_, oy + th);
+    const int64_t sx0 = std::max<int64_t>(0, px0 - halo_), sy0 = std::max<int64_t>(0, py0 - halo_);
+    const int64_t sx1 = std::min(rw, px1 + halo_), sy1 = std::min(rh, py1 + halo_);
+    const int64_t pw = px1 - px0, ph = py1 - py0;
     MultiBandBlender::Session session(
-        blender_, x0, y0, static_cast<int>(rw), static_cast<int>(rh),
-        BlendRect{static_cast<int>(ox), static_cast<int>(oy), static_cast<int>(tw),
-                  static_cast<int>(th)},
+        blender_, x0 + sx0, y0 + sy0, static_cast<int>(sx1 - sx0), static_cast<int>(sy1 - sy0),
+        BlendRect{static_cast<int>(px0 - sx0), static_cast<int>(py0 - sy0), static_cast<int>(pw),
+                  static_cast<int>(ph)},
         &work.scratch, coarse_ != nullptr ? &coarse_top_ : nullptr);
+    // Which candidates own something in the sub-region: a layer that owns nothing adds
+    // nothing (where it is valid some owner is too, so even the coverage is complete).
+    std::fill(owned.begin(), owned.end(), 0);
+    for (int64_t y = sy0; y < sy1; ++y) {
+      const uint16_t* own = &work.owner[static_cast<size_t>(y * rw)];
+      for (int64_t x = sx0; x < sx1;) {
+        const uint16_t o = own[x];
+        int64_t e = x + 1;
+        while (e < sx1 && own[e] == o) ++e;
+        if (o != kNoOwner) owned[o] += e - x;
+        x = e;
+      }
+    }
     work.weight.resize(static_cast<size_t>(rw * rh));
     work.rgb.resize(static_cast<size_t>(rw * rh * 3));
     for (size_t c = 0; c < cand.size(); ++c) {
-      // A layer that owns nothing here adds nothing: where it is valid some owner is too, so
-      // even the coverage is complete without it.
       if (owned[c] == 0) continue;
-      // Weights only over the layer's rectangle: the blender reads them only where the layer
-      // is valid, so what an earlier layer left outside it is never looked at.
+      // Weights and colour only over the layer's rectangle inside the sub-region: the
+      // blender reads them only where the layer is valid.
       const TileWork::Candidate& cd = work.cand[c];
+      const int64_t lx0 = std::max(sx0, cd.ix0 - x0), lx1 = std::min(sx1, cd.ix1 - x0);
+      const int64_t ly0 = std::max(sy0, cd.iy0 - y0), ly1 = std::min(sy1, cd.iy1 - y0);
+      if (lx0 >= lx1 || ly0 >= ly1) continue;
       const uint16_t me = static_cast<uint16_t>(c);
-      for (int64_t y = cd.iy0 - y0; y < cd.iy1 - y0; ++y) {
+      for (int64_t y = ly0; y < ly1; ++y) {
         const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
         float* __restrict wt = &work.weight[static_cast<size_t>(y * rw)];
-        for (int64_t x = cd.ix0 - x0; x < cd.ix1 - x0; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
+        for (int64_t x = lx0; x < lx1; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
       }
-      ToFloat(layers_[cand[c]], work.cand[c], x0, y0, rw, work.rgb.data());
-      const BlendLayer layer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()};
-      // Two stages, one owner: its own pixels plus the coarse stage's correction.
-      if (owners == 1) {
-        session.AddAlone(layer);
-      } else {
-        session.Add(layer);
-      }
+      ToFloat(layers_[cand[c]], cd, x0, y0, rw, lx0, ly0, lx1, ly1, work.rgb.data());
+      const size_t at = static_cast<size_t>(sy0 * rw + sx0);
+      session.Add(BlendLayer{work.rgb.data() + at * 3, work.weight.data() + at,
+                             work.cand[c].valid.data() + at, rw});
     }
+    work.out_rgb.resize(static_cast<size_t>(pw * ph * 3));
+    work.out_alpha.resize(static_cast<size_t>(pw * ph));
     session.Finish(work.out_rgb.data(), work.out_alpha.data());
-  }
-
-  // To the output's samples: RGB rounded, alpha = coverage.
-  const size_t n = static_cast<size_t>(tw * th);
-  if (sample_ == SampleType::kUint16) {
-    auto* p = reinterpret_cast<uint16_t*>(work.pixels.data());
-    for (size_t i = 0; i < n; ++i) {
-      for (int k = 0; k < 3; ++k) {
-        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
-        p[i * 4 + k] = static_cast<uint16_t>(v * 65535.0f + 0.5f);
+    // Only the mixed blocks: the rest of the rectangle has been written above.
+    for (int64_t by = r.y0; by < r.y1; ++by) {
+      for (int64_t bx = r.x0; bx < r.x1; ++bx) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        const int64_t qx0 = bx * block_, qy0 = by * block_;  // tile pixels
+        const int64_t qx1 = std::min(qx0 + block_, tw), qy1 = std::min(qy0 + block_, th);
+        for (int64_t y = qy0; y < qy1; ++y) {
+          const int64_t src = (oy + y - py0) * pw + (ox + qx0 - px0);
+          StoreRow(work.out_rgb.data() + src * 3, work.out_alpha.data() + src, qx1 - qx0,
+                   work.pixels.data() + (y * tw + qx0) * 4 * BytesPerSample(sample_));
+        }
       }
-      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 65535 : 0;
-    }
-  } else {
-    uint8_t* p = work.pixels.data();
-    for (size_t i = 0; i < n; ++i) {
-      for (int k = 0; k < 3; ++k) {
-        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
-        p[i * 4 + k] = static_cast<uint8_t>(v * 255.0f + 0.5f);
-      }
-      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 255 : 0;
     }
   }
   return Status::Ok();
@@ -413,8 +624,10 @@ float DistanceAt(const Layer& l, int64_t x, int64_t y) {
 // border at the node's pixel, among those with data in its box), then `bands` bands blended
 // over the node canvas.
 CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& reader, int level,
-                        int bands, int64_t canvas_w, int64_t canvas_h) {
-  std::vector<CoarseLayer> coarse(layers.size());
+                        int bands, int64_t canvas_w, int64_t canvas_h,
+                        std::vector<CoarseLayer>* means) {
+  std::vector<CoarseLayer>& coarse = *means;
+  coarse.assign(layers.size(), CoarseLayer{});
   Progress progress("coarse", static_cast<int64_t>(layers.size()), "layers");
   tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
     const Layer& l = layers[i];
@@ -698,11 +911,13 @@ void RunBlend(const BlendArgs& a) {
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   CoarseLevel coarse;
+  std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means
   if (two_stage) {
-    coarse = CoarseStage(layers, reader, tile_bands, bands - tile_bands, canvas_w, canvas_h);
+    coarse = CoarseStage(layers, reader, tile_bands, bands - tile_bands, canvas_w, canvas_h,
+                         &coarse_layers);
   }
   const Blender blender(layers, reader, tile_bands, tile, canvas_w, canvas_h, info.sample,
-                        two_stage ? &coarse : nullptr);
+                        two_stage ? &coarse : nullptr, &coarse_layers);
   tbb::enumerable_thread_specific<TileWork> works;
   const int64_t total = tiles_x * tiles_y;
   Progress progress("blend", total, "tiles");

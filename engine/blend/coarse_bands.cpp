@@ -120,4 +120,33 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   return out;
 }
 
+void FillAloneTop(const CoarseLevel& coarse, const CoarseLayer& layer, TopExpansion* expansion) {
+  SOFFIT_CHECK(expansion != nullptr, "FillAloneTop without an expansion");
+  const int64_t x0 = expansion->top_x0(), y0 = expansion->top_y0();
+  const int w = expansion->top_width(), h = expansion->top_height();
+  float* out[3] = {expansion->top(0), expansion->top(1), expansion->top(2)};
+  for (int j = 0; j < h; ++j) {
+    const int64_t ny = y0 + j;
+    const bool row_in = ny >= 0 && ny < coarse.nodes_y;
+    const bool layer_row = ny >= layer.node_y && ny < layer.node_y + layer.nodes_h;
+    for (int i = 0; i < w; ++i) {
+      const int64_t nx = x0 + i;
+      const bool inside = row_in && nx >= 0 && nx < coarse.nodes_x;
+      const bool mine = layer_row && nx >= layer.node_x && nx < layer.node_x + layer.nodes_w;
+      const size_t k = static_cast<size_t>(int64_t{j} * w + i);
+      for (int c = 0; c < 3; ++c) {
+        // As Session::Finish: the coarse result (0 off the canvas) less the box mean (0
+        // where the layer has no valid pixel: CoarseLayerMeans::Finish leaves those at 0).
+        const float top = inside ? coarse.rgb[static_cast<size_t>((ny * coarse.nodes_x + nx) * 3 + c)]
+                                 : 0.0f;
+        const float mean =
+            mine ? layer.rgb[static_cast<size_t>(((ny - layer.node_y) * layer.nodes_w +
+                                                  nx - layer.node_x) * 3 + c)]
+                 : 0.0f;
+        out[c][k] = top - mean;
+      }
+    }
+  }
+}
+
 }  // namespace soffit

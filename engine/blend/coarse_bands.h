@@ -81,4 +81,13 @@ struct CoarseLevel {
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
                              const std::vector<CoarseLayer>& layers);
 
+// Where one layer owns every pixel within BlendHaloAligned(level) of an output rectangle, a
+// two-stage blend gives there that layer's pixels plus EXPAND^level(coarse result - the
+// layer's box means) (its fine bands telescope; Session::AddAlone). This fills `expansion`'s
+// top (prepared for the rectangle at level `coarse.level`) with that difference, the box means
+// read as 0 where the layer has no valid pixel and the coarse result as 0 off its canvas, as
+// a session reads them; expansion->Run() then gives the correction, the same bits AddAlone
+// gives. Reentrant (the expansion is the caller's).
+void FillAloneTop(const CoarseLevel& coarse, const CoarseLayer& layer, TopExpansion* expansion);
+
 }  // namespace soffit

@@ -280,6 +280,7 @@ struct MultiBandBlender::Session::State {
   void SmoothedWeightRow(const Rect& box, int y, Span cols, float* out) const;
   bool FillLevel0(const BlendLayer& in, Rect* box, Rect* wbox);
   const float* alone = nullptr;  // AddAlone's colour, added back in Finish
+  int64_t alone_stride = 0;       // its pixels per row
   bool smooth_finest = false;
   Rect box0;  // the current layer's valid box at level 0
   void Expand(const Plane& coarse, const Rect& coarse_valid, int i, Span fine, float* out) const;
@@ -522,7 +523,7 @@ void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_acti
 bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* box_out,
                                                   Rect* wbox_out) {
   const Geometry& g = geo;
-  const int64_t W = width;
+  const int64_t W = in.stride > 0 ? in.stride : width;
   // Coverage over the output, whatever the weight.
   const Rect& q0 = g.q[0];
   for (int y = q0.y.lo; y < q0.y.hi; ++y) {
@@ -625,6 +626,7 @@ void MultiBandBlender::Session::AddAlone(const BlendLayer& in) {
   Rect box, wbox;
   s.FillLevel0(in, &box, &wbox);
   s.alone = in.rgb;
+  s.alone_stride = in.stride > 0 ? in.stride : s.width;
   if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return;  // no data: Finish gives 0
   s.BoxTop(box);
 }
@@ -680,7 +682,7 @@ void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t
     const float* __restrict b = s.acc[0][2].at(q0.x.lo, y);
     float* __restrict o = out_rgb + (y - q0.y.lo) * rgb_stride;
     if (s.alone != nullptr) {
-      const float* __restrict in = s.alone + (int64_t{y} * s.width + q0.x.lo) * 3;
+      const float* __restrict in = s.alone + (int64_t{y} * s.alone_stride + q0.x.lo) * 3;
       for (int x = 0; x < w; ++x) {
         // Selects: the layer's colour where it is invalid may be anything.
         const bool ok = cov[x] > 0;
@@ -699,6 +701,73 @@ void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t
       std::memcpy(out_alpha + (y - q0.y.lo) * alpha_stride, cov, sizeof(float) * w);
     }
   }
+}
+
+// ---- TopExpansion ----
+
+struct TopExpansion::State {
+  int level = 0;
+  Rect q[kMaxBands + 1];  // absolute node spans per level, q[0] the output pixels
+  std::vector<float> planes[kMaxBands + 1][3];
+  std::vector<float> row;  // EXPAND's vertical pass
+};
+
+TopExpansion::TopExpansion() : state_(std::make_unique<State>()) {}
+TopExpansion::~TopExpansion() = default;
+
+void TopExpansion::Prepare(int level, int64_t x, int64_t y, int width, int height) {
+  State& s = *state_;
+  SOFFIT_CHECK(level >= 1 && level <= kMaxBands, "top expansion level " << level);
+  SOFFIT_CHECK(width > 0 && height > 0 && x > -(int64_t{1} << 30) && y > -(int64_t{1} << 30) &&
+                   x + width < (int64_t{1} << 30) && y + height < (int64_t{1} << 30),
+               "top expansion rectangle " << x << "," << y << " " << width << "x" << height);
+  s.level = level;
+  s.q[0] = {{static_cast<int>(x), static_cast<int>(x) + width},
+            {static_cast<int>(y), static_cast<int>(y) + height}};
+  size_t widest = 0;
+  for (int l = 1; l <= level; ++l) s.q[l] = Coarser(s.q[l - 1]);
+  for (int l = 0; l <= level; ++l) {
+    for (auto& p : s.planes[l]) p.resize(static_cast<size_t>(s.q[l].area()));
+    widest = std::max(widest, static_cast<size_t>(s.q[l].x.size()));
+  }
+  s.row.resize(widest + 16);
+}
+
+int64_t TopExpansion::top_x0() const { return state_->q[state_->level].x.lo; }
+int64_t TopExpansion::top_y0() const { return state_->q[state_->level].y.lo; }
+int TopExpansion::top_width() const { return state_->q[state_->level].x.size(); }
+int TopExpansion::top_height() const { return state_->q[state_->level].y.size(); }
+float* TopExpansion::top(int c) { return state_->planes[state_->level][c].data(); }
+
+void TopExpansion::Run() {
+  State& s = *state_;
+  // R_l = EXPAND(R_{l+1}) over q[l], as Session::Finish collapses after AddAlone (there the
+  // bands below the top add exactly 0): q[l + 1] = Coarser(q[l]) holds every node EXPAND
+  // reads, so no row or column needs the zero padding a session's planes do.
+  for (int l = s.level - 1; l >= 0; --l) {
+    const Rect& fine = s.q[l];
+    const Rect& coarse = s.q[l + 1];
+    const int cw = coarse.x.size();
+    for (int c = 0; c < 3; ++c) {
+      const float* src = s.planes[l + 1][c].data();
+      float* dst = s.planes[l][c].data();
+      const auto crow = [&](int m) { return src + int64_t{m - coarse.y.lo} * cw; };
+      for (int i = fine.y.lo; i < fine.y.hi; ++i) {
+        const int m = FloorHalf(i);
+        if ((i & 1) == 0) {
+          VerticalExpandEven(crow(m - 1), crow(m), crow(m + 1), s.row.data(), cw);
+        } else {
+          VerticalExpandOdd(crow(m), crow(m + 1), s.row.data(), cw);
+        }
+        HorizontalExpand(s.row.data(), coarse.x.lo, fine.x.lo, fine.x.hi,
+                         dst + int64_t{i - fine.y.lo} * fine.x.size());
+      }
+    }
+  }
+}
+
+const float* TopExpansion::row(int c, int y) const {
+  return state_->planes[0][c].data() + int64_t{y} * state_->q[0].x.size();
 }
 
 // ---- The one-call form ----

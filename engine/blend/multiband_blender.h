@@ -42,6 +42,9 @@ struct BlendLayer {
   const float* rgb = nullptr;      // 3 floats per pixel, row-major, width x height
   const float* weight = nullptr;   // seam weight per pixel, in [0, 1]
   const uint8_t* valid = nullptr;  // 1 where the layer has data
+  // Pixels from one row to the next in all three arrays (0: the region's width), so a
+  // session over part of a larger buffer reads it in place.
+  int64_t stride = 0;
 };
 
 struct MultiBandOptions {
@@ -112,6 +115,34 @@ class BlendScratch {
   friend class MultiBandBlender;
   struct Arena;
   std::unique_ptr<Arena> arena_;
+};
+
+// The collapse of a two-stage blend's top level on its own: EXPAND applied `level` times to
+// a plane of level-`level` nodes, onto a rectangle of canvas pixels. This is what a Session
+// collapses after AddAlone (the layer's fine bands telescope away), computed without the
+// session's level-0 planes; the same kernels in the same order, so the same bits as AddAlone.
+// Node j of level l sits at canvas pixel j 2^l (the canvas's own grid, origin 0), so any
+// rectangle gives every pixel the same value. Usage: Prepare(), fill top(c) (3 planar
+// channels over the nodes top_x0() .. + top_width(), top_y0() .. + top_height()), Run(),
+// read row(c, y). Memory: 3 floats per node of every level below the top over the
+// rectangle's reach, about 4 x 3 floats per output pixel; reused across calls. Not thread safe
+// (one per thread).
+class TopExpansion {
+ public:
+  TopExpansion();
+  ~TopExpansion();
+  void Prepare(int level, int64_t x, int64_t y, int width, int height);
+  int64_t top_x0() const;
+  int64_t top_y0() const;
+  int top_width() const;
+  int top_height() const;
+  float* top(int c);  // row-major, top_width() floats per row
+  void Run();
+  const float* row(int c, int y) const;  // output row y (0 .. height), width floats
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
 };
 
 class MultiBandBlender {
