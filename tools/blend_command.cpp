@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -618,28 +619,27 @@ float DistanceAt(const Layer& l, int64_t x, int64_t y) {
   return d0 + fx * (d1 - d0);
 }
 
-// The coarse stage of a two-stage blend (engine/blend/coarse_bands.h): every layer read once,
-// band by band, into its box means at level `level` (in parallel over layers), the owners of
-// the nodes by the same nearest-feature rule as the pixels (the layer deepest inside its
-// border at the node's pixel, among those with data in its box), then `bands` bands blended
-// over the node canvas.
-CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& reader, int level,
-                        int bands, int64_t canvas_w, int64_t canvas_h,
-                        std::vector<CoarseLayer>* means) {
-  std::vector<CoarseLayer>& coarse = *means;
-  coarse.assign(layers.size(), CoarseLayer{});
-  Progress progress("coarse", static_cast<int64_t>(layers.size()), "layers");
+// Every layer read once, before the tiles, band by band (in parallel over layers): its alpha
+// into the distance field of the seams (cells of `scale` pixels) and, when `level` > 0 (two
+// stages), its colour into its box means at that level (engine/blend/coarse_bands.h).
+void ReadLayers(std::vector<Layer>& layers, const ImageReader& reader, int scale, int level,
+                std::vector<CoarseLayer>* means) {
+  means->assign(level > 0 ? layers.size() : 0, CoarseLayer{});
+  Progress progress("layers", static_cast<int64_t>(layers.size()), "layers");
   tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
-    const Layer& l = layers[i];
-    CoarseLayerMeans means(l.x0(), l.y0(), l.place.width, l.place.height, level);
+    Layer& l = layers[i];
+    DistanceFieldBuilder field(l.place.width, l.place.height, scale);
+    std::optional<CoarseLayerMeans> box;
+    if (level > 0) box.emplace(l.x0(), l.y0(), l.place.width, l.place.height, level);
     const int channels = l.place.alpha_channel + 1;
     const bool sixteen = l.place.bits_per_sample == 16;
     const bool grey = l.colour_channels == 1;
-    const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
-    constexpr int64_t kBand = 64;
+    const float scale_to_one = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+    // Bands of 256 rows: the ImageCache decodes untiled files in bands of that height.
+    constexpr int64_t kBand = 256;
     std::vector<uint8_t> samples(
         static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1)));
-    std::vector<float> rgb(static_cast<size_t>(l.place.width * 3));
+    std::vector<float> rgb(level > 0 ? static_cast<size_t>(l.place.width * 3) : 0);
     std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
     for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
       const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
@@ -650,11 +650,14 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& rea
         // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
         const auto convert = [&](const auto* px, auto half) {
           for (int64_t x = 0; x < l.place.width; ++x) {
+            valid[x] = px[x * channels + l.place.alpha_channel] >= half ? 1 : 0;
+          }
+          if (!box) return;
+          for (int64_t x = 0; x < l.place.width; ++x) {
             const auto* p = px + x * channels;
-            rgb[3 * x] = p[0] * scale;
-            rgb[3 * x + 1] = p[grey ? 0 : 1] * scale;
-            rgb[3 * x + 2] = p[grey ? 0 : 2] * scale;
-            valid[x] = p[l.place.alpha_channel] >= half ? 1 : 0;
+            rgb[3 * x] = p[0] * scale_to_one;
+            rgb[3 * x + 1] = p[grey ? 0 : 1] * scale_to_one;
+            rgb[3 * x + 2] = p[grey ? 0 : 2] * scale_to_one;
           }
         };
         if (sixteen) {
@@ -663,14 +666,24 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& rea
         } else {
           convert(samples.data() + r * l.place.width * channels, uint8_t{128});
         }
-        means.AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
+        field.AddRow(y0 + r, valid.data());
+        if (box) box->AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
       }
     }
-    coarse[i] = means.Finish();
+    l.dist = field.Finish();
+    if (box) (*means)[i] = box->Finish();
     progress.Advance();
   });
   progress.Finish();
+}
 
+// The coarse stage of a two-stage blend (engine/blend/coarse_bands.h), from the layers' box
+// means at level `level` (ReadLayers): the owners of the nodes by the same nearest-feature
+// rule as the pixels (the layer deepest inside its border at the node's pixel, among those
+// with data in its box), then `bands` bands blended over the node canvas.
+CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, int64_t canvas_w,
+                        int64_t canvas_h, std::vector<CoarseLayer>* means) {
+  std::vector<CoarseLayer>& coarse = *means;
   // Node owners: strictly deeper wins, so ties go to the earlier layer.
   const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
   std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
@@ -885,15 +898,9 @@ void RunBlend(const BlendArgs& a) {
   }
 
   const auto start = std::chrono::steady_clock::now();
-  {
-    Progress progress("seams", static_cast<int64_t>(layers.size()), "layers");
-    tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
-      layers[i].dist =
-          ValueOrThrow(ComputeDistanceField(reader, layers[i].path, layers[i].place, scale));
-      progress.Advance();
-    });
-    progress.Finish();
-  }
+  // The seams' distance fields and the coarse stage's box means, in one read of each layer.
+  std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means
+  ReadLayers(layers, reader, scale, two_stage ? tile_bands : 0, &coarse_layers);
 
   TileCacheOptions cache_options;
   cache_options.budget_bytes = plan.tile_cache;
@@ -911,9 +918,8 @@ void RunBlend(const BlendArgs& a) {
       ValueOrThrow(PyramidBuilder::Create(cache.get(), info, sink_ptrs, builder_options));
 
   CoarseLevel coarse;
-  std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means
   if (two_stage) {
-    coarse = CoarseStage(layers, reader, tile_bands, bands - tile_bands, canvas_w, canvas_h,
+    coarse = CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h,
                          &coarse_layers);
   }
   const Blender blender(layers, reader, tile_bands, tile, canvas_w, canvas_h, info.sample,

@@ -58,35 +58,26 @@ void SquaredDistance1D(const float* f, int n, float* out, int* v, float* z) {
 
 }  // namespace
 
-Result<DistanceField> ComputeDistanceField(const ImageReader& reader,
-                                           const std::filesystem::path& file,
-                                           const LayerPlacement& place, int scale) {
-  DistanceField df;
-  df.scale = scale;
-  const int64_t w = place.width, h = place.height;
-  df.cells_x = static_cast<int>((w + scale - 1) / scale) + 2;
-  df.cells_y = static_cast<int>((h + scale - 1) / scale) + 2;
-  std::vector<float> covered(static_cast<size_t>(df.cells_x) * df.cells_y, 0.0f);
-  // Bands of 256 rows (a multiple of every scale): few calls into the ImageCache, which
-  // decodes untiled files in bands of that height anyway.
-  const int64_t band_rows = std::max(256, scale);
-  std::vector<uint8_t> band(static_cast<size_t>(w * band_rows));
-  const int a = place.alpha_channel;
-  const int shift = std::countr_zero(static_cast<unsigned>(scale));  // scale is a power of 2
-  for (int64_t y = 0; y < h; y += band_rows) {
-    const int64_t rows = std::min<int64_t>(band_rows, h - y);
-    SOFFIT_RETURN_IF_ERROR(
-        reader.Read(file, 0, y, w, rows, a, a + 1, SampleType::kUint8, band.data()));
-    for (int64_t r = 0; r < rows; ++r) {
-      float* cells = &covered[static_cast<size_t>((y + r) / scale + 1) * df.cells_x + 1];
-      const uint8_t* px = &band[static_cast<size_t>(r * w)];
-      for (int64_t x = 0; x < w; ++x) cells[x >> shift] += px[x] > 127 ? 1.0f : 0.0f;
-    }
-  }
+DistanceFieldBuilder::DistanceFieldBuilder(int64_t width, int64_t height, int scale)
+    : width_(width), shift_(std::countr_zero(static_cast<unsigned>(scale))) {
+  df_.scale = scale;
+  df_.cells_x = static_cast<int>((width + scale - 1) / scale) + 2;
+  df_.cells_y = static_cast<int>((height + scale - 1) / scale) + 2;
+  covered_.assign(static_cast<size_t>(df_.cells_x) * df_.cells_y, 0.0f);
+}
+
+void DistanceFieldBuilder::AddRow(int64_t y, const uint8_t* valid) {
+  float* cells = &covered_[static_cast<size_t>((y >> shift_) + 1) * df_.cells_x + 1];
+  for (int64_t x = 0; x < width_; ++x) cells[x >> shift_] += valid[x] != 0 ? 1.0f : 0.0f;
+}
+
+DistanceField DistanceFieldBuilder::Finish() {
+  DistanceField df = std::move(df_);
+  const int scale = df.scale;
   constexpr float kInf = std::numeric_limits<float>::infinity();
   const float half_cell = 0.5f * scale * scale;
-  std::vector<float> f(covered.size());
-  for (size_t i = 0; i < covered.size(); ++i) f[i] = covered[i] >= half_cell ? kInf : 0.0f;
+  std::vector<float>& f = covered_;
+  for (float& v : f) v = v >= half_cell ? kInf : 0.0f;
   const int n = std::max(df.cells_x, df.cells_y);
   std::vector<float> line(n), out(n), zs(n + 1);
   std::vector<int> vs(n);
@@ -106,7 +97,31 @@ Result<DistanceField> ComputeDistanceField(const ImageReader& reader,
           std::max(0.0f, (std::sqrt(out[cx]) - 0.5f) * scale);
     }
   }
+  std::vector<float>().swap(covered_);
   return df;
+}
+
+Result<DistanceField> ComputeDistanceField(const ImageReader& reader,
+                                           const std::filesystem::path& file,
+                                           const LayerPlacement& place, int scale) {
+  const int64_t w = place.width, h = place.height;
+  DistanceFieldBuilder builder(w, h, scale);
+  // Bands of 256 rows: few calls into the ImageCache, which decodes untiled files in bands of
+  // that height anyway.
+  const int64_t band_rows = 256;
+  std::vector<uint8_t> band(static_cast<size_t>(w * band_rows));
+  const int a = place.alpha_channel;
+  for (int64_t y = 0; y < h; y += band_rows) {
+    const int64_t rows = std::min<int64_t>(band_rows, h - y);
+    SOFFIT_RETURN_IF_ERROR(
+        reader.Read(file, 0, y, w, rows, a, a + 1, SampleType::kUint8, band.data()));
+    for (int64_t r = 0; r < rows; ++r) {
+      uint8_t* px = &band[static_cast<size_t>(r * w)];
+      for (int64_t x = 0; x < w; ++x) px[x] = px[x] > 127 ? 1 : 0;
+      builder.AddRow(y + r, px);
+    }
+  }
+  return builder.Finish();
 }
 
 }  // namespace soffit

@@ -37,4 +37,21 @@ Result<DistanceField> ComputeDistanceField(const ImageReader& reader,
                                            const std::filesystem::path& file,
                                            const LayerPlacement& place, int scale);
 
+// The same field from validity rows a caller reads itself (one that reads the layer's pixels
+// anyway, as the coarse stage of `soffit blend` does): AddRow once per row, in any order,
+// then Finish. Memory: 4 bytes per cell. One thread per builder.
+class DistanceFieldBuilder {
+ public:
+  DistanceFieldBuilder(int64_t width, int64_t height, int scale);
+  // Row `y` of the layer: `width` flags, non-zero where alpha is at least 50%.
+  void AddRow(int64_t y, const uint8_t* valid);
+  DistanceField Finish();
+
+ private:
+  int64_t width_;
+  int shift_;
+  DistanceField df_;
+  std::vector<float> covered_;  // valid pixels per cell
+};
+
 }  // namespace soffit
