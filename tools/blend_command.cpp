@@ -12,9 +12,11 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -30,10 +32,10 @@
 #include "io/layer_placement.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
-#include "tiles/raster_tile_loop.h"
 #include "tiles/tile_cache.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
+#include "tools/blend_layer_rows.h"
 #include "tools/layer_distance_field.h"
 #include "tools/memory_plan.h"
 #include "tools/output_options.h"
@@ -58,6 +60,7 @@ struct BlendArgs {
   int blend_tile = 512;
   std::string scratch;
   bool flat = false;
+  bool blend_all = false;
   OutputOptions out;
 };
 
@@ -80,9 +83,17 @@ struct Rect64 {
 struct TileWork {
   BlendScratch scratch;
   struct Candidate {
-    std::vector<uint8_t> samples;  // colour + alpha as stored, over [ix0, ix1) x [iy0, iy1)
+    // Colour + alpha as stored, over [ix0, ix1) x [iy0, iy1): the layer's window of rows
+    // (LayerWindows), `stride` bytes per row.
+    const uint8_t* px = nullptr;
+    int64_t stride = 0;
+    int pixel_bytes = 0;
     std::vector<uint8_t> valid;    // region-sized
     int64_t ix0 = 0, iy0 = 0, ix1 = 0, iy1 = 0;
+    // The samples of canvas pixel (x, y).
+    const uint8_t* at(int64_t x, int64_t y) const {
+      return px + (y - iy0) * stride + (x - ix0) * pixel_bytes;
+    }
   };
   std::vector<Candidate> cand;                // per candidate layer
   std::vector<uint16_t> owner;               // candidate index per region pixel
@@ -96,6 +107,7 @@ struct TileWork {
   std::vector<float> out_rgb;
   std::vector<float> out_alpha;
   std::vector<uint8_t> pixels;  // the tile in the output's sample type
+  std::vector<uint16_t> cells;        // per region row and cell: its owner or kMixed
   std::vector<uint16_t> block_owner;  // per block: a candidate, kMixed or kEmpty
   std::vector<Rect64> rects;          // blended rectangles, in blocks
   TopExpansion expansion;             // single-owner blocks' coarse correction
@@ -133,11 +145,13 @@ class Blender {
  public:
   // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`, and
   // `coarse_layers` every layer's box means at that level.
-  Blender(const std::vector<Layer>& layers, const ImageReader& reader, int bands, int tile,
+  // `windows`: the layers' rows, moved down to each tile row before its tiles are blended.
+  Blender(const std::vector<Layer>& layers, int bands, int tile,
           int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse,
-          const std::vector<CoarseLayer>* coarse_layers)
+          const std::vector<CoarseLayer>* coarse_layers, const LayerWindows* windows,
+          bool blend_all)
       : layers_(layers),
-        reader_(reader),
+        windows_(windows),
         blender_(MultiBandOptions{bands}),
         bands_(bands),
         halo_(BlendHaloAligned(bands)),
@@ -148,7 +162,8 @@ class Blender {
         tile_(tile),
         canvas_w_(canvas_w),
         canvas_h_(canvas_h),
-        sample_(sample) {}
+        sample_(sample),
+        blend_all_(blend_all) {}
 
   // Blocks sorted into single-owner and blended ones: on the 2^bands grid, so a blended
   // rectangle of them needs only the aligned halo.
@@ -172,7 +187,7 @@ class Blender {
   // Reads the candidate's samples (colour and alpha, in the file's own type: no conversion in
   // OpenImageIO) over the part of the region its rectangle covers, and its validity (alpha
   // at least half) over the whole region.
-  Status ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+  Status ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
                    TileWork::Candidate* out) const;
   // Colour as floats in [0, 1] over region pixels [lx0, lx1) x [ly0, ly1) (inside the
   // candidate's rectangle); the rest of `rgb` is left as it is (the blender reads colour only
@@ -189,7 +204,7 @@ class Blender {
   void StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const;
 
   const std::vector<Layer>& layers_;
-  const ImageReader& reader_;
+  const LayerWindows* windows_;
   MultiBandBlender blender_;
   int bands_;
   int halo_;
@@ -200,10 +215,16 @@ class Blender {
   int tile_;
   int64_t canvas_w_, canvas_h_;
   SampleType sample_;
+  bool blend_all_;  // no single-owner shortcut (--blend-all: for checks)
+
+ public:
+  // Blocks so far: single-owner (pixels plus correction), blended, and empty.
+  mutable std::atomic<int64_t> blocks_alone_{0}, blocks_blended_{0}, blocks_empty_{0};
 };
 
-Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
                           TileWork::Candidate* out) const {
+  const Layer& l = layers_[static_cast<size_t>(k)];
   out->valid.assign(static_cast<size_t>(rw * rh), 0);
   out->ix0 = std::max(x0, l.x0()), out->iy0 = std::max(y0, l.y0());
   out->ix1 = std::min(x0 + rw, l.x1()), out->iy1 = std::min(y0 + rh, l.y1());
@@ -211,48 +232,63 @@ Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, in
   if (iw <= 0 || ih <= 0) return Status::Ok();
   const int channels = l.place.alpha_channel + 1;
   const bool sixteen = l.place.bits_per_sample == 16;
-  const int64_t pixel_bytes = channels * (sixteen ? 2 : 1);
-  out->samples.resize(static_cast<size_t>(iw * ih * pixel_bytes));
-  SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, out->ix0 - l.x0(), out->iy0 - l.y0(), iw, ih, 0,
-                                      channels, sixteen ? SampleType::kUint16 : SampleType::kUint8,
-                                      out->samples.data()));
+  out->pixel_bytes = channels * (sixteen ? 2 : 1);
+  out->stride = l.place.width * out->pixel_bytes;
+  out->px = windows_->Row(k, out->iy0) + (out->ix0 - l.x0()) * out->pixel_bytes;
   const int a = l.place.alpha_channel;
   for (int64_t y = 0; y < ih; ++y) {
-    uint8_t* v = out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0);
+    uint8_t* __restrict v = out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0);
+    const uint8_t* row = out->px + y * out->stride;
     if (sixteen) {
-      const auto* px = reinterpret_cast<const uint16_t*>(out->samples.data()) + y * iw * channels;
+      const auto* px = reinterpret_cast<const uint16_t*>(row);
       for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 32768 ? 1 : 0;
+    } else if (channels == 4) {
+      for (int64_t x = 0; x < iw; ++x) v[x] = row[x * 4 + 3] >= 128 ? 1 : 0;
     } else {
-      const uint8_t* px = out->samples.data() + y * iw * channels;
-      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 128 ? 1 : 0;
+      for (int64_t x = 0; x < iw; ++x) v[x] = row[x * channels + a] >= 128 ? 1 : 0;
     }
   }
   return Status::Ok();
 }
 
+namespace {
+
+// One row of colour samples (kChannels per pixel: RGB or grey, then alpha) as floats in
+// [0, 1], 3 per pixel (grey repeated).
+template <typename In, int kChannels>
+void ToFloatRow(const In* __restrict px, float scale, int64_t n, float* __restrict o) {
+  constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
+  for (int64_t x = 0; x < n; ++x) {
+    const In* p = px + x * kChannels;
+    o[3 * x] = p[0] * scale;
+    o[3 * x + 1] = p[kG] * scale;
+    o[3 * x + 2] = p[kB] * scale;
+  }
+}
+
+}  // namespace
+
 void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0,
                       int64_t rw, int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1,
                       float* rgb) const {
-  const int64_t iw = in.ix1 - in.ix0;
   const int channels = l.place.alpha_channel + 1;
-  const bool grey = l.colour_channels == 1;
-  const bool sixteen = l.place.bits_per_sample == 16;
+    const bool sixteen = l.place.bits_per_sample == 16;
   const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
   for (int64_t y = ly0; y < ly1; ++y) {
     float* o = rgb + (y * rw + lx0) * 3;
-    const int64_t first = ((y0 + y - in.iy0) * iw + (x0 + lx0 - in.ix0)) * channels;
-    const auto convert = [&](const auto* px) {
-      for (int64_t x = 0; x < lx1 - lx0; ++x) {
-        const auto* p = px + x * channels;
-        o[3 * x] = p[0] * scale;
-        o[3 * x + 1] = p[grey ? 0 : 1] * scale;
-        o[3 * x + 2] = p[grey ? 0 : 2] * scale;
-      }
-    };
+    const uint8_t* first = in.at(x0 + lx0, y0 + y);
+    const int64_t n = lx1 - lx0;
     if (sixteen) {
-      convert(reinterpret_cast<const uint16_t*>(in.samples.data()) + first);
+      const auto* px = reinterpret_cast<const uint16_t*>(first);
+      if (channels == 4) {
+        ToFloatRow<uint16_t, 4>(px, scale, n, o);
+      } else {
+        ToFloatRow<uint16_t, 2>(px, scale, n, o);
+      }
+    } else if (channels == 4) {
+      ToFloatRow<uint8_t, 4>(first, scale, n, o);
     } else {
-      convert(in.samples.data() + first);
+      ToFloatRow<uint8_t, 2>(first, scale, n, o);
     }
   }
 }
@@ -308,24 +344,22 @@ void Blender::WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, i
   const int channels = l.place.alpha_channel + 1;
   const bool sixteen = l.place.bits_per_sample == 16;
   const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
-  const int64_t iw = in.ix1 - in.ix0;
   const int out_bytes = BytesPerSample(sample_);
   for (int64_t y = 0; y < h; ++y) {
     const float* cr = corrected ? work.expansion.row(0, static_cast<int>(y)) : work.zeros.data();
     const float* cg = corrected ? work.expansion.row(1, static_cast<int>(y)) : work.zeros.data();
     const float* cb = corrected ? work.expansion.row(2, static_cast<int>(y)) : work.zeros.data();
-    const int64_t first =
-        ((tile_y + py0 + y - in.iy0) * iw + (tile_x + px0 - in.ix0)) * channels;
+    const uint8_t* first = in.at(tile_x + px0, tile_y + py0 + y);
     uint8_t* out = work.pixels.data() + ((py0 + y) * tw + px0) * 4 * out_bytes;
     if (sixteen) {
-      const auto* px = reinterpret_cast<const uint16_t*>(in.samples.data()) + first;
+      const auto* px = reinterpret_cast<const uint16_t*>(first);
       if (out_bytes == 2) {
         AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
       } else {
         AloneRowFor(channels, px, scale, cr, cg, cb, w, out);
       }
     } else {
-      const uint8_t* px = in.samples.data() + first;
+      const uint8_t* px = first;
       if (out_bytes == 2) {
         AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
       } else {
@@ -375,7 +409,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   // own footprint (ties to the earlier layer on the command line).
   if (work.cand.size() < cand.size()) work.cand.resize(cand.size());
   for (size_t c = 0; c < cand.size(); ++c) {
-    SOFFIT_RETURN_IF_ERROR(ReadLayer(layers_[cand[c]], x0, y0, rw, rh, &work.cand[c]));
+    SOFFIT_RETURN_IF_ERROR(ReadLayer(cand[c], x0, y0, rw, rh, &work.cand[c]));
   }
   work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
   work.best.resize(static_cast<size_t>(rw));
@@ -400,9 +434,9 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       if (v < 0 || v >= l.place.height) continue;
       const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
       const uint8_t* valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
-      bool shared = false;
-      for (int64_t x = lx0; x < lx1; ++x) shared |= (valid[x] & (count[x] >> 1)) != 0;
-      if (!shared) {
+      uint8_t shared = 0;  // a byte, not a bool, so the loop vectorises
+      for (int64_t x = lx0; x < lx1; ++x) shared |= static_cast<uint8_t>(valid[x] & (count[x] >> 1));
+      if (shared == 0) {
         const uint16_t me = static_cast<uint16_t>(c);
         for (int64_t x = lx0; x < lx1; ++x) own[x] = valid[x] ? me : own[x];
         continue;
@@ -454,6 +488,35 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   // (Session::AddAlone; one stage: its pixels). Only the others, near seams and the union's
   // edges, are blended. The test reads owners only, which are pointwise, so every tiling
   // sorts a block the same way.
+  // Owners summarised per cell of `cell` pixels along each row (the owner, or kMixed): every
+  // block edge and halo edge inside the region lies on that grid (multiples of 2^bands from
+  // the region's origin, or at its far edge), so the blocks are sorted from cells alone.
+  const int cell = std::min(8, 1 << bands_);
+  const int64_t ncx = (rw + cell - 1) / cell;
+  work.cells.resize(static_cast<size_t>(rh * ncx));
+  for (int64_t y = 0; y < rh; ++y) {
+    const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
+    uint16_t* __restrict cells = &work.cells[static_cast<size_t>(y * ncx)];
+    for (int64_t c = 0; c < ncx; ++c) {
+      const int64_t a = c * cell, b = std::min<int64_t>(a + cell, rw);
+      const uint16_t k = own[a];
+      uint32_t differs = 0;
+      for (int64_t x = a + 1; x < b; ++x) differs |= static_cast<uint32_t>(own[x] ^ k);
+      cells[c] = differs != 0 ? kMixed : k;
+    }
+  }
+  // All cells of region rows [y0, y1), columns [x0, x1) (on the cell grid, or x1 at the
+  // region's edge) equal to `k`.
+  const auto all_cells = [&](int64_t cx0, int64_t cy0, int64_t cx1, int64_t cy1, uint16_t k) {
+    const int64_t c0 = cx0 / cell, c1 = (cx1 + cell - 1) / cell;
+    for (int64_t y = cy0; y < cy1; ++y) {
+      const uint16_t* __restrict cells = &work.cells[static_cast<size_t>(y * ncx)];
+      uint32_t differs = 0;
+      for (int64_t c = c0; c < c1; ++c) differs |= static_cast<uint32_t>(cells[c] ^ k);
+      if (differs != 0) return false;
+    }
+    return true;
+  };
   const int64_t nbx = (tw + block_ - 1) / block_, nby = (th + block_ - 1) / block_;
   work.block_owner.assign(static_cast<size_t>(nbx * nby), kMixed);
   for (int64_t by = 0; by < nby; ++by) {
@@ -462,28 +525,22 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const int64_t bx1 = std::min(bx0 + block_, ox + tw), by1 = std::min(by0 + block_, oy + th);
       uint16_t& state = work.block_owner[static_cast<size_t>(by * nbx + bx)];
       const int64_t dx0 = bx0 - halo_, dy0 = by0 - halo_, dx1 = bx1 + halo_, dy1 = by1 + halo_;
-      if (dx0 >= 0 && dy0 >= 0 && dx1 <= rw && dy1 <= rh) {
-        const uint16_t k = work.owner[static_cast<size_t>(dy0 * rw + dx0)];
-        uint32_t differs = k == kNoOwner ? 1 : 0;
-        for (int64_t y = dy0; y < dy1 && differs == 0; ++y) {
-          const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
-          for (int64_t x = dx0; x < dx1; ++x) differs |= static_cast<uint32_t>(own[x] ^ k);
-        }
-        if (differs == 0) {
+      if (!blend_all_ && dx0 >= 0 && dy0 >= 0 && dx1 <= rw && dy1 <= rh) {
+        const uint16_t k = work.cells[static_cast<size_t>(dy0 * ncx + dx0 / cell)];
+        if (k < kEmpty && all_cells(dx0, dy0, dx1, dy1, k)) {
           state = k;
           continue;
         }
       }
       // Nothing covered in the block itself: it stays transparent black, as a blend gives.
-      uint32_t covered = 0;
-      for (int64_t y = by0; y < by1; ++y) {
-        const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
-        for (int64_t x = bx0; x < bx1; ++x) covered |= own[x] != kNoOwner ? 1u : 0u;
-      }
-      if (covered == 0) state = kEmpty;
+      if (all_cells(bx0, by0, bx1, by1, kNoOwner)) state = kEmpty;
     }
   }
 
+  for (uint16_t b : work.block_owner) {
+    (b == kMixed ? blocks_blended_ : b == kEmpty ? blocks_empty_ : blocks_alone_)
+        .fetch_add(1, std::memory_order_relaxed);
+  }
   // Single-owner runs along each block row.
   for (int64_t by = 0; by < nby; ++by) {
     for (int64_t bx = 0; bx < nbx;) {
@@ -622,7 +679,8 @@ float DistanceAt(const Layer& l, int64_t x, int64_t y) {
 // Every layer read once, before the tiles, band by band (in parallel over layers): its alpha
 // into the distance field of the seams (cells of `scale` pixels) and, when `level` > 0 (two
 // stages), its colour into its box means at that level (engine/blend/coarse_bands.h).
-void ReadLayers(std::vector<Layer>& layers, const ImageReader& reader, int scale, int level,
+void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& specs,
+                const ImageReader& reader, int scale, int level,
                 std::vector<CoarseLayer>* means) {
   means->assign(level > 0 ? layers.size() : 0, CoarseLayer{});
   Progress progress("layers", static_cast<int64_t>(layers.size()), "layers");
@@ -641,11 +699,10 @@ void ReadLayers(std::vector<Layer>& layers, const ImageReader& reader, int scale
         static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1)));
     std::vector<float> rgb(level > 0 ? static_cast<size_t>(l.place.width * 3) : 0);
     std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
+    LayerRowSource source(specs[i], reader);
     for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
       const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
-      ThrowIfError(reader.Read(l.path, 0, y0, l.place.width, rows, 0, channels,
-                               sixteen ? SampleType::kUint16 : SampleType::kUint8,
-                               samples.data()));
+      ThrowIfError(source.Read(y0, rows, samples.data()));
       for (int64_t r = 0; r < rows; ++r) {
         // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
         const auto convert = [&](const auto* px, auto half) {
@@ -816,8 +873,27 @@ void RunBlend(const BlendArgs& a) {
   const bool png_dzi = !out.dzi() || out.dzi_format == "png";
   info.sample = sixteen && lossless_tiff && png_dzi ? SampleType::kUint16 : SampleType::kUint8;
 
+  // The layers' rows, as the tile rows need them: each row of tiles with its halo.
+  std::vector<LayerRowsSpec> specs(layers.size());
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const Layer& l = layers[i];
+    specs[i] = LayerRowsSpec{l.path,           l.x0(), l.y0(), l.place.width, l.place.height,
+                             l.place.alpha_channel + 1, l.place.bits_per_sample == 16};
+  }
+  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
+  std::vector<std::pair<int64_t, int64_t>> bands_of_rows;
+  int64_t band_rows = 1;
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    const int64_t r0 = std::max<int64_t>(0, ty * tile - halo);
+    const int64_t r1 = std::min<int64_t>(canvas_h, (ty + 1) * tile + halo);
+    bands_of_rows.emplace_back(r0, r1);
+    band_rows = std::max(band_rows, r1 - r0);
+  }
+  const int64_t window_bytes = LayerWindows::PeakBytes(specs, bands_of_rows);
+
   // Memory: the distance grids (cells grow until they take at most a sixteenth of the
-  // budget), each thread's tile work, then the plan's caches from what is left.
+  // budget), the layers' windows, each thread's tile work, then the plan's caches from what
+  // is left.
   int scale = 4;
   const auto grid_bytes = [&](int s) {
     int64_t n = 0;
@@ -827,7 +903,6 @@ void RunBlend(const BlendArgs& a) {
     return n;
   };
   while (scale < 256 && grid_bytes(scale) > budget / 16) scale *= 2;
-  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
   size_t max_candidates = 1;
   for (int64_t ty = 0; ty < tiles_y; ++ty) {
     for (int64_t tx = 0; tx < tiles_x; ++tx) {
@@ -853,7 +928,7 @@ void RunBlend(const BlendArgs& a) {
                                                    static_cast<int>(nx), static_cast<int>(ny),
                                                    bands - tile_bands);
   }
-  const int64_t fixed = grid_bytes(scale) + work_bytes + coarse_bytes;
+  const int64_t fixed = grid_bytes(scale) + window_bytes + work_bytes + coarse_bytes;
   int cache_tile = 256;
   while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
@@ -900,7 +975,7 @@ void RunBlend(const BlendArgs& a) {
   const auto start = std::chrono::steady_clock::now();
   // The seams' distance fields and the coarse stage's box means, in one read of each layer.
   std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means
-  ReadLayers(layers, reader, scale, two_stage ? tile_bands : 0, &coarse_layers);
+  ReadLayers(layers, specs, reader, scale, two_stage ? tile_bands : 0, &coarse_layers);
 
   TileCacheOptions cache_options;
   cache_options.budget_bytes = plan.tile_cache;
@@ -922,8 +997,9 @@ void RunBlend(const BlendArgs& a) {
     coarse = CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h,
                          &coarse_layers);
   }
-  const Blender blender(layers, reader, tile_bands, tile, canvas_w, canvas_h, info.sample,
-                        two_stage ? &coarse : nullptr, &coarse_layers);
+  LayerWindows windows(specs, reader, band_rows);
+  const Blender blender(layers, tile_bands, tile, canvas_w, canvas_h, info.sample,
+                        two_stage ? &coarse : nullptr, &coarse_layers, &windows, a.blend_all);
   tbb::enumerable_thread_specific<TileWork> works;
   const int64_t total = tiles_x * tiles_y;
   Progress progress("blend", total, "tiles");
@@ -933,25 +1009,33 @@ void RunBlend(const BlendArgs& a) {
                         out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
   const int64_t pending_rows = std::max({int64_t{2} * tile, 2 * writer_band + tile,
                                          plan.tile_cache / row_bytes / 3 * cache_tile});
-  // Raster order (untiled layers decode each band once), a fixed token count bounding the
-  // tiles in flight, and the writers' backlog bounded before each tile row.
-  RasterTileLoop(
-      tiles_x, tiles_y, 2 * threads,
-      [&](int64_t) { return builder->WaitForSinks(pending_rows); },
-      [&](int64_t tx, int64_t ty) {
-        TileWork& work = works.local();
-        ThrowIfError(blender.BlendTile(tx, ty, work));
-        const int64_t x = tx * tile, y = ty * tile;
-        const int64_t w = std::min<int64_t>(tile, canvas_w - x);
-        const int64_t h = std::min<int64_t>(tile, canvas_h - y);
-        ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
-        for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
-          for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
-            ThrowIfError(builder->TileDone(cx, cy));
+  // Row by row of tiles: the writers' backlog bounded, every layer's window moved down to the
+  // row's tiles and their halo (each layer row read once, but for the halo rows two tile rows
+  // share, which stay in the window), then the row's tiles on all threads.
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    ThrowIfError(builder->WaitForSinks(pending_rows));
+    const auto [band0, band1] = bands_of_rows[static_cast<size_t>(ty)];
+    ThrowIfError(windows.Advance(band0, band1));
+    tbb::parallel_for(
+        tbb::blocked_range<int64_t>(0, tiles_x, 1),
+        [&](const tbb::blocked_range<int64_t>& r) {
+          for (int64_t tx = r.begin(); tx < r.end(); ++tx) {
+            TileWork& work = works.local();
+            ThrowIfError(blender.BlendTile(tx, ty, work));
+            const int64_t x = tx * tile, y = ty * tile;
+            const int64_t w = std::min<int64_t>(tile, canvas_w - x);
+            const int64_t h = std::min<int64_t>(tile, canvas_h - y);
+            ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+            for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
+              for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
+                ThrowIfError(builder->TileDone(cx, cy));
+              }
+            }
+            progress.Advance();
           }
-        }
-        progress.Advance();
-      });
+        },
+        tbb::simple_partitioner());
+  }
   ThrowIfError(builder->Finish());
   progress.Finish();
   const double seconds =
@@ -969,6 +1053,13 @@ void RunBlend(const BlendArgs& a) {
                               .c_str()
                         : "",
               tile, canvas_w * canvas_h / 1e6 / seconds);
+  std::printf("blocks   %lld of %d px: %lld single-owner (layer + coarse correction), %lld "
+              "blended, %lld empty\n",
+              static_cast<long long>(blender.blocks_alone_ + blender.blocks_blended_ +
+                                     blender.blocks_empty_),
+              Blender::BlockSize(tile_bands), static_cast<long long>(blender.blocks_alone_),
+              static_cast<long long>(blender.blocks_blended_),
+              static_cast<long long>(blender.blocks_empty_));
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
   std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
               "seam grids %s (cells of %d px)\n",
@@ -1014,6 +1105,9 @@ void AddBlendCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--scratch", args->scratch,
                   "Folder for spilled tiles (default: the output's folder)");
   cmd->add_flag("--flat", args->flat, "Write a flat TIFF (level 0 only), as Enblend does");
+  cmd->add_flag("--blend-all", args->blend_all,
+                "Blend every block through the pyramids, also where one layer owns all it "
+                "depends on (slower; the same image to one grey level: for checks)");
   AddOutputOptions(cmd, &args->out);
   cmd->callback([args, exit_code] {
     RunBlend(*args);

@@ -1,0 +1,50 @@
+// TiffRowReader: a stripped TIFF's rows, top to bottom, straight into the caller's memory.
+//
+// Why: a caller that reads every row of a file once (soffit blend reads each layer in one
+// pass, then in bands as its tiles move down the canvas) gains nothing from the ImageCache
+// and pays for it: OpenImageIO decodes each band into a tile of its own, converts it and
+// copies it again, allocating as it goes. Here libtiff reads each row into the caller's
+// buffer: one copy, no allocation per read.
+//
+// Samples as stored (interleaved, the file's own type, alpha untouched, as ImageReader with
+// its `unassociatedalpha`). Only what nona writes and libtiff reads by scanline: stripped (not
+// tiled), contiguous planar configuration, 8 or 16 bits; Open() refuses anything else with a
+// Status naming the file, and a caller then reads through ImageReader.
+// Rows go forward only: Read() of a row before the last one read reopens the file and
+// decodes from the top (correct, slow; compressed strips cannot be entered in the middle).
+// Thread safety: one reader, one thread; readers of the same file may run in parallel.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+
+#include "io/status.h"
+
+namespace soffit {
+
+class TiffRowReader {
+ public:
+  static Result<std::unique_ptr<TiffRowReader>> Open(const std::filesystem::path& file);
+  ~TiffRowReader();
+  TiffRowReader(const TiffRowReader&) = delete;
+  TiffRowReader& operator=(const TiffRowReader&) = delete;
+
+  int64_t width() const { return width_; }
+  int64_t height() const { return height_; }
+  int64_t row_bytes() const { return row_bytes_; }  // samples per pixel x bytes per sample x width
+
+  // Rows [y, y + rows) to `out`, `stride` bytes apart (0: row_bytes()).
+  Status Read(int64_t y, int64_t rows, uint8_t* out, int64_t stride = 0);
+
+ private:
+  TiffRowReader() = default;
+  Status Reopen();
+  std::filesystem::path file_;
+  struct Handle;
+  std::unique_ptr<Handle> tif_;
+  int64_t width_ = 0, height_ = 0, row_bytes_ = 0;
+  int64_t next_row_ = 0;
+};
+
+}  // namespace soffit
