@@ -9,10 +9,10 @@
 // tile agrees on it. Each blend tile is blended with BlendHaloAligned(bands) of context and
 // only its own pixels are kept (engine/blend/multiband_blender.h), so the output does not
 // depend on the tile size or the thread count.
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
-#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -33,9 +33,9 @@
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
+#include "tools/blend_layer_rows.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
-#include "tools/blend_layer_rows.h"
 #include "tools/layer_distance_field.h"
 #include "tools/memory_plan.h"
 #include "tools/output_options.h"
@@ -53,7 +53,7 @@ constexpr int kMaxBands = 14;
 struct BlendArgs {
   std::vector<std::string> layers;
   std::string output;
-  int bands = -1;  // -1: from the overlap
+  int bands = -1;      // -1: from the overlap
   int tile_bands = 3;  // bands blended per tile; the rest once, on the coarse canvas
   std::string memory = "512MiB";
   int threads = 0;
@@ -88,25 +88,25 @@ struct TileWork {
     const uint8_t* px = nullptr;
     int64_t stride = 0;
     int pixel_bytes = 0;
-    std::vector<uint8_t> valid;    // region-sized
+    std::vector<uint8_t> valid;  // region-sized
     int64_t ix0 = 0, iy0 = 0, ix1 = 0, iy1 = 0;
     // The samples of canvas pixel (x, y).
     const uint8_t* at(int64_t x, int64_t y) const {
       return px + (y - iy0) * stride + (x - ix0) * pixel_bytes;
     }
   };
-  std::vector<Candidate> cand;                // per candidate layer
-  std::vector<uint16_t> owner;               // candidate index per region pixel
-  std::vector<float> best;                   // one region row of distances
-  std::vector<uint8_t> count;                // one region row: valid layers, capped at 2
-  std::vector<float> dist_row;               // one layer's cells, interpolated vertically
-  std::vector<int> cell_x;                   // per region column, for the current layer
+  std::vector<Candidate> cand;  // per candidate layer
+  std::vector<uint16_t> owner;  // candidate index per region pixel
+  std::vector<float> best;      // one region row of distances
+  std::vector<uint8_t> count;   // one region row: valid layers, capped at 2
+  std::vector<float> dist_row;  // one layer's cells, interpolated vertically
+  std::vector<int> cell_x;      // per region column, for the current layer
   std::vector<float> frac_x;
   std::vector<float> weight;
   std::vector<float> rgb;
   std::vector<float> out_rgb;
   std::vector<float> out_alpha;
-  std::vector<uint8_t> pixels;  // the tile in the output's sample type
+  std::vector<uint8_t> pixels;        // the tile in the output's sample type
   std::vector<uint16_t> cells;        // per region row and cell: its owner or kMixed
   std::vector<uint16_t> block_owner;  // per block: a candidate, kMixed or kEmpty
   std::vector<Rect64> rects;          // blended rectangles, in blocks
@@ -146,8 +146,8 @@ class Blender {
   // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`, and
   // `coarse_layers` every layer's box means at that level.
   // `windows`: the layers' rows, moved down to each tile row before its tiles are blended.
-  Blender(const std::vector<Layer>& layers, int bands, int tile,
-          int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse,
+  Blender(const std::vector<Layer>& layers, int bands, int tile, int64_t canvas_w, int64_t canvas_h,
+          SampleType sample, const CoarseLevel* coarse,
           const std::vector<CoarseLayer>* coarse_layers, const LayerWindows* windows,
           bool blend_all)
       : layers_(layers),
@@ -197,9 +197,8 @@ class Blender {
   // Tile pixels [px0, px0 + w) x [py0, py0 + h) of the tile at canvas (tile_x, tile_y), every
   // one within the aligned halo owned by layer `k` (candidate `in`): its pixels plus the
   // coarse correction, straight into work.pixels (`tw` pixels per row).
-  void WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y,
-                  int64_t px0, int64_t py0, int64_t w, int64_t h, int64_t tw,
-                  TileWork& work) const;
+  void WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y, int64_t px0,
+                  int64_t py0, int64_t w, int64_t h, int64_t tw, TileWork& work) const;
   // Blended colour and coverage to `n` output pixels (RGB rounded, alpha = coverage).
   void StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const;
 
@@ -272,7 +271,7 @@ void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0,
                       int64_t rw, int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1,
                       float* rgb) const {
   const int channels = l.place.alpha_channel + 1;
-    const bool sixteen = l.place.bits_per_sample == 16;
+  const bool sixteen = l.place.bits_per_sample == 16;
   const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
   for (int64_t y = ly0; y < ly1; ++y) {
     float* o = rgb + (y * rw + lx0) * 3;
@@ -426,7 +425,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     std::fill_n(count, rw, uint8_t{0});
     for (size_t c = 0; c < cand.size(); ++c) {
       const uint8_t* __restrict valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
-      for (int64_t x = 0; x < rw; ++x) count[x] = static_cast<uint8_t>(std::min(count[x] + valid[x], 2));
+      for (int64_t x = 0; x < rw; ++x)
+        count[x] = static_cast<uint8_t>(std::min(count[x] + valid[x], 2));
     }
     for (size_t c = 0; c < cand.size(); ++c) {
       const Layer& l = layers_[cand[c]];
@@ -435,7 +435,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
       const uint8_t* valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
       uint8_t shared = 0;  // a byte, not a bool, so the loop vectorises
-      for (int64_t x = lx0; x < lx1; ++x) shared |= static_cast<uint8_t>(valid[x] & (count[x] >> 1));
+      for (int64_t x = lx0; x < lx1; ++x)
+        shared |= static_cast<uint8_t>(valid[x] & (count[x] >> 1));
       if (shared == 0) {
         const uint16_t me = static_cast<uint16_t>(c);
         for (int64_t x = lx0; x < lx1; ++x) own[x] = valid[x] ? me : own[x];
@@ -538,7 +539,9 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   }
 
   for (uint16_t b : work.block_owner) {
-    (b == kMixed ? blocks_blended_ : b == kEmpty ? blocks_empty_ : blocks_alone_)
+    (b == kMixed   ? blocks_blended_
+     : b == kEmpty ? blocks_empty_
+                   : blocks_alone_)
         .fetch_add(1, std::memory_order_relaxed);
   }
   // Single-owner runs along each block row.
@@ -550,8 +553,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       if (k < kEmpty) {
         const int64_t px0 = bx * block_, py0 = by * block_;
         const int64_t px1 = std::min(e * block_, tw), py1 = std::min(py0 + block_, th);
-        WriteAlone(cand[k], work.cand[k], tx * tile_, ty * tile_, px0, py0, px1 - px0,
-                   py1 - py0, tw, work);
+        WriteAlone(cand[k], work.cand[k], tx * tile_, ty * tile_, px0, py0, px1 - px0, py1 - py0,
+                   tw, work);
       }
       bx = e;
     }
@@ -680,8 +683,7 @@ float DistanceAt(const Layer& l, int64_t x, int64_t y) {
 // into the distance field of the seams (cells of `scale` pixels) and, when `level` > 0 (two
 // stages), its colour into its box means at that level (engine/blend/coarse_bands.h).
 void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& specs,
-                const ImageReader& reader, int scale, int level,
-                std::vector<CoarseLayer>* means) {
+                const ImageReader& reader, int scale, int level, std::vector<CoarseLayer>* means) {
   means->assign(level > 0 ? layers.size() : 0, CoarseLayer{});
   Progress progress("layers", static_cast<int64_t>(layers.size()), "layers");
   tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
@@ -781,10 +783,10 @@ double TypicalOverlap(const std::vector<Layer>& layers) {
   std::vector<double> widths;
   for (size_t i = 0; i < layers.size(); ++i) {
     for (size_t j = i + 1; j < layers.size(); ++j) {
-      const int64_t w = std::min(layers[i].x1(), layers[j].x1()) -
-                        std::max(layers[i].x0(), layers[j].x0());
-      const int64_t h = std::min(layers[i].y1(), layers[j].y1()) -
-                        std::max(layers[i].y0(), layers[j].y0());
+      const int64_t w =
+          std::min(layers[i].x1(), layers[j].x1()) - std::max(layers[i].x0(), layers[j].x0());
+      const int64_t h =
+          std::min(layers[i].y1(), layers[j].y1()) - std::max(layers[i].y0(), layers[j].y0());
       if (w > 0 && h > 0) widths.push_back(static_cast<double>(std::min(w, h)));
     }
   }
@@ -807,8 +809,8 @@ void RunBlend(const BlendArgs& a) {
     throw StatusError(Status::Invalid("--bands: at most " + std::to_string(kMaxBands)));
   }
   if (a.tile_bands < 1 || a.tile_bands > 8) {
-    throw StatusError(Status::Invalid("--tile-bands: " + std::to_string(a.tile_bands) +
-                                      " is outside 1..8"));
+    throw StatusError(
+        Status::Invalid("--tile-bands: " + std::to_string(a.tile_bands) + " is outside 1..8"));
   }
   if (a.blend_tile < 64 || a.blend_tile % 64 != 0) {
     throw StatusError(Status::Invalid("--blend-tile: " + std::to_string(a.blend_tile) +
@@ -832,9 +834,9 @@ void RunBlend(const BlendArgs& a) {
   // above --tile-bands, two stages, makes that cheap), but bands coarser than the overlaps
   // also mix each layer's normalised extrapolation past its footprint into its neighbours',
   // so identical layers stop reproducing the surface exactly (docs/blending.md).
-  const int bands =
-      a.bands >= 0 ? a.bands
-                   : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
+  const int bands = a.bands >= 0
+                        ? a.bands
+                        : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
   // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
   // the coarse canvas (level tile_bands) the rest, once.
   // The coarse stage holds its node canvas whole (about 100 bytes a node with the blender's
@@ -877,8 +879,13 @@ void RunBlend(const BlendArgs& a) {
   std::vector<LayerRowsSpec> specs(layers.size());
   for (size_t i = 0; i < layers.size(); ++i) {
     const Layer& l = layers[i];
-    specs[i] = LayerRowsSpec{l.path,           l.x0(), l.y0(), l.place.width, l.place.height,
-                             l.place.alpha_channel + 1, l.place.bits_per_sample == 16};
+    specs[i] = LayerRowsSpec{l.path,
+                             l.x0(),
+                             l.y0(),
+                             l.place.width,
+                             l.place.height,
+                             l.place.alpha_channel + 1,
+                             l.place.bits_per_sample == 16};
   }
   const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
   std::vector<std::pair<int64_t, int64_t>> bands_of_rows;
@@ -912,8 +919,8 @@ void RunBlend(const BlendArgs& a) {
     }
   }
   const int64_t work_bytes =
-      threads * Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates),
-                                   info.sample);
+      threads *
+      Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates), info.sample);
   // The coarse stage: every layer's nodes (20 bytes each), the node canvas's result and the
   // blender's scratch over it, and one layer's node arrays (kept until the tiles are done).
   int64_t coarse_bytes = 0;
@@ -945,18 +952,18 @@ void RunBlend(const BlendArgs& a) {
   const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
   const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads);
   const int64_t smallest =
-      fixed + MinimumBudget(std::max<int64_t>(
-                                PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
-                                    2 * (tile / cache_tile) *
-                                        ((info.width + cache_tile - 1) / cache_tile) *
-                                        cache_tile_bytes,
-                                8 << 20),
-                            cache_tile_bytes, threads);
+      fixed +
+      MinimumBudget(
+          std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
+                                2 * (tile / cache_tile) *
+                                    ((info.width + cache_tile - 1) / cache_tile) * cache_tile_bytes,
+                            8 << 20),
+          cache_tile_bytes, threads);
   if (budget < smallest) {
     throw StatusError(Status::Invalid(
-        "--memory: " + a.memory + " is too small for " + std::to_string(threads) +
-        " threads, " + std::to_string(bands) + " bands and --blend-tile " +
-        std::to_string(tile) + "; give at least " + FormatBytes(static_cast<double>(smallest)) +
+        "--memory: " + a.memory + " is too small for " + std::to_string(threads) + " threads, " +
+        std::to_string(bands) + " bands and --blend-tile " + std::to_string(tile) +
+        "; give at least " + FormatBytes(static_cast<double>(smallest)) +
         " (or fewer threads, bands or a smaller --blend-tile)"));
   }
 
@@ -994,8 +1001,8 @@ void RunBlend(const BlendArgs& a) {
 
   CoarseLevel coarse;
   if (two_stage) {
-    coarse = CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h,
-                         &coarse_layers);
+    coarse =
+        CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h, &coarse_layers);
   }
   LayerWindows windows(specs, reader, band_rows);
   const Blender blender(layers, tile_bands, tile, canvas_w, canvas_h, info.sample,
@@ -1004,11 +1011,10 @@ void RunBlend(const BlendArgs& a) {
   const int64_t total = tiles_x * tiles_y;
   Progress progress("blend", total, "tiles");
   const int64_t row_bytes = (info.width + cache_tile - 1) / cache_tile * cache_tile_bytes;
-  const int64_t writer_band =
-      std::max<int64_t>(out.tiff() ? out.tile_size : 0,
-                        out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
-  const int64_t pending_rows = std::max({int64_t{2} * tile, 2 * writer_band + tile,
-                                         plan.tile_cache / row_bytes / 3 * cache_tile});
+  const int64_t writer_band = std::max<int64_t>(
+      out.tiff() ? out.tile_size : 0, out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
+  const int64_t pending_rows = std::max(
+      {int64_t{2} * tile, 2 * writer_band + tile, plan.tile_cache / row_bytes / 3 * cache_tile});
   // Row by row of tiles: the writers' backlog bounded, every layer's window moved down to the
   // row's tiles and their halo (each layer row read once, but for the halo rows two tile rows
   // share, which stay in the window), then the row's tiles on all threads.
@@ -1044,31 +1050,34 @@ void RunBlend(const BlendArgs& a) {
   int64_t scratch_peak = 0;
   for (const TileWork& w : works) scratch_peak += w.scratch.bytes();
   const TileCacheStats stats = cache->stats();
-  std::printf("blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
-              "tiles of %d, %.1f megapixels/s\n",
-              layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h),
-              bands, tile_bands, halo,
-              two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
-                           std::to_string(coarse.nodes_y) + " coarse canvas")
-                              .c_str()
-                        : "",
-              tile, canvas_w * canvas_h / 1e6 / seconds);
-  std::printf("blocks   %lld of %d px: %lld single-owner (layer + coarse correction), %lld "
-              "blended, %lld empty\n",
-              static_cast<long long>(blender.blocks_alone_ + blender.blocks_blended_ +
-                                     blender.blocks_empty_),
-              Blender::BlockSize(tile_bands), static_cast<long long>(blender.blocks_alone_),
-              static_cast<long long>(blender.blocks_blended_),
-              static_cast<long long>(blender.blocks_empty_));
+  std::printf(
+      "blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
+      "tiles of %d, %.1f megapixels/s\n",
+      layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h), bands,
+      tile_bands, halo,
+      two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
+                   std::to_string(coarse.nodes_y) + " coarse canvas")
+                      .c_str()
+                : "",
+      tile, canvas_w * canvas_h / 1e6 / seconds);
+  std::printf(
+      "blocks   %lld of %d px: %lld single-owner (layer + coarse correction), %lld "
+      "blended, %lld empty\n",
+      static_cast<long long>(blender.blocks_alone_ + blender.blocks_blended_ +
+                             blender.blocks_empty_),
+      Blender::BlockSize(tile_bands), static_cast<long long>(blender.blocks_alone_),
+      static_cast<long long>(blender.blocks_blended_),
+      static_cast<long long>(blender.blocks_empty_));
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
-  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
-              "seam grids %s (cells of %d px)\n",
-              FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
-              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
-              FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
-              FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
-              FormatBytes(static_cast<double>(scratch_peak)).c_str(),
-              FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
+  std::printf(
+      "memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
+      "seam grids %s (cells of %d px)\n",
+      FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
+      FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+      FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
+      FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
+      FormatBytes(static_cast<double>(scratch_peak)).c_str(),
+      FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
 }
 
 }  // namespace

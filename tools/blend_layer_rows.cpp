@@ -65,7 +65,8 @@ Status LayerWindows::Advance(int64_t y0, int64_t y1) {
       // Best fit from the pool (the smallest buffer large enough), else a new one.
       size_t best = pool_.size();
       for (size_t i = 0; i < pool_.size(); ++i) {
-        if (pool_[i].size() >= need && (best == pool_.size() || pool_[i].size() < pool_[best].size())) {
+        if (pool_[i].size() >= need &&
+            (best == pool_.size() || pool_[i].size() < pool_[best].size())) {
           best = i;
         }
       }
@@ -99,8 +100,8 @@ Status LayerWindows::Advance(int64_t y0, int64_t y1) {
       have = keep1 - keep0;
       from = keep1;
     }
-    status[i] = b > from ? w.source->Read(from, b - from, w.pixels.data() + have * rb)
-                         : Status::Ok();
+    status[i] =
+        b > from ? w.source->Read(from, b - from, w.pixels.data() + have * rb) : Status::Ok();
     w.first = from - have;
     w.end = b;
   });
@@ -112,8 +113,8 @@ const uint8_t* LayerWindows::Row(int k, int64_t y) const {
   const LayerRowsSpec& l = layers_[static_cast<size_t>(k)];
   const Window& w = *windows_[static_cast<size_t>(k)];
   const int64_t r = y - l.y0;
-  SOFFIT_CHECK(r >= w.first && r < w.end, "layer row " << r << " outside its window ["
-                                                       << w.first << ", " << w.end << ")");
+  SOFFIT_CHECK(r >= w.first && r < w.end,
+               "layer row " << r << " outside its window [" << w.first << ", " << w.end << ")");
   return w.pixels.data() + (r - w.first) * l.row_bytes();
 }
 

@@ -137,11 +137,11 @@ void FillAloneTop(const CoarseLevel& coarse, const CoarseLayer& layer, TopExpans
       for (int c = 0; c < 3; ++c) {
         // As Session::Finish: the coarse result (0 off the canvas) less the box mean (0
         // where the layer has no valid pixel: CoarseLayerMeans::Finish leaves those at 0).
-        const float top = inside ? coarse.rgb[static_cast<size_t>((ny * coarse.nodes_x + nx) * 3 + c)]
-                                 : 0.0f;
+        const float top =
+            inside ? coarse.rgb[static_cast<size_t>((ny * coarse.nodes_x + nx) * 3 + c)] : 0.0f;
         const float mean =
-            mine ? layer.rgb[static_cast<size_t>(((ny - layer.node_y) * layer.nodes_w +
-                                                  nx - layer.node_x) * 3 + c)]
+            mine ? layer.rgb[static_cast<size_t>(
+                       ((ny - layer.node_y) * layer.nodes_w + nx - layer.node_x) * 3 + c)]
                  : 0.0f;
         out[c][k] = top - mean;
       }

@@ -119,8 +119,8 @@ constexpr int64_t ArenaStep(int64_t floats) { return (floats + 15) & ~int64_t{15
 int64_t ArenaFloats(const Geometry& g) {
   int64_t n = 8 * ArenaStep(g.max_row);  // zero row and row buffers
   for (int l = 0; l < g.levels; ++l) {
-    n += 5 * ArenaStep(g.p[l].area());  // one layer's N (r, g, b), a and w
-    n += 4 * ArenaStep(g.q[l].area());  // accumulated numerator (r, g, b) and weight sum
+    n += 5 * ArenaStep(g.p[l].area());             // one layer's N (r, g, b), a and w
+    n += 4 * ArenaStep(g.q[l].area());             // accumulated numerator (r, g, b) and weight sum
     if (l > 0) n += 3 * ArenaStep(g.q[l].area());  // one layer's normalised Gaussian G
   }
   return n + ArenaStep(g.q[0].area());  // coverage
@@ -266,11 +266,11 @@ struct MultiBandBlender::Session::State {
   const CoarseTop* top = nullptr;
   Geometry geo;
   float* zero_row = nullptr;
-  float* rows[7] = {};              // row buffers, max_row floats each
-  Plane layer[kMaxBands + 1][5];    // one layer's N r, g, b, a, w over p[l]
-  Plane gauss[kMaxBands + 1][3];    // one layer's G over q[l] (l >= 1; level 0 uses N)
-  Plane acc[kMaxBands + 1][4];      // numerator r, g, b and weight sum over q[l]
-  Plane coverage;                   // over q[0]
+  float* rows[7] = {};            // row buffers, max_row floats each
+  Plane layer[kMaxBands + 1][5];  // one layer's N r, g, b, a, w over p[l]
+  Plane gauss[kMaxBands + 1][3];  // one layer's G over q[l] (l >= 1; level 0 uses N)
+  Plane acc[kMaxBands + 1][4];    // numerator r, g, b and weight sum over q[l]
+  Plane coverage;                 // over q[0]
   bool finished = false;
 
   void Reduce(int l, const Rect& src_active, const Rect& dst_active);
@@ -280,7 +280,7 @@ struct MultiBandBlender::Session::State {
   void SmoothedWeightRow(const Rect& box, int y, Span cols, float* out) const;
   bool FillLevel0(const BlendLayer& in, Rect* box, Rect* wbox);
   const float* alone = nullptr;  // AddAlone's colour, added back in Finish
-  int64_t alone_stride = 0;       // its pixels per row
+  int64_t alone_stride = 0;      // its pixels per row
   bool smooth_finest = false;
   Rect box0;  // the current layer's valid box at level 0
   void Expand(const Plane& coarse, const Rect& coarse_valid, int i, Span fine, float* out) const;
@@ -372,8 +372,7 @@ void MultiBandBlender::Session::State::Reduce(int l, const Rect& src, const Rect
       const float* r[5];
       for (int k = 0; k < 5; ++k) {
         const int y = 2 * m - 2 + k;
-        r[k] = (y >= src.y.lo && y < src.y.hi && !inside.empty()) ? in.at(inside.lo, y)
-                                                                    : zero_row;
+        r[k] = (y >= src.y.lo && y < src.y.hi && !inside.empty()) ? in.at(inside.lo, y) : zero_row;
       }
       VerticalReduce(r[0], r[1], r[2], r[3], r[4], t + (inside.lo - sx.lo), inside.size());
       HorizontalReduce(t, out.at(dst.x.lo, m), dst.x.size());

@@ -178,8 +178,7 @@ class MultiBandBlender {
     // Writes out.width x out.height pixels: 3 floats each to `out_rgb` and the coverage to
     // `out_alpha` (may be null), rows `rgb_stride` / `alpha_stride` floats apart (0: packed).
     // Uncovered pixels get rgb 0.
-    void Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride = 0,
-                int64_t alpha_stride = 0);
+    void Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride = 0, int64_t alpha_stride = 0);
 
    private:
     struct State;

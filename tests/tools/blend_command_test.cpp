@@ -1,9 +1,8 @@
 // `soffit blend` as a Hugin user meets it: nona-style layers in, one seamless image out.
 #include <OpenImageIO/imageio.h>
-#include <tiffio.h>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <tiffio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -18,8 +17,8 @@
 namespace soffit {
 namespace {
 
-using ::testing::HasSubstr;
 using soffit::testing::RunSoffit;
+using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 
 // The surface every layer shows, in [0, 1], by canvas position.
@@ -79,11 +78,11 @@ void WriteLayer(const fs::path& path, const LayerSpec& s) {
       const int64_t cx = s.x + i, cy = s.y + j;
       const bool in = !s.inside || s.inside(cx, cy);
       for (int c = 0; c < spp; ++c) {
-        double v = c == 3 ? (in ? 1.0 : 0.0)
-                          : (in ? std::clamp(s.colour ? s.colour(cx, cy, c)
-                                                      : Surface(cx, cy, c) * s.gain,
-                                             0.0f, 1.0f)
-                                : 0.0);
+        double v =
+            c == 3 ? (in ? 1.0 : 0.0)
+                   : (in ? std::clamp(s.colour ? s.colour(cx, cy, c) : Surface(cx, cy, c) * s.gain,
+                                      0.0f, 1.0f)
+                         : 0.0);
         row8[size_t(i) * spp + c] = uint8_t(std::lround(v * 255.0));
         row16[size_t(i) * spp + c] = uint16_t(std::lround(v * max));
       }
@@ -260,6 +259,60 @@ TEST_F(BlendCommandTest, OutputDoesNotDependOnTileSizeOrThreads) {
   EXPECT_NE(ia.at(450, 100, 1), ia.at(100, 100, 1));
 }
 
+// The blocks of 64 pixels whose every pixel within the aligned halo has one owner take that
+// layer's pixels plus the coarse correction instead of the pyramids; --blend-all blends them
+// all. Both give the same image to one grey level, at 8 and 16 bits, in one and two stages.
+TEST_F(BlendCommandTest, SingleOwnerBlocksMatchTheFullBlend) {
+  const float gains[3] = {1.0f, 0.8f, 1.15f};
+  for (const int bits : {8, 16}) {
+    const std::string layers = ThreeLayers(true, bits, gains);
+    for (const int bands : {3, 6}) {  // 3: one stage (= --tile-bands); 6: two stages
+      SCOPED_TRACE(std::to_string(bits) + " bits, " + std::to_string(bands) + " bands");
+      const std::string common =
+          " --flat --compression none --threads 2 --bands " + std::to_string(bands);
+      const auto fast =
+          RunSoffit("blend" + layers + " -o " + (dir_ / "fast.tif").string() + common);
+      ASSERT_EQ(fast.exit_code, 0) << fast.err;
+      const auto full = RunSoffit("blend" + layers + " -o " + (dir_ / "full.tif").string() +
+                                  common + " --blend-all");
+      ASSERT_EQ(full.exit_code, 0) << full.err;
+      // The summary's block counts: both kinds occur (on this small canvas seams and the
+      // union's edge reach about half the blocks), and --blend-all takes no shortcut.
+      const auto counts = [](const std::string& out, long long* alone, long long* blended) {
+        const size_t at = out.find("blocks ");
+        ASSERT_NE(at, std::string::npos) << out;
+        long long total = 0;
+        int px = 0;
+        ASSERT_EQ(std::sscanf(out.c_str() + at,
+                              "blocks %lld of %d px: %lld single-owner (layer + coarse "
+                              "correction), %lld blended",
+                              &total, &px, alone, blended),
+                  4)
+            << out;
+      };
+      long long alone = 0, blended = 0;
+      counts(fast.out, &alone, &blended);
+      EXPECT_GT(alone, 20);
+      EXPECT_GT(blended, 20);
+      counts(full.out, &alone, &blended);
+      EXPECT_EQ(alone, 0);
+      const Image a = ReadImage(dir_ / "fast.tif"), b = ReadImage(dir_ / "full.tif");
+      ASSERT_EQ(a.px.size(), b.px.size());
+      ASSERT_FALSE(a.px.empty());
+      const double level = bits == 16 ? 65535.0 : 255.0;
+      double worst = 0;
+      size_t differ = 0;
+      for (size_t i = 0; i < a.px.size(); ++i) {
+        const double d = std::fabs(double(a.px[i]) - b.px[i]) * level;
+        worst = std::max(worst, d);
+        differ += d > 0.5 ? 1 : 0;
+      }
+      EXPECT_LE(worst, 1.01);
+      EXPECT_LT(differ, a.px.size() / 1000);  // float rounding, not a different method
+    }
+  }
+}
+
 TEST_F(BlendCommandTest, SixteenBitLayersGiveSixteenBitOutput) {
   const float gains[3] = {1, 1, 1};
   const std::string layers = ThreeLayers(true, 16, gains);
@@ -293,8 +346,8 @@ TEST_F(BlendCommandTest, ALayerWithoutPositionIsAClearError) {
   const auto r = RunSoffit("blend " + p.string() + " -o " + (dir_ / "out.tif").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr(p.string() + ": XPOSITION: missing"));
-  const auto missing = RunSoffit("blend " + (dir_ / "nope.tif").string() + " -o " +
-                                 (dir_ / "out.tif").string());
+  const auto missing =
+      RunSoffit("blend " + (dir_ / "nope.tif").string() + " -o " + (dir_ / "out.tif").string());
   EXPECT_EQ(missing.exit_code, 2);
   EXPECT_THAT(missing.err, HasSubstr("nope.tif: no such file"));
 }

@@ -46,7 +46,8 @@ Layer MakeLayer(int x0, int x1, int own0, int own1, float gain) {
 
 // The coarse stage over the whole canvas: box means, owners at the nodes from the layers'
 // weights at the node's pixel.
-CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands) {
+CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands,
+                   std::vector<CoarseLayer>* means = nullptr) {
   std::vector<CoarseLayer> coarse;
   for (const Layer& l : layers) {
     CoarseLayerMeans means(0, 0, kW, kH, level);
@@ -63,7 +64,10 @@ CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands) {
     }
     coarse.push_back(std::move(c));
   }
-  return BlendCoarseBands(CoarseNodes(kW, level), CoarseNodes(kH, level), level, bands, coarse);
+  CoarseLevel out =
+      BlendCoarseBands(CoarseNodes(kW, level), CoarseNodes(kH, level), level, bands, coarse);
+  if (means != nullptr) *means = std::move(coarse);
+  return out;
 }
 
 // The canvas in tiles of `tile` (a multiple of 2^fine) with the aligned halo, two stages.
@@ -194,6 +198,35 @@ TEST(CoarseBandsTest, AddAloneGivesWhatAddGives) {
   EXPECT_LT(differs, 1e-5f);
   // And the coarse stage did change something there: layer 1's exposure pulls it.
   EXPECT_GT(corrected, 1e-3f);
+}
+
+TEST(CoarseBandsTest, TopExpansionGivesAddAlonesBits) {
+  // The single-owner shortcut of soffit blend: a layer's pixels plus the expansion of (coarse
+  // result - its box means) is bit for bit what a session gives after AddAlone, for any
+  // rectangle (here not on any tile grid), so blocks that take it agree with tiles that do not.
+  const std::vector<Layer> both = {MakeLayer(0, kW, 0, 600, 0.9f),
+                                   MakeLayer(500, kW, 600, kW, 1.1f)};
+  std::vector<CoarseLayer> means;
+  const CoarseLevel coarse = Coarse(both, 3, 5, &means);
+  const std::vector<float> alone = Tiles({both[0]}, 3, coarse, 256, true);
+  TopExpansion expansion;
+  for (const BlendRect r :
+       {BlendRect{0, 0, 256, kH}, BlendRect{13, 40, 101, 77}, BlendRect{200, 300, 56, 200}}) {
+    expansion.Prepare(3, r.x, r.y, r.width, r.height);
+    FillAloneTop(coarse, means[0], &expansion);
+    expansion.Run();
+    int differs = 0;
+    for (int y = 0; y < r.height; ++y) {
+      for (int x = 0; x < r.width; ++x) {
+        for (int c = 0; c < 3; ++c) {
+          const size_t i = (size_t(r.y + y) * kW + r.x + x) * 3 + c;
+          const float mine = expansion.row(c, y)[x] + both[0].rgb[i];
+          differs += mine != alone[i] ? 1 : 0;
+        }
+      }
+    }
+    EXPECT_EQ(differs, 0) << r.x << "," << r.y << " " << r.width << "x" << r.height;
+  }
 }
 
 }  // namespace

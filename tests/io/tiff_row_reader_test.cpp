@@ -1,0 +1,105 @@
+// TiffRowReader: rows as stored, in any order (going back reopens), compressed strips too;
+// tiled files are refused with the file named, so callers fall back to the ImageReader.
+#include "io/tiff_row_reader.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <tiffio.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace soffit {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+constexpr uint32_t kW = 37, kH = 29;
+
+uint16_t Sample(uint32_t x, uint32_t y, int c) {
+  return uint16_t((x * 977 + y * 131 + c * 7919) & 0xFFFF);
+}
+
+// A 16-bit RGBA file, 5 rows per strip, or 16 x 16 tiles.
+fs::path Write(const std::string& name, uint16_t compression, bool tiled) {
+  const fs::path p = fs::path(::testing::TempDir()) / name;
+  TIFF* tif = TIFFOpen(p.c_str(), "w");
+  TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, kW);
+  TIFFSetField(tif, TIFFTAG_IMAGELENGTH, kH);
+  TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, uint16_t(4));
+  TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, uint16_t(16));
+  TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+  TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+  const uint16_t extra = EXTRASAMPLE_UNASSALPHA;
+  TIFFSetField(tif, TIFFTAG_EXTRASAMPLES, uint16_t(1), &extra);
+  TIFFSetField(tif, TIFFTAG_COMPRESSION, compression);
+  if (tiled) {
+    TIFFSetField(tif, TIFFTAG_TILEWIDTH, 16u);
+    TIFFSetField(tif, TIFFTAG_TILELENGTH, 16u);
+    std::vector<uint16_t> tile(16 * 16 * 4, 0);
+    for (uint32_t ty = 0; ty < kH; ty += 16) {
+      for (uint32_t tx = 0; tx < kW; tx += 16) {
+        TIFFWriteTile(tif, tile.data(), tx, ty, 0, 0);
+      }
+    }
+  } else {
+    TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, 5u);
+    std::vector<uint16_t> row(kW * 4);
+    for (uint32_t y = 0; y < kH; ++y) {
+      for (uint32_t x = 0; x < kW; ++x) {
+        for (int c = 0; c < 4; ++c) row[x * 4 + c] = Sample(x, y, c);
+      }
+      TIFFWriteScanline(tif, row.data(), y, 0);
+    }
+  }
+  TIFFClose(tif);
+  return p;
+}
+
+// Rows [y, y + n) read with a stride of one spare row, checked against what was written.
+void ExpectRows(TiffRowReader& r, uint32_t y, uint32_t n) {
+  const int64_t stride = r.row_bytes() + 8;
+  std::vector<uint8_t> buf(static_cast<size_t>(stride * n), 0xAB);
+  ASSERT_TRUE(r.Read(y, n, buf.data(), stride).ok());
+  for (uint32_t j = 0; j < n; ++j) {
+    const auto* row = reinterpret_cast<const uint16_t*>(buf.data() + j * stride);
+    for (uint32_t x = 0; x < kW; ++x) {
+      for (int c = 0; c < 4; ++c) {
+        ASSERT_EQ(row[x * 4 + c], Sample(x, y + j, c)) << "row " << y + j << " x " << x;
+      }
+    }
+    EXPECT_EQ(buf[j * stride + r.row_bytes()], 0xAB);  // the gap between rows untouched
+  }
+}
+
+TEST(TiffRowReaderTest, ReadsRowsAsStoredForwardAndBack) {
+  for (const uint16_t compression :
+       {uint16_t(COMPRESSION_NONE), uint16_t(COMPRESSION_ADOBE_DEFLATE)}) {
+    SCOPED_TRACE(compression);
+    auto r = TiffRowReader::Open(Write("rows.tif", compression, false));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    TiffRowReader& reader = *r.value();
+    EXPECT_EQ(reader.width(), kW);
+    EXPECT_EQ(reader.height(), kH);
+    EXPECT_EQ(reader.row_bytes(), kW * 8);
+    ExpectRows(reader, 0, 3);
+    ExpectRows(reader, 7, 11);  // skips rows 3..6, crosses strips
+    ExpectRows(reader, 2, 4);   // back: reopens
+    ExpectRows(reader, 20, 9);  // to the last row
+    EXPECT_FALSE(reader.Read(25, 5, std::vector<uint8_t>(kW * 8 * 5).data()).ok());
+  }
+}
+
+TEST(TiffRowReaderTest, RefusesTiledFilesNamingThem) {
+  const fs::path p = Write("tiled.tif", COMPRESSION_NONE, true);
+  auto r = TiffRowReader::Open(p);
+  ASSERT_FALSE(r.ok());
+  EXPECT_THAT(r.status().message(), HasSubstr(p.string() + ": TILEWIDTH"));
+  EXPECT_FALSE(TiffRowReader::Open(p.parent_path() / "missing.tif").ok());
+}
+
+}  // namespace
+}  // namespace soffit
