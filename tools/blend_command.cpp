@@ -23,6 +23,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "engine/blend/coarse_bands.h"
@@ -221,35 +222,6 @@ class Blender {
   mutable std::atomic<int64_t> blocks_alone_{0}, blocks_blended_{0}, blocks_empty_{0};
 };
 
-Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
-                          TileWork::Candidate* out) const {
-  const Layer& l = layers_[static_cast<size_t>(k)];
-  out->valid.assign(static_cast<size_t>(rw * rh), 0);
-  out->ix0 = std::max(x0, l.x0()), out->iy0 = std::max(y0, l.y0());
-  out->ix1 = std::min(x0 + rw, l.x1()), out->iy1 = std::min(y0 + rh, l.y1());
-  const int64_t iw = out->ix1 - out->ix0, ih = out->iy1 - out->iy0;
-  if (iw <= 0 || ih <= 0) return Status::Ok();
-  const int channels = l.place.alpha_channel + 1;
-  const bool sixteen = l.place.bits_per_sample == 16;
-  out->pixel_bytes = channels * (sixteen ? 2 : 1);
-  out->stride = l.place.width * out->pixel_bytes;
-  out->px = windows_->Row(k, out->iy0) + (out->ix0 - l.x0()) * out->pixel_bytes;
-  const int a = l.place.alpha_channel;
-  for (int64_t y = 0; y < ih; ++y) {
-    uint8_t* __restrict v = out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0);
-    const uint8_t* row = out->px + y * out->stride;
-    if (sixteen) {
-      const auto* px = reinterpret_cast<const uint16_t*>(row);
-      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 32768 ? 1 : 0;
-    } else if (channels == 4) {
-      for (int64_t x = 0; x < iw; ++x) v[x] = row[x * 4 + 3] >= 128 ? 1 : 0;
-    } else {
-      for (int64_t x = 0; x < iw; ++x) v[x] = row[x * channels + a] >= 128 ? 1 : 0;
-    }
-  }
-  return Status::Ok();
-}
-
 namespace {
 
 // One row of colour samples (kChannels per pixel: RGB or grey, then alpha) as floats in
@@ -265,7 +237,58 @@ void ToFloatRow(const In* __restrict px, float scale, int64_t n, float* __restri
   }
 }
 
+// One row's validity: alpha (the last of kChannels samples) at least half its range.
+template <typename In, int kChannels>
+void ValidRow(const In* __restrict px, int64_t n, uint8_t* __restrict valid) {
+  constexpr In kHalf = sizeof(In) == 1 ? 128 : 32768;
+  for (int64_t x = 0; x < n; ++x) valid[x] = px[x * kChannels + kChannels - 1] >= kHalf ? 1 : 0;
+}
+
+// A row of `n` pixels (8 or 16-bit, RGBA or grey + alpha, as stored): its validity and, when
+// `rgb` is not null, its colour as floats.
+void ConvertRow(const uint8_t* row, bool sixteen, int channels, float scale, int64_t n,
+                uint8_t* valid, float* rgb) {
+  const auto go = [&](const auto* px, auto in_channels) {
+    constexpr int kC = decltype(in_channels)::value;
+    using In = std::remove_const_t<std::remove_pointer_t<decltype(px)>>;
+    ValidRow<In, kC>(px, n, valid);
+    if (rgb != nullptr) ToFloatRow<In, kC>(px, scale, n, rgb);
+  };
+  if (sixteen) {
+    const auto* px = reinterpret_cast<const uint16_t*>(row);
+    if (channels == 4) {
+      go(px, std::integral_constant<int, 4>{});
+    } else {
+      go(px, std::integral_constant<int, 2>{});
+    }
+  } else if (channels == 4) {
+    go(row, std::integral_constant<int, 4>{});
+  } else {
+    go(row, std::integral_constant<int, 2>{});
+  }
+}
+
 }  // namespace
+
+Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+                          TileWork::Candidate* out) const {
+  const Layer& l = layers_[static_cast<size_t>(k)];
+  out->valid.assign(static_cast<size_t>(rw * rh), 0);
+  out->ix0 = std::max(x0, l.x0()), out->iy0 = std::max(y0, l.y0());
+  out->ix1 = std::min(x0 + rw, l.x1()), out->iy1 = std::min(y0 + rh, l.y1());
+  const int64_t iw = out->ix1 - out->ix0, ih = out->iy1 - out->iy0;
+  if (iw <= 0 || ih <= 0) return Status::Ok();
+  const int channels = l.place.alpha_channel + 1;
+  const bool sixteen = l.place.bits_per_sample == 16;
+  out->pixel_bytes = channels * (sixteen ? 2 : 1);
+  out->stride = l.place.width * out->pixel_bytes;
+  out->px = windows_->Row(k, out->iy0) + (out->ix0 - l.x0()) * out->pixel_bytes;
+  for (int64_t y = 0; y < ih; ++y) {
+    ConvertRow(out->px + y * out->stride, sixteen, channels, 0.0f, iw,
+               out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0), nullptr);
+  }
+  return Status::Ok();
+}
 
 void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0,
                       int64_t rw, int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1,
@@ -437,11 +460,21 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       uint8_t shared = 0;  // a byte, not a bool, so the loop vectorises
       for (int64_t x = lx0; x < lx1; ++x)
         shared |= static_cast<uint8_t>(valid[x] & (count[x] >> 1));
+      const uint16_t me = static_cast<uint16_t>(c);
+      const auto take_valid = [&](int64_t a, int64_t b) {
+        for (int64_t x = a; x < b; ++x) own[x] = valid[x] ? me : own[x];
+      };
       if (shared == 0) {
-        const uint16_t me = static_cast<uint16_t>(c);
-        for (int64_t x = lx0; x < lx1; ++x) own[x] = valid[x] ? me : own[x];
+        take_valid(lx0, lx1);
         continue;
       }
+      // Distances only over the span where another layer is valid too; elsewhere this
+      // layer is alone.
+      int64_t s0 = lx0, s1 = lx1;
+      while ((valid[s0] & (count[s0] >> 1)) == 0) ++s0;
+      while ((valid[s1 - 1] & (count[s1 - 1] >> 1)) == 0) --s1;
+      take_valid(lx0, s0);
+      take_valid(s1, lx1);
       // Bilinear in the cell grid: cell centres sit at layer pixel (i + 0.5) * scale - 0.5,
       // the grid's index i + 1 (one border cell).
       const DistanceField& df = l.dist;
@@ -449,15 +482,20 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const float gy = (v + 0.5f) * inv - 0.5f + 1.0f;
       const int cy = std::clamp(static_cast<int>(std::floor(gy)), 0, df.cells_y - 2);
       const float fy = std::clamp(gy - cy, 0.0f, 1.0f);
+      const auto cell_of = [&](int64_t x) {
+        const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
+        return std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
+      };
+      const int c0 = cell_of(s0), c1 = cell_of(s1 - 1) + 2;  // the cells the span reads
       work.dist_row.resize(static_cast<size_t>(df.cells_x));
-      for (int i = 0; i < df.cells_x; ++i) {
+      for (int i = c0; i < c1; ++i) {
         work.dist_row[i] = df.at(i, cy) + fy * (df.at(i, cy + 1) - df.at(i, cy));
       }
       const float* drow = work.dist_row.data();
-      for (int64_t x = lx0; x < lx1; ++x) {
+      for (int64_t x = s0; x < s1; ++x) {
         if (!valid[x]) continue;
         if (count[x] == 1) {
-          own[x] = static_cast<uint16_t>(c);
+          own[x] = me;
           continue;
         }
         const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
@@ -466,7 +504,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         const float d = drow[cx] + fx * (drow[cx + 1] - drow[cx]);
         if (d > work.best[x]) {
           work.best[x] = d;
-          own[x] = static_cast<uint16_t>(c);
+          own[x] = me;
         }
       }
     }
@@ -693,7 +731,6 @@ void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& sp
     if (level > 0) box.emplace(l.x0(), l.y0(), l.place.width, l.place.height, level);
     const int channels = l.place.alpha_channel + 1;
     const bool sixteen = l.place.bits_per_sample == 16;
-    const bool grey = l.colour_channels == 1;
     const float scale_to_one = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
     // Bands of 256 rows: the ImageCache decodes untiled files in bands of that height.
     constexpr int64_t kBand = 256;
@@ -707,24 +744,9 @@ void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& sp
       ThrowIfError(source.Read(y0, rows, samples.data()));
       for (int64_t r = 0; r < rows; ++r) {
         // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
-        const auto convert = [&](const auto* px, auto half) {
-          for (int64_t x = 0; x < l.place.width; ++x) {
-            valid[x] = px[x * channels + l.place.alpha_channel] >= half ? 1 : 0;
-          }
-          if (!box) return;
-          for (int64_t x = 0; x < l.place.width; ++x) {
-            const auto* p = px + x * channels;
-            rgb[3 * x] = p[0] * scale_to_one;
-            rgb[3 * x + 1] = p[grey ? 0 : 1] * scale_to_one;
-            rgb[3 * x + 2] = p[grey ? 0 : 2] * scale_to_one;
-          }
-        };
-        if (sixteen) {
-          convert(reinterpret_cast<const uint16_t*>(samples.data()) + r * l.place.width * channels,
-                  uint16_t{32768});
-        } else {
-          convert(samples.data() + r * l.place.width * channels, uint8_t{128});
-        }
+        const uint8_t* row = samples.data() + r * l.place.width * channels * (sixteen ? 2 : 1);
+        ConvertRow(row, sixteen, channels, scale_to_one, l.place.width, valid.data(),
+                   box ? rgb.data() : nullptr);
         field.AddRow(y0 + r, valid.data());
         if (box) box->AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
       }
