@@ -58,7 +58,9 @@ struct BlendArgs {
   int tile_bands = 3;  // bands blended per tile; the rest once, on the coarse canvas
   std::string memory = "512MiB";
   int threads = 0;
-  int blend_tile = 512;
+  // Rows of tiles are what the layers' windows hold (LayerWindows): 256 keeps them to about
+  // 300 rows of every layer a row of tiles meets, at no cost in time on the bench sets.
+  int blend_tile = 256;
   std::string scratch;
   bool flat = false;
   bool blend_all = false;
