@@ -180,7 +180,9 @@ class Blender {
     const int64_t px = r * r;
     return MultiBandBlender::ScratchBytes(static_cast<int>(r), static_cast<int>(r), tile, tile,
                                           bands) +
-           candidates * px * 9 + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
+           // Per candidate its validity (its samples are read in place in the windows);
+           // owners, cells, weights, colour; the tile's output as floats and samples.
+           candidates * px + px * 2 + px / 4 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
            int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r +
            // The single-owner runs' correction: 3 floats per pixel and node of a block row.
            int64_t{tile} * BlockSize(bands) * 12 * 2 + int64_t{tile} * 4;
@@ -1094,12 +1096,13 @@ void RunBlend(const BlendArgs& a) {
       static_cast<long long>(blender.blocks_empty_));
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
   std::printf(
-      "memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
-      "seam grids %s (cells of %d px)\n",
+      "memory   tile cache peak %s of %s, spilled %s, image cache %s, layer windows %s, "
+      "blend scratch %s, seam grids %s (cells of %d px)\n",
       FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
       FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
       FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
       FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
+      FormatBytes(static_cast<double>(windows.peak_bytes())).c_str(),
       FormatBytes(static_cast<double>(scratch_peak)).c_str(),
       FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
 }

@@ -105,6 +105,7 @@ Status LayerWindows::Advance(int64_t y0, int64_t y1) {
     w.first = from - have;
     w.end = b;
   });
+  peak_ = std::max(peak_, bytes());
   for (const Status& s : status) SOFFIT_RETURN_IF_ERROR(s);
   return Status::Ok();
 }
@@ -124,6 +125,8 @@ int64_t LayerWindows::bytes() const {
   for (const auto& p : pool_) n += static_cast<int64_t>(p.size());
   return n;
 }
+
+int64_t LayerWindows::peak_bytes() const { return peak_; }
 
 int64_t LayerWindows::PeakBytes(const std::vector<LayerRowsSpec>& layers,
                                 const std::vector<std::pair<int64_t, int64_t>>& bands) {

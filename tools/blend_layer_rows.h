@@ -60,7 +60,8 @@ class LayerWindows {
   Status Advance(int64_t y0, int64_t y1);
   // Layer k's canvas row `y` (held by its window) from its first pixel.
   const uint8_t* Row(int k, int64_t y) const;
-  int64_t bytes() const;  // held now, pool included
+  int64_t bytes() const;       // held now, pool included
+  int64_t peak_bytes() const;  // the most bytes() was after an Advance()
 
   // The most the windows hold over bands [b y0, b y1) of the rows of `bands`: for memory plans.
   static int64_t PeakBytes(const std::vector<LayerRowsSpec>& layers,
@@ -73,6 +74,7 @@ class LayerWindows {
   int64_t max_rows_;
   std::vector<std::unique_ptr<Window>> windows_;
   std::vector<std::vector<uint8_t>> pool_;
+  int64_t peak_ = 0;
 };
 
 }  // namespace soffit
