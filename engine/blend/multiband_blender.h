@@ -124,8 +124,8 @@ class BlendScratch {
 // Node j of level l sits at canvas pixel j 2^l (the canvas's own grid, origin 0), so any
 // rectangle gives every pixel the same value. Usage: Prepare(), fill top(c) (3 planar
 // channels over the nodes top_x0() .. + top_width(), top_y0() .. + top_height()), Run(),
-// read row(c, y). Memory: 3 floats per node of every level below the top over the
-// rectangle's reach, about 4 x 3 floats per output pixel; reused across calls. Not thread safe
+// read row(c, y). Memory: 3 floats per node of every level over the rectangle's reach (about
+// 4 floats per output pixel, level 0 and a third more), reused across calls. Not thread safe
 // (one per thread).
 class TopExpansion {
  public:
@@ -153,8 +153,8 @@ class MultiBandBlender {
   // Begin(), then Add() once per layer (any order; the result does not depend on it beyond
   // float rounding), then Finish(). Only `out` (region-local, inside the region) is computed;
   // it depends on inputs within BlendHalo() of it, so a tile blended with that halo around
-  // it needs out = the tile. Layer arrays cover the whole region (width x height) and are
-  // not used after Add() returns. `scratch` must outlive the session and serve one session
+  // it needs out = the tile. Layer arrays cover the whole region (width x height, rows
+  // BlendLayer::stride apart) and are not used after Add() returns. `scratch` must outlive the session and serve one session
   // at a time. Not thread safe (one session, one thread); sessions on distinct scratches run
   // in parallel.
   class Session {
