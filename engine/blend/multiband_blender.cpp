@@ -536,9 +536,13 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
   Rect box{{p0.x.hi, p0.x.lo}, {p0.y.hi, p0.y.lo}};
   for (int y = p0.y.lo; y < p0.y.hi; ++y) {
     const uint8_t* v = in.valid + y * W;
+    // Rows without data are common (a layer meeting part of the region): one vectorised
+    // pass rejects them before the scans.
+    uint8_t any = 0;
+    for (int x = p0.x.lo; x < p0.x.hi; ++x) any |= v[x];
+    if (any == 0) continue;
     int x0 = p0.x.lo;
-    while (x0 < p0.x.hi && !v[x0]) ++x0;
-    if (x0 == p0.x.hi) continue;
+    while (!v[x0]) ++x0;
     int x1 = p0.x.hi;
     while (!v[x1 - 1]) --x1;
     box.x.lo = std::min(box.x.lo, x0);
