@@ -9,17 +9,21 @@
 // tile agrees on it. Each blend tile is blended with BlendHaloAligned(bands) of context and
 // only its own pixels are kept (engine/blend/multiband_blender.h), so the output does not
 // depend on the tile size or the thread count.
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "engine/blend/coarse_bands.h"
@@ -29,8 +33,8 @@
 #include "io/layer_placement.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
-#include "tiles/raster_tile_loop.h"
 #include "tiles/tile_cache.h"
+#include "tools/blend_layer_rows.h"
 #include "tools/command_util.h"
 #include "tools/commands.h"
 #include "tools/layer_distance_field.h"
@@ -50,13 +54,16 @@ constexpr int kMaxBands = 14;
 struct BlendArgs {
   std::vector<std::string> layers;
   std::string output;
-  int bands = -1;  // -1: from the overlap
+  int bands = -1;      // -1: from the overlap
   int tile_bands = 3;  // bands blended per tile; the rest once, on the coarse canvas
   std::string memory = "512MiB";
   int threads = 0;
-  int blend_tile = 512;
+  // Rows of tiles are what the layers' windows hold (LayerWindows): 256 keeps them to about
+  // 300 rows of every layer a row of tiles meets, at no cost in time on the bench sets.
+  int blend_tile = 256;
   std::string scratch;
   bool flat = false;
+  bool blend_all = false;
   OutputOptions out;
 };
 
@@ -70,29 +77,51 @@ struct Layer {
   int64_t x1() const { return place.x + place.width; }
   int64_t y1() const { return place.y + place.height; }
 };
+// A rectangle [x0, x1) x [y0, y1).
+struct Rect64 {
+  int64_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
 // Per-thread buffers of one blend tile; sized on first use, reused after.
 struct TileWork {
   BlendScratch scratch;
   struct Candidate {
-    std::vector<uint8_t> samples;  // colour + alpha as stored, over [ix0, ix1) x [iy0, iy1)
-    std::vector<uint8_t> valid;    // region-sized
+    // Colour + alpha as stored, over [ix0, ix1) x [iy0, iy1): the layer's window of rows
+    // (LayerWindows), `stride` bytes per row.
+    const uint8_t* px = nullptr;
+    int64_t stride = 0;
+    int pixel_bytes = 0;
+    std::vector<uint8_t> valid;  // region-sized
     int64_t ix0 = 0, iy0 = 0, ix1 = 0, iy1 = 0;
+    // The samples of canvas pixel (x, y).
+    const uint8_t* at(int64_t x, int64_t y) const {
+      return px + (y - iy0) * stride + (x - ix0) * pixel_bytes;
+    }
   };
-  std::vector<Candidate> cand;                // per candidate layer
-  std::vector<uint16_t> owner;               // candidate index per region pixel
-  std::vector<float> best;                   // one region row of distances
-  std::vector<uint8_t> count;                // one region row: valid layers, capped at 2
-  std::vector<float> dist_row;               // one layer's cells, interpolated vertically
-  std::vector<int> cell_x;                   // per region column, for the current layer
+  std::vector<Candidate> cand;  // per candidate layer
+  std::vector<uint16_t> owner;  // candidate index per region pixel
+  std::vector<float> best;      // one region row of distances
+  std::vector<uint8_t> count;   // one region row: valid layers, capped at 2
+  std::vector<float> dist_row;  // one layer's cells, interpolated vertically
+  std::vector<int> cell_x;      // per region column, for the current layer
   std::vector<float> frac_x;
   std::vector<float> weight;
   std::vector<float> rgb;
   std::vector<float> out_rgb;
   std::vector<float> out_alpha;
-  std::vector<uint8_t> pixels;  // the tile in the output's sample type
+  std::vector<uint8_t> pixels;        // the tile in the output's sample type
+  std::vector<uint16_t> cells;        // per region row and cell: its owner or kMixed
+  std::vector<uint16_t> block_owner;  // per block: a candidate, kMixed or kEmpty
+  std::vector<Rect64> rects;          // blended rectangles, in blocks
+  TopExpansion expansion;             // single-owner blocks' coarse correction
+  std::vector<float> zeros;           // their correction in one stage
 };
 
+// Owner codes: a candidate index, or none; blocks also take kMixed (blended) and kEmpty
+// (nothing covered).
 constexpr uint16_t kNoOwner = 0xFFFF;
+constexpr uint16_t kMixed = 0xFFFE;
+constexpr uint16_t kEmpty = 0xFFFD;
 
 // The region of tile (tx, ty): the tile plus the halo, clipped to the canvas (outside it no
 // layer is valid, which the blender treats exactly like a footprint's outside).
@@ -117,21 +146,31 @@ std::vector<int> Candidates(const std::vector<Layer>& layers, int64_t x0, int64_
 
 class Blender {
  public:
-  // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`.
-  Blender(const std::vector<Layer>& layers, const ImageReader& reader, int bands, int tile,
-          int64_t canvas_w, int64_t canvas_h, SampleType sample, const CoarseLevel* coarse)
+  // `coarse` (may be null: one stage): the coarse bands, blended once, at level `bands`, and
+  // `coarse_layers` every layer's box means at that level.
+  // `windows`: the layers' rows, moved down to each tile row before its tiles are blended.
+  Blender(const std::vector<Layer>& layers, int bands, int tile, int64_t canvas_w, int64_t canvas_h,
+          SampleType sample, const CoarseLevel* coarse,
+          const std::vector<CoarseLayer>* coarse_layers, const LayerWindows* windows,
+          bool blend_all)
       : layers_(layers),
-        reader_(reader),
+        windows_(windows),
         blender_(MultiBandOptions{bands}),
         bands_(bands),
         halo_(BlendHaloAligned(bands)),
+        block_(BlockSize(bands)),
         coarse_(coarse),
+        coarse_layers_(coarse_layers),
         coarse_top_(coarse != nullptr ? coarse->top() : CoarseTop{}),
         tile_(tile),
         canvas_w_(canvas_w),
         canvas_h_(canvas_h),
-        sample_(sample) {}
+        sample_(sample),
+        blend_all_(blend_all) {}
 
+  // Blocks sorted into single-owner and blended ones: on the 2^bands grid, so a blended
+  // rectangle of them needs only the aligned halo.
+  static int BlockSize(int bands) { return std::max(64, 1 << bands); }
 
   // Blends tile (tx, ty) into `work.pixels` (tw x th pixels, RGBA in the output sample type).
   Status BlendTile(int64_t tx, int64_t ty, TileWork& work) const;
@@ -141,35 +180,103 @@ class Blender {
     const int64_t px = r * r;
     return MultiBandBlender::ScratchBytes(static_cast<int>(r), static_cast<int>(r), tile, tile,
                                           bands) +
-           candidates * px * 9 + px * 2 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
-           int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r;
+           // Per candidate its validity (its samples are read in place in the windows);
+           // owners, cells, weights, colour; the tile's output as floats and samples.
+           candidates * px + px * 2 + px / 4 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
+           int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r +
+           // The single-owner runs' correction: 3 floats per pixel and node of a block row.
+           int64_t{tile} * BlockSize(bands) * 12 * 2 + int64_t{tile} * 4;
   }
 
  private:
   // Reads the candidate's samples (colour and alpha, in the file's own type: no conversion in
   // OpenImageIO) over the part of the region its rectangle covers, and its validity (alpha
   // at least half) over the whole region.
-  Status ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+  Status ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
                    TileWork::Candidate* out) const;
-  // Colour as floats in [0, 1] over the candidate's rectangle; the rest of `rgb` is left as it
-  // is (the blender reads colour only where the layer is valid).
+  // Colour as floats in [0, 1] over region pixels [lx0, lx1) x [ly0, ly1) (inside the
+  // candidate's rectangle); the rest of `rgb` is left as it is (the blender reads colour only
+  // where the layer is valid).
   void ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0, int64_t rw,
-               float* rgb) const;
+               int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1, float* rgb) const;
+  // Tile pixels [px0, px0 + w) x [py0, py0 + h) of the tile at canvas (tile_x, tile_y), every
+  // one within the aligned halo owned by layer `k` (candidate `in`): its pixels plus the
+  // coarse correction, straight into work.pixels (`tw` pixels per row).
+  void WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y, int64_t px0,
+                  int64_t py0, int64_t w, int64_t h, int64_t tw, TileWork& work) const;
+  // Blended colour and coverage to `n` output pixels (RGB rounded, alpha = coverage).
+  void StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const;
 
   const std::vector<Layer>& layers_;
-  const ImageReader& reader_;
+  const LayerWindows* windows_;
   MultiBandBlender blender_;
   int bands_;
   int halo_;
+  int block_;
   const CoarseLevel* coarse_;
+  const std::vector<CoarseLayer>* coarse_layers_;
   CoarseTop coarse_top_;
   int tile_;
   int64_t canvas_w_, canvas_h_;
   SampleType sample_;
+  bool blend_all_;  // no single-owner shortcut (--blend-all: for checks)
+
+ public:
+  // Blocks so far: single-owner (pixels plus correction), blended, and empty.
+  mutable std::atomic<int64_t> blocks_alone_{0}, blocks_blended_{0}, blocks_empty_{0};
 };
 
-Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
+namespace {
+
+// One row of colour samples (kChannels per pixel: RGB or grey, then alpha) as floats in
+// [0, 1], 3 per pixel (grey repeated).
+template <typename In, int kChannels>
+void ToFloatRow(const In* __restrict px, float scale, int64_t n, float* __restrict o) {
+  constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
+  for (int64_t x = 0; x < n; ++x) {
+    const In* p = px + x * kChannels;
+    o[3 * x] = p[0] * scale;
+    o[3 * x + 1] = p[kG] * scale;
+    o[3 * x + 2] = p[kB] * scale;
+  }
+}
+
+// One row's validity: alpha (the last of kChannels samples) at least half its range.
+template <typename In, int kChannels>
+void ValidRow(const In* __restrict px, int64_t n, uint8_t* __restrict valid) {
+  constexpr In kHalf = sizeof(In) == 1 ? 128 : 32768;
+  for (int64_t x = 0; x < n; ++x) valid[x] = px[x * kChannels + kChannels - 1] >= kHalf ? 1 : 0;
+}
+
+// A row of `n` pixels (8 or 16-bit, RGBA or grey + alpha, as stored): its validity and, when
+// `rgb` is not null, its colour as floats.
+void ConvertRow(const uint8_t* row, bool sixteen, int channels, float scale, int64_t n,
+                uint8_t* valid, float* rgb) {
+  const auto go = [&](const auto* px, auto in_channels) {
+    constexpr int kC = decltype(in_channels)::value;
+    using In = std::remove_const_t<std::remove_pointer_t<decltype(px)>>;
+    ValidRow<In, kC>(px, n, valid);
+    if (rgb != nullptr) ToFloatRow<In, kC>(px, scale, n, rgb);
+  };
+  if (sixteen) {
+    const auto* px = reinterpret_cast<const uint16_t*>(row);
+    if (channels == 4) {
+      go(px, std::integral_constant<int, 4>{});
+    } else {
+      go(px, std::integral_constant<int, 2>{});
+    }
+  } else if (channels == 4) {
+    go(row, std::integral_constant<int, 4>{});
+  } else {
+    go(row, std::integral_constant<int, 2>{});
+  }
+}
+
+}  // namespace
+
+Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
                           TileWork::Candidate* out) const {
+  const Layer& l = layers_[static_cast<size_t>(k)];
   out->valid.assign(static_cast<size_t>(rw * rh), 0);
   out->ix0 = std::max(x0, l.x0()), out->iy0 = std::max(y0, l.y0());
   out->ix1 = std::min(x0 + rw, l.x1()), out->iy1 = std::min(y0 + rh, l.y1());
@@ -177,46 +284,134 @@ Status Blender::ReadLayer(const Layer& l, int64_t x0, int64_t y0, int64_t rw, in
   if (iw <= 0 || ih <= 0) return Status::Ok();
   const int channels = l.place.alpha_channel + 1;
   const bool sixteen = l.place.bits_per_sample == 16;
-  const int64_t pixel_bytes = channels * (sixteen ? 2 : 1);
-  out->samples.resize(static_cast<size_t>(iw * ih * pixel_bytes));
-  SOFFIT_RETURN_IF_ERROR(reader_.Read(l.path, out->ix0 - l.x0(), out->iy0 - l.y0(), iw, ih, 0,
-                                      channels, sixteen ? SampleType::kUint16 : SampleType::kUint8,
-                                      out->samples.data()));
-  const int a = l.place.alpha_channel;
+  out->pixel_bytes = channels * (sixteen ? 2 : 1);
+  out->stride = l.place.width * out->pixel_bytes;
+  out->px = windows_->Row(k, out->iy0) + (out->ix0 - l.x0()) * out->pixel_bytes;
   for (int64_t y = 0; y < ih; ++y) {
-    uint8_t* v = out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0);
-    if (sixteen) {
-      const auto* px = reinterpret_cast<const uint16_t*>(out->samples.data()) + y * iw * channels;
-      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 32768 ? 1 : 0;
-    } else {
-      const uint8_t* px = out->samples.data() + y * iw * channels;
-      for (int64_t x = 0; x < iw; ++x) v[x] = px[x * channels + a] >= 128 ? 1 : 0;
-    }
+    ConvertRow(out->px + y * out->stride, sixteen, channels, 0.0f, iw,
+               out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0), nullptr);
   }
   return Status::Ok();
 }
 
 void Blender::ToFloat(const Layer& l, const TileWork::Candidate& in, int64_t x0, int64_t y0,
-                      int64_t rw, float* rgb) const {
-  const int64_t iw = in.ix1 - in.ix0, ih = in.iy1 - in.iy0;
+                      int64_t rw, int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1,
+                      float* rgb) const {
   const int channels = l.place.alpha_channel + 1;
-  const bool grey = l.colour_channels == 1;
   const bool sixteen = l.place.bits_per_sample == 16;
   const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
-  for (int64_t y = 0; y < ih; ++y) {
-    float* o = rgb + ((in.iy0 - y0 + y) * rw + (in.ix0 - x0)) * 3;
-    const auto convert = [&](const auto* px) {
-      for (int64_t x = 0; x < iw; ++x) {
-        const auto* p = px + x * channels;
-        o[3 * x] = p[0] * scale;
-        o[3 * x + 1] = p[grey ? 0 : 1] * scale;
-        o[3 * x + 2] = p[grey ? 0 : 2] * scale;
-      }
-    };
+  for (int64_t y = ly0; y < ly1; ++y) {
+    float* o = rgb + (y * rw + lx0) * 3;
+    const uint8_t* first = in.at(x0 + lx0, y0 + y);
+    const int64_t n = lx1 - lx0;
     if (sixteen) {
-      convert(reinterpret_cast<const uint16_t*>(in.samples.data()) + y * iw * channels);
+      const auto* px = reinterpret_cast<const uint16_t*>(first);
+      if (channels == 4) {
+        ToFloatRow<uint16_t, 4>(px, scale, n, o);
+      } else {
+        ToFloatRow<uint16_t, 2>(px, scale, n, o);
+      }
+    } else if (channels == 4) {
+      ToFloatRow<uint8_t, 4>(first, scale, n, o);
     } else {
-      convert(in.samples.data() + y * iw * channels);
+      ToFloatRow<uint8_t, 2>(first, scale, n, o);
+    }
+  }
+}
+
+namespace {
+
+// One row of a single-owner run: the layer's samples (kChannels per pixel, colour then alpha)
+// as floats plus the correction, rounded to the output's samples, alpha full. The same
+// arithmetic as ToFloat, Session::Finish after AddAlone and StoreRow, so the same bits.
+template <typename In, typename Out, int kChannels>
+void AloneRow(const In* __restrict px, float scale, const float* __restrict cr,
+              const float* __restrict cg, const float* __restrict cb, int64_t n,
+              Out* __restrict out) {
+  constexpr float kMax = sizeof(Out) == 1 ? 255.0f : 65535.0f;
+  constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
+  for (int64_t x = 0; x < n; ++x) {
+    const In* p = px + x * kChannels;
+    const float r = std::clamp(p[0] * scale + cr[x], 0.0f, 1.0f);
+    const float g = std::clamp(p[kG] * scale + cg[x], 0.0f, 1.0f);
+    const float b = std::clamp(p[kB] * scale + cb[x], 0.0f, 1.0f);
+    out[4 * x] = static_cast<Out>(r * kMax + 0.5f);
+    out[4 * x + 1] = static_cast<Out>(g * kMax + 0.5f);
+    out[4 * x + 2] = static_cast<Out>(b * kMax + 0.5f);
+    out[4 * x + 3] = static_cast<Out>(kMax);
+  }
+}
+
+template <typename In, typename Out>
+void AloneRowFor(int channels, const In* px, float scale, const float* cr, const float* cg,
+                 const float* cb, int64_t n, Out* out) {
+  if (channels == 4) {
+    AloneRow<In, Out, 4>(px, scale, cr, cg, cb, n, out);
+  } else {
+    AloneRow<In, Out, 2>(px, scale, cr, cg, cb, n, out);
+  }
+}
+
+}  // namespace
+
+void Blender::WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y,
+                         int64_t px0, int64_t py0, int64_t w, int64_t h, int64_t tw,
+                         TileWork& work) const {
+  const Layer& l = layers_[k];
+  const bool corrected = coarse_ != nullptr;
+  if (corrected) {
+    work.expansion.Prepare(bands_, tile_x + px0, tile_y + py0, static_cast<int>(w),
+                           static_cast<int>(h));
+    FillAloneTop(*coarse_, (*coarse_layers_)[k], &work.expansion);
+    work.expansion.Run();
+  } else {
+    work.zeros.assign(static_cast<size_t>(w), 0.0f);  // one stage: the pixels themselves
+  }
+  const int channels = l.place.alpha_channel + 1;
+  const bool sixteen = l.place.bits_per_sample == 16;
+  const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+  const int out_bytes = BytesPerSample(sample_);
+  for (int64_t y = 0; y < h; ++y) {
+    const float* cr = corrected ? work.expansion.row(0, static_cast<int>(y)) : work.zeros.data();
+    const float* cg = corrected ? work.expansion.row(1, static_cast<int>(y)) : work.zeros.data();
+    const float* cb = corrected ? work.expansion.row(2, static_cast<int>(y)) : work.zeros.data();
+    const uint8_t* first = in.at(tile_x + px0, tile_y + py0 + y);
+    uint8_t* out = work.pixels.data() + ((py0 + y) * tw + px0) * 4 * out_bytes;
+    if (sixteen) {
+      const auto* px = reinterpret_cast<const uint16_t*>(first);
+      if (out_bytes == 2) {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
+      } else {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, out);
+      }
+    } else {
+      const uint8_t* px = first;
+      if (out_bytes == 2) {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, reinterpret_cast<uint16_t*>(out));
+      } else {
+        AloneRowFor(channels, px, scale, cr, cg, cb, w, out);
+      }
+    }
+  }
+}
+
+void Blender::StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const {
+  if (sample_ == SampleType::kUint16) {
+    auto* p = reinterpret_cast<uint16_t*>(out);
+    for (int64_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(rgb[i * 3 + k], 0.0f, 1.0f);
+        p[i * 4 + k] = static_cast<uint16_t>(v * 65535.0f + 0.5f);
+      }
+      p[i * 4 + 3] = alpha[i] > 0.5f ? 65535 : 0;
+    }
+  } else {
+    for (int64_t i = 0; i < n; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        const float v = std::clamp(rgb[i * 3 + k], 0.0f, 1.0f);
+        out[i * 4 + k] = static_cast<uint8_t>(v * 255.0f + 0.5f);
+      }
+      out[i * 4 + 3] = alpha[i] > 0.5f ? 255 : 0;
     }
   }
 }
@@ -229,8 +424,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   const int64_t tw = std::min<int64_t>(tile_, canvas_w_ - tx * tile_);
   const int64_t th = std::min<int64_t>(tile_, canvas_h_ - ty * tile_);
   const std::vector<int> cand = Candidates(layers_, x0, y0, x1, y1);
-  if (cand.size() >= kNoOwner) {
-    return Status::Invalid("blend: more than 65534 layers overlap one tile");
+  if (cand.size() >= kEmpty) {
+    return Status::Invalid("blend: more than 65532 layers overlap one tile");
   }
   const int bpp = 4 * BytesPerSample(sample_);
   work.pixels.assign(static_cast<size_t>(tw * th * bpp), 0);
@@ -240,7 +435,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   // own footprint (ties to the earlier layer on the command line).
   if (work.cand.size() < cand.size()) work.cand.resize(cand.size());
   for (size_t c = 0; c < cand.size(); ++c) {
-    SOFFIT_RETURN_IF_ERROR(ReadLayer(layers_[cand[c]], x0, y0, rw, rh, &work.cand[c]));
+    SOFFIT_RETURN_IF_ERROR(ReadLayer(cand[c], x0, y0, rw, rh, &work.cand[c]));
   }
   work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
   work.best.resize(static_cast<size_t>(rw));
@@ -257,7 +452,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     std::fill_n(count, rw, uint8_t{0});
     for (size_t c = 0; c < cand.size(); ++c) {
       const uint8_t* __restrict valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
-      for (int64_t x = 0; x < rw; ++x) count[x] = static_cast<uint8_t>(std::min(count[x] + valid[x], 2));
+      for (int64_t x = 0; x < rw; ++x)
+        count[x] = static_cast<uint8_t>(std::min(count[x] + valid[x], 2));
     }
     for (size_t c = 0; c < cand.size(); ++c) {
       const Layer& l = layers_[cand[c]];
@@ -265,13 +461,24 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       if (v < 0 || v >= l.place.height) continue;
       const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
       const uint8_t* valid = &work.cand[c].valid[static_cast<size_t>(y * rw)];
-      bool shared = false;
-      for (int64_t x = lx0; x < lx1; ++x) shared |= (valid[x] & (count[x] >> 1)) != 0;
-      if (!shared) {
-        const uint16_t me = static_cast<uint16_t>(c);
-        for (int64_t x = lx0; x < lx1; ++x) own[x] = valid[x] ? me : own[x];
+      uint8_t shared = 0;  // a byte, not a bool, so the loop vectorises
+      for (int64_t x = lx0; x < lx1; ++x)
+        shared |= static_cast<uint8_t>(valid[x] & (count[x] >> 1));
+      const uint16_t me = static_cast<uint16_t>(c);
+      const auto take_valid = [&](int64_t a, int64_t b) {
+        for (int64_t x = a; x < b; ++x) own[x] = valid[x] ? me : own[x];
+      };
+      if (shared == 0) {
+        take_valid(lx0, lx1);
         continue;
       }
+      // Distances only over the span where another layer is valid too; elsewhere this
+      // layer is alone.
+      int64_t s0 = lx0, s1 = lx1;
+      while ((valid[s0] & (count[s0] >> 1)) == 0) ++s0;
+      while ((valid[s1 - 1] & (count[s1 - 1] >> 1)) == 0) --s1;
+      take_valid(lx0, s0);
+      take_valid(s1, lx1);
       // Bilinear in the cell grid: cell centres sit at layer pixel (i + 0.5) * scale - 0.5,
       // the grid's index i + 1 (one border cell).
       const DistanceField& df = l.dist;
@@ -279,15 +486,20 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const float gy = (v + 0.5f) * inv - 0.5f + 1.0f;
       const int cy = std::clamp(static_cast<int>(std::floor(gy)), 0, df.cells_y - 2);
       const float fy = std::clamp(gy - cy, 0.0f, 1.0f);
+      const auto cell_of = [&](int64_t x) {
+        const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
+        return std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
+      };
+      const int c0 = cell_of(s0), c1 = cell_of(s1 - 1) + 2;  // the cells the span reads
       work.dist_row.resize(static_cast<size_t>(df.cells_x));
-      for (int i = 0; i < df.cells_x; ++i) {
+      for (int i = c0; i < c1; ++i) {
         work.dist_row[i] = df.at(i, cy) + fy * (df.at(i, cy + 1) - df.at(i, cy));
       }
       const float* drow = work.dist_row.data();
-      for (int64_t x = lx0; x < lx1; ++x) {
+      for (int64_t x = s0; x < s1; ++x) {
         if (!valid[x]) continue;
         if (count[x] == 1) {
-          own[x] = static_cast<uint16_t>(c);
+          own[x] = me;
           continue;
         }
         const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
@@ -296,7 +508,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         const float d = drow[cx] + fx * (drow[cx + 1] - drow[cx]);
         if (d > work.best[x]) {
           work.best[x] = d;
-          own[x] = static_cast<uint16_t>(c);
+          own[x] = me;
         }
       }
     }
@@ -309,84 +521,186 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       x = e;
     }
   }
-  int owners = 0, only = -1;
-  for (size_t c = 0; c < cand.size(); ++c) {
-    if (owned[c] > 0) {
-      ++owners;
-      only = static_cast<int>(c);
-    }
-  }
+  int owners = 0;
+  for (size_t c = 0; c < cand.size(); ++c) owners += owned[c] > 0 ? 1 : 0;
   if (owners == 0) return Status::Ok();
 
-  work.out_rgb.resize(static_cast<size_t>(tw * th * 3));
-  work.out_alpha.resize(static_cast<size_t>(tw * th));
-  if (owners == 1 && coarse_ == nullptr) {
-    // One owner over the whole region: the pyramids would telescope to its pixels, so copy
-    // them (what the blend gives, to float rounding) and skip the work. (In two stages the
-    // coarse bands blend across far more than a tile's halo: Session::AddAlone below.)
-    work.rgb.resize(static_cast<size_t>(rw * rh * 3));
-    ToFloat(layers_[cand[only]], work.cand[only], x0, y0, rw, work.rgb.data());
-    for (int64_t y = 0; y < th; ++y) {
-      for (int64_t x = 0; x < tw; ++x) {
-        const size_t r = static_cast<size_t>((oy + y) * rw + ox + x);
-        const size_t o = static_cast<size_t>(y * tw + x);
-        const bool covered = work.owner[r] != kNoOwner;
-        for (int k = 0; k < 3; ++k) work.out_rgb[o * 3 + k] = covered ? work.rgb[r * 3 + k] : 0.0f;
-        work.out_alpha[o] = covered ? 1.0f : 0.0f;
+  // Blocks of `block_` pixels on the canvas's grid. A block whose every pixel within the
+  // aligned halo (all it depends on) belongs to one layer gets that layer's pixels plus the
+  // coarse correction: there every band below the top is that layer's alone and telescopes
+  // (Session::AddAlone; one stage: its pixels). Only the others, near seams and the union's
+  // edges, are blended. The test reads owners only, which are pointwise, so every tiling
+  // sorts a block the same way.
+  // Owners summarised per cell of `cell` pixels along each row (the owner, or kMixed): every
+  // block edge and halo edge inside the region lies on that grid (multiples of 2^bands from
+  // the region's origin, or at its far edge), so the blocks are sorted from cells alone.
+  const int cell = std::min(8, 1 << bands_);
+  const int64_t ncx = (rw + cell - 1) / cell;
+  work.cells.resize(static_cast<size_t>(rh * ncx));
+  for (int64_t y = 0; y < rh; ++y) {
+    const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
+    uint16_t* __restrict cells = &work.cells[static_cast<size_t>(y * ncx)];
+    for (int64_t c = 0; c < ncx; ++c) {
+      const int64_t a = c * cell, b = std::min<int64_t>(a + cell, rw);
+      const uint16_t k = own[a];
+      uint32_t differs = 0;
+      for (int64_t x = a + 1; x < b; ++x) differs |= static_cast<uint32_t>(own[x] ^ k);
+      cells[c] = differs != 0 ? kMixed : k;
+    }
+  }
+  // All cells of region rows [y0, y1), columns [x0, x1) (on the cell grid, or x1 at the
+  // region's edge) equal to `k`.
+  const auto all_cells = [&](int64_t cx0, int64_t cy0, int64_t cx1, int64_t cy1, uint16_t k) {
+    const int64_t c0 = cx0 / cell, c1 = (cx1 + cell - 1) / cell;
+    for (int64_t y = cy0; y < cy1; ++y) {
+      const uint16_t* __restrict cells = &work.cells[static_cast<size_t>(y * ncx)];
+      uint32_t differs = 0;
+      for (int64_t c = c0; c < c1; ++c) differs |= static_cast<uint32_t>(cells[c] ^ k);
+      if (differs != 0) return false;
+    }
+    return true;
+  };
+  const int64_t nbx = (tw + block_ - 1) / block_, nby = (th + block_ - 1) / block_;
+  work.block_owner.assign(static_cast<size_t>(nbx * nby), kMixed);
+  for (int64_t by = 0; by < nby; ++by) {
+    for (int64_t bx = 0; bx < nbx; ++bx) {
+      const int64_t bx0 = ox + bx * block_, by0 = oy + by * block_;
+      const int64_t bx1 = std::min(bx0 + block_, ox + tw), by1 = std::min(by0 + block_, oy + th);
+      uint16_t& state = work.block_owner[static_cast<size_t>(by * nbx + bx)];
+      const int64_t dx0 = bx0 - halo_, dy0 = by0 - halo_, dx1 = bx1 + halo_, dy1 = by1 + halo_;
+      if (!blend_all_ && dx0 >= 0 && dy0 >= 0 && dx1 <= rw && dy1 <= rh) {
+        const uint16_t k = work.cells[static_cast<size_t>(dy0 * ncx + dx0 / cell)];
+        if (k < kEmpty && all_cells(dx0, dy0, dx1, dy1, k)) {
+          state = k;
+          continue;
+        }
+      }
+      // Nothing covered in the block itself: it stays transparent black, as a blend gives.
+      if (all_cells(bx0, by0, bx1, by1, kNoOwner)) state = kEmpty;
+    }
+  }
+
+  for (uint16_t b : work.block_owner) {
+    (b == kMixed   ? blocks_blended_
+     : b == kEmpty ? blocks_empty_
+                   : blocks_alone_)
+        .fetch_add(1, std::memory_order_relaxed);
+  }
+  // Single-owner runs along each block row.
+  for (int64_t by = 0; by < nby; ++by) {
+    for (int64_t bx = 0; bx < nbx;) {
+      const uint16_t k = work.block_owner[static_cast<size_t>(by * nbx + bx)];
+      int64_t e = bx + 1;
+      while (e < nbx && work.block_owner[static_cast<size_t>(by * nbx + e)] == k) ++e;
+      if (k < kEmpty) {
+        const int64_t px0 = bx * block_, py0 = by * block_;
+        const int64_t px1 = std::min(e * block_, tw), py1 = std::min(py0 + block_, th);
+        WriteAlone(cand[k], work.cand[k], tx * tile_, ty * tile_, px0, py0, px1 - px0, py1 - py0,
+                   tw, work);
+      }
+      bx = e;
+    }
+  }
+
+  // The mixed blocks, blended: as one rectangle, or one per block row or column, whichever
+  // reads the fewest pixels with their halos.
+  std::vector<Rect64>& rects = work.rects;
+  rects.clear();
+  {
+    Rect64 hull{nbx, nby, -1, -1};
+    std::vector<Rect64> rows, cols;
+    for (int64_t by = 0; by < nby; ++by) {
+      for (int64_t bx = 0; bx < nbx; ++bx) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        hull = {std::min(hull.x0, bx), std::min(hull.y0, by), std::max(hull.x1, bx + 1),
+                std::max(hull.y1, by + 1)};
+        if (rows.empty() || rows.back().y0 != by) rows.push_back({bx, by, bx + 1, by + 1});
+        rows.back().x1 = bx + 1;
       }
     }
-  } else {
+    for (int64_t bx = 0; bx < nbx; ++bx) {
+      for (int64_t by = 0; by < nby; ++by) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        if (cols.empty() || cols.back().x0 != bx) cols.push_back({bx, by, bx + 1, by + 1});
+        cols.back().y1 = by + 1;
+      }
+    }
+    const auto cost = [&](const std::vector<Rect64>& rs) {
+      int64_t n = 0;
+      for (const Rect64& r : rs) {
+        n += ((r.x1 - r.x0) * block_ + 2 * halo_) * ((r.y1 - r.y0) * block_ + 2 * halo_);
+      }
+      return n;
+    };
+    if (hull.x1 > hull.x0) {
+      rects = {hull};
+      if (cost(rows) < cost(rects)) rects = rows;
+      if (cost(cols) < cost(rects)) rects = cols;
+    }
+  }
+  for (const Rect64& r : rects) {
+    // The blended rectangle in region pixels, and the sub-region it depends on (its origin
+    // stays on the 2^bands grid: tile, block and halo are multiples of it).
+    const int64_t px0 = ox + r.x0 * block_, py0 = oy + r.y0 * block_;
+    const int64_t px1 = std::min(ox + r.x1 * block_, ox + tw);
+    const int64_t py1 = std::min(oy + r.y1 * block_, oy + th);
+    const int64_t sx0 = std::max<int64_t>(0, px0 - halo_), sy0 = std::max<int64_t>(0, py0 - halo_);
+    const int64_t sx1 = std::min(rw, px1 + halo_), sy1 = std::min(rh, py1 + halo_);
+    const int64_t pw = px1 - px0, ph = py1 - py0;
     MultiBandBlender::Session session(
-        blender_, x0, y0, static_cast<int>(rw), static_cast<int>(rh),
-        BlendRect{static_cast<int>(ox), static_cast<int>(oy), static_cast<int>(tw),
-                  static_cast<int>(th)},
+        blender_, x0 + sx0, y0 + sy0, static_cast<int>(sx1 - sx0), static_cast<int>(sy1 - sy0),
+        BlendRect{static_cast<int>(px0 - sx0), static_cast<int>(py0 - sy0), static_cast<int>(pw),
+                  static_cast<int>(ph)},
         &work.scratch, coarse_ != nullptr ? &coarse_top_ : nullptr);
+    // Which candidates own something in the sub-region: a layer that owns nothing adds
+    // nothing (where it is valid some owner is too, so even the coverage is complete).
+    std::fill(owned.begin(), owned.end(), 0);
+    for (int64_t y = sy0; y < sy1; ++y) {
+      const uint16_t* own = &work.owner[static_cast<size_t>(y * rw)];
+      for (int64_t x = sx0; x < sx1;) {
+        const uint16_t o = own[x];
+        int64_t e = x + 1;
+        while (e < sx1 && own[e] == o) ++e;
+        if (o != kNoOwner) owned[o] += e - x;
+        x = e;
+      }
+    }
     work.weight.resize(static_cast<size_t>(rw * rh));
     work.rgb.resize(static_cast<size_t>(rw * rh * 3));
     for (size_t c = 0; c < cand.size(); ++c) {
-      // A layer that owns nothing here adds nothing: where it is valid some owner is too, so
-      // even the coverage is complete without it.
       if (owned[c] == 0) continue;
-      // Weights only over the layer's rectangle: the blender reads them only where the layer
-      // is valid, so what an earlier layer left outside it is never looked at.
+      // Weights and colour only over the layer's rectangle inside the sub-region: the
+      // blender reads them only where the layer is valid.
       const TileWork::Candidate& cd = work.cand[c];
+      const int64_t lx0 = std::max(sx0, cd.ix0 - x0), lx1 = std::min(sx1, cd.ix1 - x0);
+      const int64_t ly0 = std::max(sy0, cd.iy0 - y0), ly1 = std::min(sy1, cd.iy1 - y0);
+      if (lx0 >= lx1 || ly0 >= ly1) continue;
       const uint16_t me = static_cast<uint16_t>(c);
-      for (int64_t y = cd.iy0 - y0; y < cd.iy1 - y0; ++y) {
+      for (int64_t y = ly0; y < ly1; ++y) {
         const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
         float* __restrict wt = &work.weight[static_cast<size_t>(y * rw)];
-        for (int64_t x = cd.ix0 - x0; x < cd.ix1 - x0; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
+        for (int64_t x = lx0; x < lx1; ++x) wt[x] = own[x] == me ? 1.0f : 0.0f;
       }
-      ToFloat(layers_[cand[c]], work.cand[c], x0, y0, rw, work.rgb.data());
-      const BlendLayer layer{work.rgb.data(), work.weight.data(), work.cand[c].valid.data()};
-      // Two stages, one owner: its own pixels plus the coarse stage's correction.
-      if (owners == 1) {
-        session.AddAlone(layer);
-      } else {
-        session.Add(layer);
-      }
+      ToFloat(layers_[cand[c]], cd, x0, y0, rw, lx0, ly0, lx1, ly1, work.rgb.data());
+      const size_t at = static_cast<size_t>(sy0 * rw + sx0);
+      session.Add(BlendLayer{work.rgb.data() + at * 3, work.weight.data() + at,
+                             work.cand[c].valid.data() + at, rw});
     }
+    work.out_rgb.resize(static_cast<size_t>(pw * ph * 3));
+    work.out_alpha.resize(static_cast<size_t>(pw * ph));
     session.Finish(work.out_rgb.data(), work.out_alpha.data());
-  }
-
-  // To the output's samples: RGB rounded, alpha = coverage.
-  const size_t n = static_cast<size_t>(tw * th);
-  if (sample_ == SampleType::kUint16) {
-    auto* p = reinterpret_cast<uint16_t*>(work.pixels.data());
-    for (size_t i = 0; i < n; ++i) {
-      for (int k = 0; k < 3; ++k) {
-        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
-        p[i * 4 + k] = static_cast<uint16_t>(v * 65535.0f + 0.5f);
+    // Only the mixed blocks: the rest of the rectangle has been written above.
+    for (int64_t by = r.y0; by < r.y1; ++by) {
+      for (int64_t bx = r.x0; bx < r.x1; ++bx) {
+        if (work.block_owner[static_cast<size_t>(by * nbx + bx)] != kMixed) continue;
+        const int64_t qx0 = bx * block_, qy0 = by * block_;  // tile pixels
+        const int64_t qx1 = std::min(qx0 + block_, tw), qy1 = std::min(qy0 + block_, th);
+        for (int64_t y = qy0; y < qy1; ++y) {
+          const int64_t src = (oy + y - py0) * pw + (ox + qx0 - px0);
+          StoreRow(work.out_rgb.data() + src * 3, work.out_alpha.data() + src, qx1 - qx0,
+                   work.pixels.data() + (y * tw + qx0) * 4 * BytesPerSample(sample_));
+        }
       }
-      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 65535 : 0;
-    }
-  } else {
-    uint8_t* p = work.pixels.data();
-    for (size_t i = 0; i < n; ++i) {
-      for (int k = 0; k < 3; ++k) {
-        const float v = std::clamp(work.out_rgb[i * 3 + k], 0.0f, 1.0f);
-        p[i * 4 + k] = static_cast<uint8_t>(v * 255.0f + 0.5f);
-      }
-      p[i * 4 + 3] = work.out_alpha[i] > 0.5f ? 255 : 0;
     }
   }
   return Status::Ok();
@@ -407,57 +721,54 @@ float DistanceAt(const Layer& l, int64_t x, int64_t y) {
   return d0 + fx * (d1 - d0);
 }
 
-// The coarse stage of a two-stage blend (engine/blend/coarse_bands.h): every layer read once,
-// band by band, into its box means at level `level` (in parallel over layers), the owners of
-// the nodes by the same nearest-feature rule as the pixels (the layer deepest inside its
-// border at the node's pixel, among those with data in its box), then `bands` bands blended
-// over the node canvas.
-CoarseLevel CoarseStage(const std::vector<Layer>& layers, const ImageReader& reader, int level,
-                        int bands, int64_t canvas_w, int64_t canvas_h) {
-  std::vector<CoarseLayer> coarse(layers.size());
-  Progress progress("coarse", static_cast<int64_t>(layers.size()), "layers");
+// Every layer read once, before the tiles, band by band (in parallel over layers): its alpha
+// into the distance field of the seams (cells of `scale` pixels) and, when `level` > 0 (two
+// stages), its colour into its box means at that level (engine/blend/coarse_bands.h).
+void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& specs,
+                const ImageReader& reader, int scale, int level, std::vector<CoarseLayer>* means) {
+  means->assign(level > 0 ? layers.size() : 0, CoarseLayer{});
+  Progress progress("layers", static_cast<int64_t>(layers.size()), "layers");
   tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
-    const Layer& l = layers[i];
-    CoarseLayerMeans means(l.x0(), l.y0(), l.place.width, l.place.height, level);
+    Layer& l = layers[i];
+    DistanceFieldBuilder field(l.place.width, l.place.height, scale);
+    std::optional<CoarseLayerMeans> box;
+    if (level > 0) box.emplace(l.x0(), l.y0(), l.place.width, l.place.height, level);
     const int channels = l.place.alpha_channel + 1;
     const bool sixteen = l.place.bits_per_sample == 16;
-    const bool grey = l.colour_channels == 1;
-    const float scale = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
-    constexpr int64_t kBand = 64;
+    const float scale_to_one = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
+    // Bands of 256 rows: the ImageCache decodes untiled files in bands of that height.
+    constexpr int64_t kBand = 256;
     std::vector<uint8_t> samples(
         static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1)));
-    std::vector<float> rgb(static_cast<size_t>(l.place.width * 3));
+    std::vector<float> rgb(level > 0 ? static_cast<size_t>(l.place.width * 3) : 0);
     std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
+    LayerRowSource source(specs[i], reader);
     for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
       const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
-      ThrowIfError(reader.Read(l.path, 0, y0, l.place.width, rows, 0, channels,
-                               sixteen ? SampleType::kUint16 : SampleType::kUint8,
-                               samples.data()));
+      ThrowIfError(source.Read(y0, rows, samples.data()));
       for (int64_t r = 0; r < rows; ++r) {
         // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
-        const auto convert = [&](const auto* px, auto half) {
-          for (int64_t x = 0; x < l.place.width; ++x) {
-            const auto* p = px + x * channels;
-            rgb[3 * x] = p[0] * scale;
-            rgb[3 * x + 1] = p[grey ? 0 : 1] * scale;
-            rgb[3 * x + 2] = p[grey ? 0 : 2] * scale;
-            valid[x] = p[l.place.alpha_channel] >= half ? 1 : 0;
-          }
-        };
-        if (sixteen) {
-          convert(reinterpret_cast<const uint16_t*>(samples.data()) + r * l.place.width * channels,
-                  uint16_t{32768});
-        } else {
-          convert(samples.data() + r * l.place.width * channels, uint8_t{128});
-        }
-        means.AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
+        const uint8_t* row = samples.data() + r * l.place.width * channels * (sixteen ? 2 : 1);
+        ConvertRow(row, sixteen, channels, scale_to_one, l.place.width, valid.data(),
+                   box ? rgb.data() : nullptr);
+        field.AddRow(y0 + r, valid.data());
+        if (box) box->AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
       }
     }
-    coarse[i] = means.Finish();
+    l.dist = field.Finish();
+    if (box) (*means)[i] = box->Finish();
     progress.Advance();
   });
   progress.Finish();
+}
 
+// The coarse stage of a two-stage blend (engine/blend/coarse_bands.h), from the layers' box
+// means at level `level` (ReadLayers): the owners of the nodes by the same nearest-feature
+// rule as the pixels (the layer deepest inside its border at the node's pixel, among those
+// with data in its box), then `bands` bands blended over the node canvas.
+CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, int64_t canvas_w,
+                        int64_t canvas_h, std::vector<CoarseLayer>* means) {
+  std::vector<CoarseLayer>& coarse = *means;
   // Node owners: strictly deeper wins, so ties go to the earlier layer.
   const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
   std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
@@ -498,10 +809,10 @@ double TypicalOverlap(const std::vector<Layer>& layers) {
   std::vector<double> widths;
   for (size_t i = 0; i < layers.size(); ++i) {
     for (size_t j = i + 1; j < layers.size(); ++j) {
-      const int64_t w = std::min(layers[i].x1(), layers[j].x1()) -
-                        std::max(layers[i].x0(), layers[j].x0());
-      const int64_t h = std::min(layers[i].y1(), layers[j].y1()) -
-                        std::max(layers[i].y0(), layers[j].y0());
+      const int64_t w =
+          std::min(layers[i].x1(), layers[j].x1()) - std::max(layers[i].x0(), layers[j].x0());
+      const int64_t h =
+          std::min(layers[i].y1(), layers[j].y1()) - std::max(layers[i].y0(), layers[j].y0());
       if (w > 0 && h > 0) widths.push_back(static_cast<double>(std::min(w, h)));
     }
   }
@@ -524,8 +835,8 @@ void RunBlend(const BlendArgs& a) {
     throw StatusError(Status::Invalid("--bands: at most " + std::to_string(kMaxBands)));
   }
   if (a.tile_bands < 1 || a.tile_bands > 8) {
-    throw StatusError(Status::Invalid("--tile-bands: " + std::to_string(a.tile_bands) +
-                                      " is outside 1..8"));
+    throw StatusError(
+        Status::Invalid("--tile-bands: " + std::to_string(a.tile_bands) + " is outside 1..8"));
   }
   if (a.blend_tile < 64 || a.blend_tile % 64 != 0) {
     throw StatusError(Status::Invalid("--blend-tile: " + std::to_string(a.blend_tile) +
@@ -549,9 +860,9 @@ void RunBlend(const BlendArgs& a) {
   // above --tile-bands, two stages, makes that cheap), but bands coarser than the overlaps
   // also mix each layer's normalised extrapolation past its footprint into its neighbours',
   // so identical layers stop reproducing the surface exactly (docs/blending.md).
-  const int bands =
-      a.bands >= 0 ? a.bands
-                   : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
+  const int bands = a.bands >= 0
+                        ? a.bands
+                        : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
   // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
   // the coarse canvas (level tile_bands) the rest, once.
   // The coarse stage holds its node canvas whole (about 100 bytes a node with the blender's
@@ -590,8 +901,32 @@ void RunBlend(const BlendArgs& a) {
   const bool png_dzi = !out.dzi() || out.dzi_format == "png";
   info.sample = sixteen && lossless_tiff && png_dzi ? SampleType::kUint16 : SampleType::kUint8;
 
+  // The layers' rows, as the tile rows need them: each row of tiles with its halo.
+  std::vector<LayerRowsSpec> specs(layers.size());
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const Layer& l = layers[i];
+    specs[i] = LayerRowsSpec{l.path,
+                             l.x0(),
+                             l.y0(),
+                             l.place.width,
+                             l.place.height,
+                             l.place.alpha_channel + 1,
+                             l.place.bits_per_sample == 16};
+  }
+  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
+  std::vector<std::pair<int64_t, int64_t>> bands_of_rows;
+  int64_t band_rows = 1;
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    const int64_t r0 = std::max<int64_t>(0, ty * tile - halo);
+    const int64_t r1 = std::min<int64_t>(canvas_h, (ty + 1) * tile + halo);
+    bands_of_rows.emplace_back(r0, r1);
+    band_rows = std::max(band_rows, r1 - r0);
+  }
+  const int64_t window_bytes = LayerWindows::PeakBytes(specs, bands_of_rows);
+
   // Memory: the distance grids (cells grow until they take at most a sixteenth of the
-  // budget), each thread's tile work, then the plan's caches from what is left.
+  // budget), the layers' windows, each thread's tile work, then the plan's caches from what
+  // is left.
   int scale = 4;
   const auto grid_bytes = [&](int s) {
     int64_t n = 0;
@@ -601,7 +936,6 @@ void RunBlend(const BlendArgs& a) {
     return n;
   };
   while (scale < 256 && grid_bytes(scale) > budget / 16) scale *= 2;
-  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
   size_t max_candidates = 1;
   for (int64_t ty = 0; ty < tiles_y; ++ty) {
     for (int64_t tx = 0; tx < tiles_x; ++tx) {
@@ -611,8 +945,8 @@ void RunBlend(const BlendArgs& a) {
     }
   }
   const int64_t work_bytes =
-      threads * Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates),
-                                   info.sample);
+      threads *
+      Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates), info.sample);
   // The coarse stage: every layer's nodes (20 bytes each), the node canvas's result and the
   // blender's scratch over it, and one layer's node arrays (kept until the tiles are done).
   int64_t coarse_bytes = 0;
@@ -627,7 +961,7 @@ void RunBlend(const BlendArgs& a) {
                                                    static_cast<int>(nx), static_cast<int>(ny),
                                                    bands - tile_bands);
   }
-  const int64_t fixed = grid_bytes(scale) + work_bytes + coarse_bytes;
+  const int64_t fixed = grid_bytes(scale) + window_bytes + work_bytes + coarse_bytes;
   int cache_tile = 256;
   while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
@@ -644,18 +978,18 @@ void RunBlend(const BlendArgs& a) {
   const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
   const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads);
   const int64_t smallest =
-      fixed + MinimumBudget(std::max<int64_t>(
-                                PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
-                                    2 * (tile / cache_tile) *
-                                        ((info.width + cache_tile - 1) / cache_tile) *
-                                        cache_tile_bytes,
-                                8 << 20),
-                            cache_tile_bytes, threads);
+      fixed +
+      MinimumBudget(
+          std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
+                                2 * (tile / cache_tile) *
+                                    ((info.width + cache_tile - 1) / cache_tile) * cache_tile_bytes,
+                            8 << 20),
+          cache_tile_bytes, threads);
   if (budget < smallest) {
     throw StatusError(Status::Invalid(
-        "--memory: " + a.memory + " is too small for " + std::to_string(threads) +
-        " threads, " + std::to_string(bands) + " bands and --blend-tile " +
-        std::to_string(tile) + "; give at least " + FormatBytes(static_cast<double>(smallest)) +
+        "--memory: " + a.memory + " is too small for " + std::to_string(threads) + " threads, " +
+        std::to_string(bands) + " bands and --blend-tile " + std::to_string(tile) +
+        "; give at least " + FormatBytes(static_cast<double>(smallest)) +
         " (or fewer threads, bands or a smaller --blend-tile)"));
   }
 
@@ -672,15 +1006,9 @@ void RunBlend(const BlendArgs& a) {
   }
 
   const auto start = std::chrono::steady_clock::now();
-  {
-    Progress progress("seams", static_cast<int64_t>(layers.size()), "layers");
-    tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
-      layers[i].dist =
-          ValueOrThrow(ComputeDistanceField(reader, layers[i].path, layers[i].place, scale));
-      progress.Advance();
-    });
-    progress.Finish();
-  }
+  // The seams' distance fields and the coarse stage's box means, in one read of each layer.
+  std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means
+  ReadLayers(layers, specs, reader, scale, two_stage ? tile_bands : 0, &coarse_layers);
 
   TileCacheOptions cache_options;
   cache_options.budget_bytes = plan.tile_cache;
@@ -699,38 +1027,47 @@ void RunBlend(const BlendArgs& a) {
 
   CoarseLevel coarse;
   if (two_stage) {
-    coarse = CoarseStage(layers, reader, tile_bands, bands - tile_bands, canvas_w, canvas_h);
+    coarse =
+        CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h, &coarse_layers);
   }
-  const Blender blender(layers, reader, tile_bands, tile, canvas_w, canvas_h, info.sample,
-                        two_stage ? &coarse : nullptr);
+  LayerWindows windows(specs, reader, band_rows);
+  const Blender blender(layers, tile_bands, tile, canvas_w, canvas_h, info.sample,
+                        two_stage ? &coarse : nullptr, &coarse_layers, &windows, a.blend_all);
   tbb::enumerable_thread_specific<TileWork> works;
   const int64_t total = tiles_x * tiles_y;
   Progress progress("blend", total, "tiles");
   const int64_t row_bytes = (info.width + cache_tile - 1) / cache_tile * cache_tile_bytes;
-  const int64_t writer_band =
-      std::max<int64_t>(out.tiff() ? out.tile_size : 0,
-                        out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
-  const int64_t pending_rows = std::max({int64_t{2} * tile, 2 * writer_band + tile,
-                                         plan.tile_cache / row_bytes / 3 * cache_tile});
-  // Raster order (untiled layers decode each band once), a fixed token count bounding the
-  // tiles in flight, and the writers' backlog bounded before each tile row.
-  RasterTileLoop(
-      tiles_x, tiles_y, 2 * threads,
-      [&](int64_t) { return builder->WaitForSinks(pending_rows); },
-      [&](int64_t tx, int64_t ty) {
-        TileWork& work = works.local();
-        ThrowIfError(blender.BlendTile(tx, ty, work));
-        const int64_t x = tx * tile, y = ty * tile;
-        const int64_t w = std::min<int64_t>(tile, canvas_w - x);
-        const int64_t h = std::min<int64_t>(tile, canvas_h - y);
-        ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
-        for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
-          for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
-            ThrowIfError(builder->TileDone(cx, cy));
+  const int64_t writer_band = std::max<int64_t>(
+      out.tiff() ? out.tile_size : 0, out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
+  const int64_t pending_rows = std::max(
+      {int64_t{2} * tile, 2 * writer_band + tile, plan.tile_cache / row_bytes / 3 * cache_tile});
+  // Row by row of tiles: the writers' backlog bounded, every layer's window moved down to the
+  // row's tiles and their halo (each layer row read once, but for the halo rows two tile rows
+  // share, which stay in the window), then the row's tiles on all threads.
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    ThrowIfError(builder->WaitForSinks(pending_rows));
+    const auto [band0, band1] = bands_of_rows[static_cast<size_t>(ty)];
+    ThrowIfError(windows.Advance(band0, band1));
+    tbb::parallel_for(
+        tbb::blocked_range<int64_t>(0, tiles_x, 1),
+        [&](const tbb::blocked_range<int64_t>& r) {
+          for (int64_t tx = r.begin(); tx < r.end(); ++tx) {
+            TileWork& work = works.local();
+            ThrowIfError(blender.BlendTile(tx, ty, work));
+            const int64_t x = tx * tile, y = ty * tile;
+            const int64_t w = std::min<int64_t>(tile, canvas_w - x);
+            const int64_t h = std::min<int64_t>(tile, canvas_h - y);
+            ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+            for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
+              for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
+                ThrowIfError(builder->TileDone(cx, cy));
+              }
+            }
+            progress.Advance();
           }
-        }
-        progress.Advance();
-      });
+        },
+        tbb::simple_partitioner());
+  }
   ThrowIfError(builder->Finish());
   progress.Finish();
   const double seconds =
@@ -739,24 +1076,35 @@ void RunBlend(const BlendArgs& a) {
   int64_t scratch_peak = 0;
   for (const TileWork& w : works) scratch_peak += w.scratch.bytes();
   const TileCacheStats stats = cache->stats();
-  std::printf("blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
-              "tiles of %d, %.1f megapixels/s\n",
-              layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h),
-              bands, tile_bands, halo,
-              two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
-                           std::to_string(coarse.nodes_y) + " coarse canvas")
-                              .c_str()
-                        : "",
-              tile, canvas_w * canvas_h / 1e6 / seconds);
+  std::printf(
+      "blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
+      "tiles of %d, %.1f megapixels/s\n",
+      layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h), bands,
+      tile_bands, halo,
+      two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
+                   std::to_string(coarse.nodes_y) + " coarse canvas")
+                      .c_str()
+                : "",
+      tile, canvas_w * canvas_h / 1e6 / seconds);
+  std::printf(
+      "blocks   %lld of %d px: %lld single-owner (layer + coarse correction), %lld "
+      "blended, %lld empty\n",
+      static_cast<long long>(blender.blocks_alone_ + blender.blocks_blended_ +
+                             blender.blocks_empty_),
+      Blender::BlockSize(tile_bands), static_cast<long long>(blender.blocks_alone_),
+      static_cast<long long>(blender.blocks_blended_),
+      static_cast<long long>(blender.blocks_empty_));
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
-  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s, blend scratch %s, "
-              "seam grids %s (cells of %d px)\n",
-              FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
-              FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
-              FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
-              FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
-              FormatBytes(static_cast<double>(scratch_peak)).c_str(),
-              FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
+  std::printf(
+      "memory   tile cache peak %s of %s, spilled %s, image cache %s, layer windows %s, "
+      "blend scratch %s, seam grids %s (cells of %d px)\n",
+      FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
+      FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
+      FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
+      FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
+      FormatBytes(static_cast<double>(windows.peak_bytes())).c_str(),
+      FormatBytes(static_cast<double>(scratch_peak)).c_str(),
+      FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
 }
 
 }  // namespace
@@ -793,6 +1141,9 @@ void AddBlendCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--scratch", args->scratch,
                   "Folder for spilled tiles (default: the output's folder)");
   cmd->add_flag("--flat", args->flat, "Write a flat TIFF (level 0 only), as Enblend does");
+  cmd->add_flag("--blend-all", args->blend_all,
+                "Blend every block through the pyramids, also where one layer owns all it "
+                "depends on (slower; the same image to one grey level: for checks)");
   AddOutputOptions(cmd, &args->out);
   cmd->callback([args, exit_code] {
     RunBlend(*args);
