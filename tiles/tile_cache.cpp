@@ -8,10 +8,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <new>
 #include <sstream>
 #include <unordered_map>
+
+#include <unistd.h>
 
 #include "io/progress.h"
 
@@ -167,13 +170,40 @@ void TileCache::AddHeld(int64_t delta) {
   if (delta > 0) UpdatePeak(now);
 }
 
+namespace {
+
+// The process's resident bytes (/proc/self/statm), -1 where unknown.
+int64_t ResidentBytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f == nullptr) return -1;
+  long total = 0, resident = 0;
+  const int n = std::fscanf(f, "%ld %ld", &total, &resident);
+  std::fclose(f);
+  return n == 2 ? int64_t{resident} * sysconf(_SC_PAGESIZE) : -1;
+}
+
+}  // namespace
+
 void TileCache::ReturnFreed(int64_t bytes) {
-  // "Freed memory" (tile_cache.h). One thread trims per period; the others go on.
+  // "Freed memory" (tile_cache.h). One thread looks per period; the others go on.
   const int64_t period = std::max<int64_t>(budget_ / 8, int64_t{4} << 20);
   int64_t freed = freed_since_trim_.fetch_add(bytes, std::memory_order_relaxed) + bytes;
   if (freed < period || !freed_since_trim_.compare_exchange_strong(freed, 0)) return;
 #if defined(__GLIBC__)
-  malloc_trim(0);
+  std::unique_lock lock(trim_mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) return;
+  // What the process holds beyond the cache's tiles: freed tiles that stay resident grow it.
+  // A heap whose freed blocks are reused (tiles of one size) keeps it flat, and trimming that
+  // would only make the next allocations fault their pages in again.
+  const int64_t resident = ResidentBytes();
+  if (resident < 0) return;
+  const int64_t excess = resident - held_.load(std::memory_order_relaxed);
+  if (excess > excess_after_trim_ + period / 2) {
+    malloc_trim(0);
+    excess_after_trim_ = ResidentBytes() - held_.load(std::memory_order_relaxed);
+  } else {
+    excess_after_trim_ = std::min(excess_after_trim_, excess);
+  }
 #endif
 }
 

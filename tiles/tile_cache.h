@@ -20,8 +20,10 @@
 // levels) and are freed in an order no allocator predicts, so glibc's heap fragments: freed
 // buffers it cannot reuse for the next size stay resident (measured on the crack stage: 186 MB
 // of live heap under 440 MB of RSS). Every budget/8 of freed tile bytes the cache therefore
-// asks glibc to return the free pages of its heaps (malloc_trim), keeping RSS near what is
-// held. Elsewhere (no glibc) this does nothing.
+// looks at the process's RSS less the bytes it holds and, when that has grown by more than
+// budget/16 since the last trim, asks glibc to return the free pages of its heaps
+// (malloc_trim), keeping RSS near what is held. Where freed tiles are reused (one tile size: a pyramid) RSS stays flat and nothing is
+// trimmed, so their pages are not faulted in again. Elsewhere (no glibc) this does nothing.
 //
 // Eviction. A clock (second-chance) sweep over resident tiles, run under one clock lock by
 // the thread that needs room: a tile used since the hand last passed gets a second chance,
@@ -236,8 +238,11 @@ class TileCache {
   std::atomic<int64_t> pinned_{0};
   std::atomic<int64_t> tiles_held_{0};
   std::atomic<int> evictions_in_flight_{0};
-  // Bytes of tile buffers freed since the heap was last trimmed (ReturnFreedMemory).
+  // "Freed memory": tile bytes freed since the last look, and RSS less the bytes held after
+  // the last trim.
   std::atomic<int64_t> freed_since_trim_{0};
+  std::mutex trim_mutex_;
+  int64_t excess_after_trim_ = 0;
   void ReturnFreed(int64_t bytes);  // after `bytes` of tile buffers were freed
   std::mutex room_mutex_;  // with room_cv_: wait for a spill in flight to free its bytes
   std::condition_variable room_cv_;
