@@ -26,9 +26,11 @@ std::string SurveyToJson(const Survey& survey);
 Status SaveSurvey(const Survey& survey, const std::filesystem::path& manifest);
 
 // The folder form: every image file in `folder` (sorted by name) in capture order.
-// Strip layout from `layout_csv` (lines "path,strip,order"; header optional) when given,
-// otherwise the sorted list is cut into `strips` equal runs. Cameras are one per distinct
-// image size with intrinsics unknown (fx = fy = 0); there are no poses and no planes.
+// Strip layout from `layout_csv` (lines "path,strip,order" or "path,strip,order,camera";
+// header optional) when given, otherwise the sorted list is cut into `strips` equal runs.
+// Cameras, with intrinsics unknown (fx = fy = 0), are one per camera name when the layout
+// has the camera column (the name is the camera's id; its images must share one size), and
+// otherwise one per distinct image size. There are no poses and no planes.
 Result<Survey> LoadFolderSurvey(const std::filesystem::path& folder, int strips,
                                 const std::filesystem::path& layout_csv = {});
 

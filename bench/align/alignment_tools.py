@@ -2,7 +2,7 @@
 """Small helpers for bench/align/run.sh: subsets of a survey, alignments restricted to or
 expanded from a subset, and the result table. Standard library only.
 
-  alignment_tools.py layout SURVEY_DIR CSV [--strip S --cameras 0,1]
+  alignment_tools.py layout SURVEY_DIR CSV [--strip S --cameras 0,1] [--merge-cameras]
   alignment_tools.py subset-survey SURVEY_DIR OUT_JSON --strip S --cameras 0,1
   alignment_tools.py restrict ALIGNMENT SURVEY_DIR OUT --strip S --cameras 0,1
   alignment_tools.py expand ALIGNMENT SURVEY_DIR OUT --reason TEXT
@@ -52,18 +52,24 @@ def write_json(path, value):
 
 
 def cmd_layout(args):
-    """The folder form's layout: one camera per image size, so a rig's cameras share one
-    camera and (strip, order) must be unique per image: order = order * cameras + camera."""
+    """The folder form's layout. By default with the camera column (the survey camera's id),
+    so each rig camera is a camera of its own with its own lens, and an instant's images
+    share its order. With --merge-cameras, the old form without the column: one camera per
+    image size, so the rig's cameras share one camera, and (strip, order) must be unique per
+    image: order = order * cameras + camera."""
     survey, camera_index = load_survey(args.survey_dir)
     n = len(survey["cameras"])
     cameras = parse_cameras(args.cameras) if args.cameras else None
     with open(args.csv, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["path", "strip", "order"])
+        w.writerow(["path", "strip", "order"] + ([] if args.merge_cameras else ["camera"]))
         for im in survey["images"]:
             if cameras is not None and not in_subset(im, camera_index, args.strip, cameras):
                 continue
-            w.writerow([im["path"], im["strip"], im["order"] * n + camera_index[im["camera"]]])
+            if args.merge_cameras:
+                w.writerow([im["path"], im["strip"], im["order"] * n + camera_index[im["camera"]]])
+            else:
+                w.writerow([im["path"], im["strip"], im["order"], im["camera"]])
 
 
 def cmd_subset_survey(args):
@@ -211,6 +217,7 @@ def main():
     s = sub.add_parser("layout")
     s.add_argument("survey_dir"); s.add_argument("csv")
     s.add_argument("--strip", type=int, default=0); s.add_argument("--cameras")
+    s.add_argument("--merge-cameras", action="store_true")
     s.set_defaults(fn=cmd_layout)
     s = sub.add_parser("subset-survey")
     s.add_argument("survey_dir"); s.add_argument("out")

@@ -7,12 +7,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <random>
 
 #include <gtest/gtest.h>
 
 #include "engine/align/rigid_2d.h"
 #include "io/canvas.h"
+#include "io/survey_json.h"
 #include "tools/synth/synth_scene.h"
 
 namespace soffit {
@@ -116,7 +119,8 @@ Errors RegistrationError(const Fixture& f, const Alignment& a, bool similarity) 
   std::vector<Eigen::Vector2d> sol, tru;
   for (const AlignedImage& im : a.images) {
     if (!im.placed) continue;
-    const Camera& c = f.survey.cameras[im.camera];
+    // The truth's camera of the image (a folder form may merge cameras the truth tells apart).
+    const Camera& c = f.survey.cameras[f.survey.images[im.index].camera];
     const Camera solved = AlignedCamera(a, f.survey.cameras, im.camera);
     for (int gy = 0; gy < 5; ++gy) {
       for (int gx = 0; gx < 5; ++gx) {
@@ -516,6 +520,98 @@ TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
   EXPECT_GT(r.rms_px, 3.0);  // above the drop limit, yet
   EXPECT_TRUE(r.used) << r.dropped;
   EXPECT_EQ(RegistrationError(f, a, true).placed, static_cast<int>(f.survey.images.size()));
+}
+
+
+// The folder form of a rig whose two cameras have the same image size but different lenses
+// (k1 40% apart, principal points 19 px apart): with the layout CSV's camera column
+// (io/folder_survey.cpp) each is a camera of its own, and the solve recovers each lens, k1
+// and, with lens_centre, the distortion centre, near its own truth; without the column the
+// two are one camera with one lens, which fits neither.
+TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 2;
+  p.frames = 10;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = -0.08;
+  p.k2 = 0.02;
+  Fixture f = MakeFixture(p);
+  ASSERT_EQ(f.survey.cameras.size(), 2u);
+  // Matches are made with these lenses, so they are the truth from here on.
+  for (int c = 0; c < 2; ++c) {
+    Camera& cam = f.survey.cameras[c];
+    cam.k1 = p.k1 * (c == 0 ? 0.8 : 1.2);
+    cam.cx = (cam.width - 1) / 2.0 + (c == 0 ? 8 : -8);
+    cam.cy = (cam.height - 1) / 2.0 + (c == 0 ? -5 : 5);
+  }
+  const SurveyMatches matches = TruthMatches(f, 0.3, 7, /*recorded=*/true);
+
+  // The same images as a folder (pixels do not matter: matches come from the truth).
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "soffit_poseless_camera_column_test";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto write_layout = [&](const std::string& name, bool camera_column) {
+    std::ofstream csv(dir / name);
+    for (size_t i = 0; i < f.survey.images.size(); ++i) {
+      const SurveyImage& im = f.survey.images[i];
+      const Camera& cam = f.survey.cameras[im.camera];
+      const std::string file = "i" + std::to_string(i) + ".pgm";
+      if (!std::filesystem::exists(dir / file)) {
+        std::ofstream(dir / file, std::ios::binary)
+            << "P5\n" << cam.width << " " << cam.height << "\n255\n"
+            << std::string(static_cast<size_t>(cam.width) * cam.height, '\x80');
+      }
+      // Without the column (strip, order) must be unique per image.
+      csv << file << "," << im.strip << ","
+          << (camera_column ? im.order : 2 * im.order + im.camera)
+          << (camera_column ? "," + cam.id : std::string()) << "\n";
+    }
+  };
+  write_layout("cameras.csv", true);
+  write_layout("merged.csv", false);
+  const Survey folder = LoadFolderSurvey(dir, 1, dir / "cameras.csv").value();
+  const Survey merged = LoadFolderSurvey(dir, 1, dir / "merged.csv").value();
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(folder.cameras.size(), 2u);
+  ASSERT_EQ(merged.cameras.size(), 1u);
+  for (size_t i = 0; i < folder.images.size(); ++i) {
+    ASSERT_EQ(folder.images[i].camera, f.survey.images[i].camera);
+  }
+
+  AlignOptions centred = Quiet();
+  centred.lens_centre = true;
+  const AlignInput input{&folder, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, centred).value();
+  ASSERT_EQ(a.lenses.size(), 2u);
+  for (const AlignedLens& lens : a.lenses) {
+    const Camera& truth = f.survey.cameras[lens.camera];
+    const double s2 = std::pow(lens.focal_px / truth.fx, 2);
+    const double centre_error = std::hypot(lens.cx - truth.cx, lens.cy - truth.cy);
+    std::printf("camera %d: k1 %.5f (truth %.5f), centre off by %.2f px\n", lens.camera,
+                lens.k1, truth.k1 * s2, centre_error);
+    EXPECT_TRUE(lens.estimated);
+    // Within 5% of its own k1, where the two cameras' are 40% apart.
+    EXPECT_NEAR(lens.k1, truth.k1 * s2, 0.05 * std::abs(truth.k1 * s2)) << lens.camera;
+    // Within 3 px of its own centre, where the two are 19 px apart.
+    EXPECT_LT(centre_error, 3.0) << lens.camera;
+  }
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.median, 0.25);
+  EXPECT_LT(e.max, 1.5);
+
+  // One camera for both: its one lens is wrong for each (RegistrationError undistorts the
+  // truth with each true camera, the solution with the one lens).
+  const AlignInput merged_input{&merged, &matches, {}, {}};
+  const Alignment m = AlignSurvey(merged_input, Quiet()).value();
+  ASSERT_EQ(m.lenses.size(), 1u);
+  const Errors e_merged = RegistrationError(f, m, true);
+  std::printf("registration median / max: %.3f / %.3f px with the camera column, %.3f / %.3f "
+              "px with one merged camera\n",
+              e.median, e.max, e_merged.median, e_merged.max);
+  EXPECT_GT(e_merged.median, 4 * e.median);
 }
 
 }  // namespace
