@@ -45,6 +45,33 @@ Eigen::Vector2d Undistorted(const double* lens, const RadialLensFrame& frame,
   return {out[0], out[1]};
 }
 
+// The step the spanning-tree chain takes along an edge: the rigid motion fitted to the edge's
+// points, not the matcher's homography. A homography fitted to the overlap of two distorted
+// photos carries the distortion as scale and perspective (on the demo survey, k1 = -0.08, each
+// step along a strip scales by about 1.09), which compounds along the chain: 25 steps made
+// frames 8 times too large and the global solve started 6,000 px from the truth and stopped
+// at its iteration limit far from it. Frames of a strip nearly square-on to the plane keep
+// their scale, so the rigid chain started 46 px off and the solve converged. The global solve
+// frees scale and perspective anyway. Between images of two sizes, whose pixels need not be
+// of one size on the surface, the step is the matcher's homography.
+Eigen::Matrix3d ChainStep(const Edge& e, const Survey& survey, const Eigen::Matrix3d& homography) {
+  const Camera& ca = survey.cameras[survey.images[e.a].camera];
+  const Camera& cb = survey.cameras[survey.images[e.b].camera];
+  if (ca.width != cb.width || ca.height != cb.height || e.pa.size() < 2) return homography;
+  Eigen::Vector2d ma = Eigen::Vector2d::Zero(), mb = Eigen::Vector2d::Zero();
+  for (size_t k = 0; k < e.pa.size(); ++k) ma += e.pa[k], mb += e.pb[k];
+  ma /= static_cast<double>(e.pa.size());
+  mb /= static_cast<double>(e.pb.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();  // sum of (a - ma)(b - mb)^T
+  for (size_t k = 0; k < e.pa.size(); ++k) cov += (e.pa[k] - ma) * (e.pb[k] - mb).transpose();
+  const double angle = std::atan2(cov(1, 0) - cov(0, 1), cov(0, 0) + cov(1, 1));
+  Eigen::Matrix3d a_from_b = Eigen::Matrix3d::Identity();
+  a_from_b.topLeftCorner<2, 2>() << std::cos(angle), -std::sin(angle), std::sin(angle),
+      std::cos(angle);
+  a_from_b.topRightCorner<2, 1>() = ma - a_from_b.topLeftCorner<2, 2>() * mb;
+  return a_from_b;
+}
+
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -126,7 +153,8 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     queue.pop();
     const Edge& edge = edges[e];
     if (placed[edge.a] == placed[edge.b]) continue;
-    const Eigen::Matrix3d a_from_b = matches.matches[edge.match].match.a_from_b;
+    const Eigen::Matrix3d a_from_b =
+        ChainStep(edge, survey, matches.matches[edge.match].match.a_from_b);
     const int fresh = placed[edge.a] ? edge.b : edge.a;
     const Eigen::Matrix3d canvas_from_fresh =
         placed[edge.a] ? Eigen::Matrix3d(FromBlock(&h[edge.a * 8]) * a_from_b)

@@ -1,8 +1,9 @@
 // Alignment without poses (the folder form): one canvas_from_image homography per image.
 //
-// The images are first placed by chaining pairwise homographies along a maximum spanning tree
-// of the match graph (most inliers first), from the reference image (the first image of the
-// reference strip). Then, when the global level is selected, one sparse least-squares problem
+// The images are first placed by chaining pairwise rigid motions (fitted to each pair's
+// points; a homography fitted to distorted photos compounds the distortion's scale along a
+// strip) along a maximum spanning tree of the match graph (most inliers first), from the
+// reference image (the first image of the reference strip). Then, when the global level is selected, one sparse least-squares problem
 // refines every homography against every admitted match, with a prior on each frame
 // (cost_functions.h HomographyFramePriorCost): about its image centre, the homography of a
 // pinhole nearly square-on to a plane is a similarity up to second order in its tilt, with a

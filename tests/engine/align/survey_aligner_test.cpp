@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "engine/align/rigid_2d.h"
+#include "engine/match/homography_fit.h"
 #include "io/canvas.h"
 #include "io/survey_json.h"
 #include "tools/synth/synth_scene.h"
@@ -612,6 +613,65 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
               "px with one merged camera\n",
               e.median, e.max, e_merged.median, e_merged.max);
   EXPECT_GT(e_merged.median, 4 * e.median);
+}
+
+
+// The pose-less chain (the start of the global solve) on distorted photos: each pair's
+// homography is fitted to the recorded points, as the matcher fits it, so it carries the
+// distortion as scale and perspective. Chained along a strip those compound; the aligner
+// chains rigid motions fitted to the same points instead, which stay within pixels.
+TEST(SurveyAlignerTest, PoselessChainOnDistortedPhotosDoesNotCompoundTheDistortion) {
+  SynthParams p = SynthPreset("tiny").value();
+  p.strips = 1;
+  p.frames = 24;
+  p.duplicates = 0;
+  p.blurred = 0;
+  p.k1 = -0.08;
+  p.k2 = 0.02;
+  Fixture f = MakeFixture(p);
+  SurveyMatches matches = TruthMatches(f, 0.0, 8, /*recorded=*/true);
+  for (SurveyMatch& sm : matches.matches) {
+    std::vector<Eigen::Vector2d> pa, pb;
+    for (const PointPair& pp : sm.match.pairs) pa.push_back(pp.point_in_a), pb.push_back(pp.point_in_b);
+    const HomographyFit fit = FitHomographyRansac(pb, pa, 1e3, 50, 0.99);
+    ASSERT_TRUE(fit.ok);
+    sm.match.a_from_b = fit.dst_from_src;
+  }
+  Survey poseless = f.survey;
+  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
+  poseless.planes.clear();
+  AlignOptions chain_only = Quiet();
+  ASSERT_TRUE(chain_only.SetLevels("chain").ok());
+  const AlignInput input{&poseless, &matches, {}, {}};
+  const Alignment a = AlignSurvey(input, chain_only).value();
+  const Errors rigid = RegistrationError(f, a, true);
+  ASSERT_EQ(rigid.placed, static_cast<int>(f.survey.images.size()));
+
+  // The same strip chained through the fitted homographies, camera 0's images in order.
+  Alignment h = a;
+  Eigen::Matrix3d canvas_from_last = Eigen::Matrix3d::Identity();
+  int last = -1;
+  for (AlignedImage& im : h.images) im.placed = false;
+  for (size_t i = 0; i < f.survey.images.size(); ++i) {
+    if (f.survey.images[i].camera != 0) continue;
+    if (last >= 0) {
+      const SurveyMatch* link = nullptr;
+      for (const SurveyMatch& sm : matches.matches) {
+        if (sm.pair.a == last && sm.pair.b == static_cast<int>(i)) link = &sm;
+      }
+      ASSERT_NE(link, nullptr);
+      canvas_from_last = canvas_from_last * link->match.a_from_b;
+    }
+    h.images[i].canvas_from_image = canvas_from_last / canvas_from_last(2, 2);
+    h.images[i].placed = true;
+    last = static_cast<int>(i);
+  }
+  const Errors chained = RegistrationError(f, h, true);
+  std::printf("chain on distorted photos: median %.2f px, max %.2f px with rigid steps; median "
+              "%.2f px, max %.2f px through the fitted homographies\n",
+              rigid.median, rigid.max, chained.median, chained.max);
+  EXPECT_LT(rigid.median, 10.0);
+  EXPECT_GT(chained.median, 3 * rigid.median);
 }
 
 }  // namespace
