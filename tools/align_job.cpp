@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -175,15 +176,19 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
                   "Pose-less input: radial lens terms estimated per camera (0 none, 1 k1, "
                   "2 k1 and k2)")
       ->check(CLI::Range(0, 2));
-  cmd->add_flag("--lens-centre", options->lens_centre,
-                "Pose-less input: estimate the lens's distortion centre too (else the image "
-                "centre)");
+  cmd->add_flag_callback(
+      "--lens-centre", [options] { options->lens_centre = 1; },
+      "Pose-less input: estimate the lens's distortion centre too (default: when "
+      "--lens-rematches > 0)");
+  cmd->add_flag_callback(
+      "--no-lens-centre", [options] { options->lens_centre = 0; },
+      "Pose-less input: hold the lens's distortion centre at the image centre");
   cmd->add_option("--lens-centre-sigma", options->align.lens_centre_sigma,
                   "Pose-less input: prior sigma of the distortion centre, as a fraction of the "
                   "half diagonal");
   cmd->add_option("--lens-rematches", options->lens_rematches,
                   "Pose-less input: times to match again with the estimated lens and solve "
-                  "again (0: keep the first matches)")
+                  "again (0: keep the first matches; default 3)")
       ->check(CLI::Range(0, 5));
   cmd->add_option("--loss", options->loss, "Robust loss on matches: huber, cauchy or none")
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
@@ -254,7 +259,8 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   args.align.use_lines = !args.no_lines;
   args.align.use_markers = !args.no_markers;
   args.align.use_loop_closures = !args.no_loop_closures;
-  args.align.lens_centre = args.lens_centre;
+  args.align.lens_centre =
+      args.lens_centre >= 0 ? args.lens_centre == 1 : args.lens_rematches > 0;
   args.align.threads = args.threads;
   ThrowIfError(args.align.Check());
   ThrowIfError(args.match.match.Check());
@@ -332,9 +338,15 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   // passed the loop-closure inlier ratio). So match again with the estimated lens as the
   // cameras' calibration, which has the matcher undistort every image first, take the points
   // back to the recorded pixels through the same lens, and solve again, the lens with it.
+  // Only a lens that moves some pixel by more than kRematchMinLensPx is worth it (its radial
+  // displacement, out to the frame's corners at rho = 1).
   const auto lens_estimated = [](const Alignment& al) {
     return std::any_of(al.lenses.begin(), al.lenses.end(), [](const AlignedLens& l) {
-      return l.estimated && (l.k1 != 0 || l.k2 != 0);
+      double most = 0;
+      for (double rho = 0.05; rho <= 1.0 + 1e-9; rho += 0.05) {
+        most = std::max(most, l.focal_px * rho * std::abs(l.k1 * rho * rho + l.k2 * std::pow(rho, 4)));
+      }
+      return l.estimated && most > kRematchMinLensPx;
     });
   };
   for (int pass = 0; pass < args.lens_rematches && !survey.has_poses() && lens_estimated(a);

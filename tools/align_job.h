@@ -17,6 +17,10 @@
 
 namespace soffit {
 
+// A pose-less lens that moves no pixel of its frame by more than this is not worth matching
+// again for (a distortion-free survey's estimate is a few hundredths of a pixel).
+inline constexpr double kRematchMinLensPx = 0.5;
+
 struct AlignJobOptions {
   std::string levels = "group,strip,plane,global";
   std::string loss = "huber";
@@ -26,13 +30,18 @@ struct AlignJobOptions {
   bool no_lines = false;
   bool no_markers = false;
   bool no_loop_closures = false;
-  // Pose-less input whose solve estimated a lens: times to match again with it (the matcher
-  // undistorting every image) and solve again (RunAlignJob; docs/alignment.md). 0 by default:
-  // on the demo survey it admitted 66 loop closures instead of 3 but the median rose from 4.2
-  // to 5.0 px, at the cost of a second matching; with the centre estimated on a one-camera
-  // survey two of them took the median from 12.9 to 0.53 px.
-  int lens_rematches = 0;
-  bool lens_centre = false;  // AlignOptions::lens_centre
+  // Pose-less input whose solve estimated a lens that moves some pixel of the frame by more
+  // than kRematchMinLensPx: times to match again with it (the matcher undistorting every
+  // image) and solve again (RunAlignJob; docs/alignment.md). On the demo survey's folder form
+  // (camera column, centre estimated) the registration median was 4.48 px with none, 0.64,
+  // 0.54 and 0.27 px with one, two and three, each costing about one more matching of the
+  // survey (a distortion-free survey's lens stays under kRematchMinLensPx and costs none).
+  int lens_rematches = 3;
+  // Estimate the lens's distortion centre (AlignOptions::lens_centre): 1 on, 0 off, -1 (the
+  // default) on exactly when lens_rematches > 0. From the first matches of distorted photos
+  // the free centre made things worse (demo folder form: 3.57 px held, 4.48 px free); after a
+  // rematch it is what takes the median below a pixel.
+  int lens_centre = -1;
   AlignOptions align;
   SurveyMatchOptions match;
   // The run's --memory (0: none). Matching then holds as many image pyramids, on as many

@@ -14,7 +14,7 @@ namespace soffit {
 
 struct SurveyInputOptions {
   int strips = 1;                 // folder form: cut the sorted images into this many strips
-  std::string layout_csv;         // folder form: explicit path,strip,order layout
+  std::string layout_csv;         // folder form: explicit path,strip,order[,camera] layout
   std::string on_bad_image = "fail";
 };
 
