@@ -178,8 +178,8 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
       ->check(CLI::Range(0, 2));
   cmd->add_flag_callback(
       "--lens-centre", [options] { options->lens_centre = 1; },
-      "Pose-less input: estimate the lens's distortion centre too (default: when "
-      "--lens-rematches > 0)");
+      "Pose-less input: estimate the lens's distortion centre too (default: in the solves "
+      "after a rematch)");
   cmd->add_flag_callback(
       "--no-lens-centre", [options] { options->lens_centre = 0; },
       "Pose-less input: hold the lens's distortion centre at the image centre");
@@ -188,7 +188,7 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
                   "half diagonal");
   cmd->add_option("--lens-rematches", options->lens_rematches,
                   "Pose-less input: times to match again with the estimated lens and solve "
-                  "again (0: keep the first matches; default 3)")
+                  "again (0: keep the first matches; default 2)")
       ->check(CLI::Range(0, 5));
   cmd->add_option("--loss", options->loss, "Robust loss on matches: huber, cauchy or none")
       ->check(CLI::IsMember({"huber", "cauchy", "none"}));
@@ -259,8 +259,9 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   args.align.use_lines = !args.no_lines;
   args.align.use_markers = !args.no_markers;
   args.align.use_loop_closures = !args.no_loop_closures;
-  args.align.lens_centre =
-      args.lens_centre >= 0 ? args.lens_centre == 1 : args.lens_rematches > 0;
+  // By default the centre is held in the solve from the first matches and freed in the
+  // solves after a rematch (AlignJobOptions::lens_centre).
+  args.align.lens_centre = args.lens_centre == 1;
   args.align.threads = args.threads;
   ThrowIfError(args.align.Check());
   ThrowIfError(args.match.match.Check());
@@ -360,6 +361,7 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
       progress.Finish();
     }
     RecordedPixels(undistorted, &matches);
+    if (args.lens_centre < 0) args.align.lens_centre = true;
     a = ValueOrThrow(AlignSurvey(input, args.align));
   }
   if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {

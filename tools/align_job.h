@@ -32,15 +32,19 @@ struct AlignJobOptions {
   bool no_loop_closures = false;
   // Pose-less input whose solve estimated a lens that moves some pixel of the frame by more
   // than kRematchMinLensPx: times to match again with it (the matcher undistorting every
-  // image) and solve again (RunAlignJob; docs/alignment.md). On the demo survey's folder form
-  // (camera column, centre estimated) the registration median was 4.48 px with none, 0.64,
-  // 0.54 and 0.27 px with one, two and three, each costing about one more matching of the
-  // survey (a distortion-free survey's lens stays under kRematchMinLensPx and costs none).
-  int lens_rematches = 3;
+  // image) and solve again (RunAlignJob; docs/alignment.md). Each costs about one more
+  // matching of the survey (a distortion-free survey's lens stays under kRematchMinLensPx and
+  // costs none). On the demo survey's folder form (camera column, centre freed after a
+  // rematch) the first took the registration median from 3.6 to about 0.6 px and the second
+  // to about 0.5; further ones scattered between 0.27 and 0.88 px, with no trend, around the
+  // folder form's floor there (0.41-0.46 px on the distortion-free survey).
+  int lens_rematches = 2;
   // Estimate the lens's distortion centre (AlignOptions::lens_centre): 1 on, 0 off, -1 (the
-  // default) on exactly when lens_rematches > 0. From the first matches of distorted photos
-  // the free centre made things worse (demo folder form: 3.57 px held, 4.48 px free); after a
-  // rematch it is what takes the median below a pixel.
+  // default) held in the solve from the first matches and free in the solves after a
+  // rematch. From the first matches of distorted photos the free centre made things worse
+  // (demo folder form: 3.57 px held, 4.48 px free); after a rematch it is what takes the
+  // median below a pixel. So without a rematch (none asked for, or a lens too weak for one)
+  // the default solve is the centre-held one.
   int lens_centre = -1;
   AlignOptions align;
   SurveyMatchOptions match;
