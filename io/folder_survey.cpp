@@ -74,7 +74,8 @@ Result<std::vector<LayoutRow>> ReadLayout(const std::filesystem::path& csv) {
     }
     if (row.strip < 0 || row.order < 0) return Status::Invalid(where + "strip and order must be >= 0");
     if (columns == 4 && !IsCameraName(row.camera)) {
-      return Status::Invalid(where + "camera: must be a name of letters, digits, '_', '-' or '.', got \"" +
+      return Status::Invalid(where +
+                             "camera: must be a name of letters, digits, '_', '-' or '.', got \"" +
                              row.camera + "\"");
     }
     rows.push_back(row);
@@ -153,8 +154,7 @@ Result<Survey> LoadFolderSurvey(const std::filesystem::path& folder, int strips,
         return Status::Invalid(layout_csv.string() + ": line " + std::to_string(row.line) +
                                ": camera: " + row.path + " is " + std::to_string(size->first) +
                                "x" + std::to_string(size->second) + " but camera \"" + c.id +
-                               "\" is " + std::to_string(c.width) + "x" +
-                               std::to_string(c.height));
+                               "\" is " + std::to_string(c.width) + "x" + std::to_string(c.height));
       }
     }
     if (fresh) {

@@ -5,8 +5,8 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
@@ -345,7 +345,8 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     return std::any_of(al.lenses.begin(), al.lenses.end(), [](const AlignedLens& l) {
       double most = 0;
       for (double rho = 0.05; rho <= 1.0 + 1e-9; rho += 0.05) {
-        most = std::max(most, l.focal_px * rho * std::abs(l.k1 * rho * rho + l.k2 * std::pow(rho, 4)));
+        most =
+            std::max(most, l.focal_px * rho * std::abs(l.k1 * rho * rho + l.k2 * std::pow(rho, 4)));
       }
       return l.estimated && most > kRematchMinLensPx;
     });

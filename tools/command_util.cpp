@@ -14,9 +14,10 @@ void AddSurveyInputOptions(CLI::App* cmd, SurveyInputOptions* options) {
   cmd->add_option("--strips", options->strips,
                   "Folder input: number of strips to cut the sorted images into")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--layout", options->layout_csv,
-                  "Folder input: CSV of path,strip,order[,camera] giving the strip layout (and which "
-                  "images share a camera)");
+  cmd->add_option(
+      "--layout", options->layout_csv,
+      "Folder input: CSV of path,strip,order[,camera] giving the strip layout (and which "
+      "images share a camera)");
   cmd->add_option("--on-bad-image", options->on_bad_image,
                   "What a missing, unreadable or wrongly sized image does: fail or skip")
       ->check(CLI::IsMember({"fail", "skip"}));

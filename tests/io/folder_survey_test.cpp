@@ -1,11 +1,11 @@
 // The folder form's layout CSV with its optional camera column (io/folder_survey.cpp). The
 // layout without the column is covered by tests/io/survey_json_test.cpp's FolderSurveyTest.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 #include "io/survey_json.h"
 
@@ -34,8 +34,9 @@ class FolderCameraColumnTest : public ::testing::Test {
 TEST_F(FolderCameraColumnTest, SameSizedImagesOfTwoNamedCamerasAreTwoCameras) {
   for (const char* n : {"l0.pgm", "r0.pgm", "l1.pgm", "r1.pgm"}) WritePgm(n, 32, 24);
   // The rig's two cameras share each instant's order: the slot is (strip, order, camera).
-  WriteLayout("path,strip,order,camera\nl0.pgm,0,0,left\nr0.pgm,0,0,right\n"
-              "l1.pgm,0,1,left\nr1.pgm,0,1,right\n");
+  WriteLayout(
+      "path,strip,order,camera\nl0.pgm,0,0,left\nr0.pgm,0,0,right\n"
+      "l1.pgm,0,1,left\nr1.pgm,0,1,right\n");
   Result<Survey> r = Load();
   ASSERT_TRUE(r.ok()) << r.status().message();
   ASSERT_EQ(r->cameras.size(), 2u);
@@ -90,7 +91,8 @@ TEST_F(FolderCameraColumnTest, ReportsLinesWithAndWithoutTheColumn) {
   WriteLayout("a.pgm,0,0,c0\nb.pgm,0,1\n");
   Result<Survey> r = Load();
   ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(), HasSubstr("layout.csv: line 2: expected path,strip,order,camera"));
+  EXPECT_THAT(r.status().message(),
+              HasSubstr("layout.csv: line 2: expected path,strip,order,camera"));
 }
 
 TEST_F(FolderCameraColumnTest, ASlotTakenTwiceByOneCameraIsReported) {

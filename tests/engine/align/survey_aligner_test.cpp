@@ -523,7 +523,6 @@ TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
   EXPECT_EQ(RegistrationError(f, a, true).placed, static_cast<int>(f.survey.images.size()));
 }
 
-
 // The folder form of a rig whose two cameras have the same image size but different lenses
 // (k1 40% apart, principal points 19 px apart): with the layout CSV's camera column
 // (io/folder_survey.cpp) each is a camera of its own, and the solve recovers each lens, k1
@@ -561,12 +560,12 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
       const std::string file = "i" + std::to_string(i) + ".pgm";
       if (!std::filesystem::exists(dir / file)) {
         std::ofstream(dir / file, std::ios::binary)
-            << "P5\n" << cam.width << " " << cam.height << "\n255\n"
+            << "P5\n"
+            << cam.width << " " << cam.height << "\n255\n"
             << std::string(static_cast<size_t>(cam.width) * cam.height, '\x80');
       }
       // Without the column (strip, order) must be unique per image.
-      csv << file << "," << im.strip << ","
-          << (camera_column ? im.order : 2 * im.order + im.camera)
+      csv << file << "," << im.strip << "," << (camera_column ? im.order : 2 * im.order + im.camera)
           << (camera_column ? "," + cam.id : std::string()) << "\n";
     }
   };
@@ -590,8 +589,8 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
     const Camera& truth = f.survey.cameras[lens.camera];
     const double s2 = std::pow(lens.focal_px / truth.fx, 2);
     const double centre_error = std::hypot(lens.cx - truth.cx, lens.cy - truth.cy);
-    std::printf("camera %d: k1 %.5f (truth %.5f), centre off by %.2f px\n", lens.camera,
-                lens.k1, truth.k1 * s2, centre_error);
+    std::printf("camera %d: k1 %.5f (truth %.5f), centre off by %.2f px\n", lens.camera, lens.k1,
+                truth.k1 * s2, centre_error);
     EXPECT_TRUE(lens.estimated);
     // Within 5% of its own k1, where the two cameras' are 40% apart.
     EXPECT_NEAR(lens.k1, truth.k1 * s2, 0.05 * std::abs(truth.k1 * s2)) << lens.camera;
@@ -609,12 +608,12 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
   const Alignment m = AlignSurvey(merged_input, Quiet()).value();
   ASSERT_EQ(m.lenses.size(), 1u);
   const Errors e_merged = RegistrationError(f, m, true);
-  std::printf("registration median / max: %.3f / %.3f px with the camera column, %.3f / %.3f "
-              "px with one merged camera\n",
-              e.median, e.max, e_merged.median, e_merged.max);
+  std::printf(
+      "registration median / max: %.3f / %.3f px with the camera column, %.3f / %.3f "
+      "px with one merged camera\n",
+      e.median, e.max, e_merged.median, e_merged.max);
   EXPECT_GT(e_merged.median, 4 * e.median);
 }
-
 
 // The pose-less chain (the start of the global solve) on distorted photos: each pair's
 // homography is fitted to the recorded points, as the matcher fits it, so it carries the
@@ -632,7 +631,8 @@ TEST(SurveyAlignerTest, PoselessChainOnDistortedPhotosDoesNotCompoundTheDistorti
   SurveyMatches matches = TruthMatches(f, 0.0, 8, /*recorded=*/true);
   for (SurveyMatch& sm : matches.matches) {
     std::vector<Eigen::Vector2d> pa, pb;
-    for (const PointPair& pp : sm.match.pairs) pa.push_back(pp.point_in_a), pb.push_back(pp.point_in_b);
+    for (const PointPair& pp : sm.match.pairs)
+      pa.push_back(pp.point_in_a), pb.push_back(pp.point_in_b);
     const HomographyFit fit = FitHomographyRansac(pb, pa, 1e3, 50, 0.99);
     ASSERT_TRUE(fit.ok);
     sm.match.a_from_b = fit.dst_from_src;
@@ -667,9 +667,10 @@ TEST(SurveyAlignerTest, PoselessChainOnDistortedPhotosDoesNotCompoundTheDistorti
     last = static_cast<int>(i);
   }
   const Errors chained = RegistrationError(f, h, true);
-  std::printf("chain on distorted photos: median %.2f px, max %.2f px with rigid steps; median "
-              "%.2f px, max %.2f px through the fitted homographies\n",
-              rigid.median, rigid.max, chained.median, chained.max);
+  std::printf(
+      "chain on distorted photos: median %.2f px, max %.2f px with rigid steps; median "
+      "%.2f px, max %.2f px through the fitted homographies\n",
+      rigid.median, rigid.max, chained.median, chained.max);
   EXPECT_LT(rigid.median, 10.0);
   EXPECT_GT(chained.median, 3 * rigid.median);
 }
