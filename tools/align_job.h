@@ -36,8 +36,8 @@ struct AlignJobOptions {
   // matching of the survey (a distortion-free survey's lens stays under kRematchMinLensPx and
   // costs none). On the demo survey's folder form (camera column, centre freed after a
   // rematch) the first took the registration median from 3.6 to about 0.6 px and the second
-  // to about 0.5; further ones scattered between 0.27 and 0.88 px, with no trend, around the
-  // folder form's floor there (0.41-0.46 px on the distortion-free survey).
+  // to 0.36-0.62 px (two runs); further ones scattered between 0.27 and 0.88 px, with no
+  // trend, around the folder form's floor there (0.41-0.46 px on the distortion-free survey).
   int lens_rematches = 2;
   // Estimate the lens's distortion centre (AlignOptions::lens_centre): 1 on, 0 off, -1 (the
   // default) held in the solve from the first matches and free in the solves after a

@@ -143,8 +143,9 @@ fi
 
 # --- 2. the pose-less folder form, on a distortion-free survey -------------------------------
 # The folder is the synth folder itself and the layout lists images/... in survey order, so
-# image i of the folder survey is image i of the truth with the same path. The folder form
-# gives each image size one camera, so both rig cameras share one and order = 2*order + camera.
+# image i of the folder survey is image i of the truth with the same path. The layout's camera
+# column names each image's rig camera, so each has a lens of its own (alignment_tools.py
+# layout --merge-cameras writes the old form: one camera per image size, order = 2*order + camera).
 NODIST="$(make_survey "$PRESET-nodist" --preset "$PRESET" --k1 0 --k2 0)"
 NODIST_STORE="$WORK/store-$PRESET-nodist"
 [ "$KEEP_STORE" = 1 ] || rm -rf "$NODIST_STORE"
