@@ -3,27 +3,14 @@
 #include <tiffio.h>
 
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
 #include <memory>
 #include <string>
 #include <system_error>
 
+#include "io/tiff_open.h"
+
 namespace soffit {
 namespace {
-
-// libtiff reports through handlers; keep its first message for our one-line error instead of
-// letting it print to the terminal.
-int OnTiffMessage(TIFF*, void* user, const char*, const char* fmt, va_list ap) {
-  auto* message = static_cast<std::string*>(user);
-  if (message != nullptr && message->empty()) {
-    char buf[512];
-    std::vsnprintf(buf, sizeof buf, fmt, ap);
-    *message = buf;
-  }
-  return 1;
-}
-int IgnoreTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
 struct TiffCloser {
   void operator()(TIFF* t) const { TIFFClose(t); }
@@ -65,11 +52,7 @@ Result<LayerPlacement> ReadLayerPlacement(const std::filesystem::path& file) {
   std::error_code ec;
   if (!std::filesystem::exists(file, ec)) return Status::NotFound(name + ": no such file");
   std::string tiff_error;
-  TIFFOpenOptions* options = TIFFOpenOptionsAlloc();
-  TIFFOpenOptionsSetErrorHandlerExtR(options, &OnTiffMessage, &tiff_error);
-  TIFFOpenOptionsSetWarningHandlerExtR(options, &IgnoreTiffWarning, nullptr);
-  std::unique_ptr<TIFF, TiffCloser> tif(TIFFOpenExt(name.c_str(), "r", options));
-  TIFFOpenOptionsFree(options);
+  std::unique_ptr<TIFF, TiffCloser> tif(OpenTiffQuietly(file, "r", &tiff_error));
   if (!tif) {
     return Status::Invalid(name + ": not a readable TIFF" +
                            (tiff_error.empty() ? std::string() : " (" + tiff_error + ")"));

@@ -2,25 +2,11 @@
 
 #include <tiffio.h>
 
-#include <cstdarg>
-#include <cstdio>
 #include <string>
 
+#include "io/tiff_open.h"
+
 namespace soffit {
-namespace {
-
-int OnTiffMessage(TIFF*, void* user, const char*, const char* fmt, va_list ap) {
-  auto* message = static_cast<std::string*>(user);
-  if (message != nullptr && message->empty()) {
-    char buf[512];
-    std::vsnprintf(buf, sizeof buf, fmt, ap);
-    *message = buf;
-  }
-  return 1;
-}
-int IgnoreTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
-
-}  // namespace
 
 struct TiffRowReader::Handle {
   TIFF* tif = nullptr;
@@ -35,13 +21,9 @@ TiffRowReader::~TiffRowReader() = default;
 Status TiffRowReader::Reopen() {
   const std::string name = file_.string();
   tif_ = std::make_unique<Handle>();
-  TIFFOpenOptions* options = TIFFOpenOptionsAlloc();
-  TIFFOpenOptionsSetErrorHandlerExtR(options, &OnTiffMessage, &tif_->error);
-  TIFFOpenOptionsSetWarningHandlerExtR(options, &IgnoreTiffWarning, nullptr);
   // "m": no memory mapping, so the pages read do not stay in the process (RSS) while the
   // reader is open; each strip is read into libtiff's buffer instead.
-  tif_->tif = TIFFOpenExt(name.c_str(), "rm", options);
-  TIFFOpenOptionsFree(options);
+  tif_->tif = OpenTiffQuietly(file_, "rm", &tif_->error);
   if (tif_->tif == nullptr) {
     return Status::Invalid(name + ": not a readable TIFF" +
                            (tif_->error.empty() ? std::string() : " (" + tif_->error + ")"));

@@ -3,24 +3,17 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tiffio.h>
 
-#include <cstdarg>
-#include <cstdio>
 #include <string>
+
+#include "io/tiff_open.h"
 
 namespace soffit {
 namespace {
 
-// libtiff's default handlers print to stderr; a library stays quiet (failures come back as
-// Status from ReadTile, and Open() falls back on anything it does not recognise).
-int Quiet(TIFF*, void*, const char*, const char*, va_list) { return 1; }
-
+// Quiet (io/tiff_open.h): failures come back as Status from ReadTile, and Open() falls back
+// on anything it does not recognise.
 TIFF* OpenQuietly(const std::filesystem::path& file) {
-  TIFFOpenOptions* options = TIFFOpenOptionsAlloc();
-  TIFFOpenOptionsSetErrorHandlerExtR(options, &Quiet, nullptr);
-  TIFFOpenOptionsSetWarningHandlerExtR(options, &Quiet, nullptr);
-  TIFF* tif = TIFFOpenExt(file.c_str(), "rm", options);
-  TIFFOpenOptionsFree(options);
-  return tif;
+  return OpenTiffQuietly(file, "rm", nullptr);
 }
 
 }  // namespace
