@@ -396,4 +396,19 @@ Result<PhotometricModel> EstimatePhotometric(const PhotometricInputs& in,
   return model;
 }
 
+InverseFalloffTable::InverseFalloffTable(const VignettingModel& model, const Camera& camera) {
+  double r2_max = 0;
+  for (double x : {-0.5, camera.width - 0.5}) {
+    for (double y : {-0.5, camera.height - 0.5}) {
+      r2_max = std::max(r2_max, NormalisedRadius2(camera, x, y));
+    }
+  }
+  r2_max = std::max(r2_max, 1e-6) * 1.001;
+  scale_ = kNodes / r2_max;
+  values_.resize(kNodes + 1);
+  for (int i = 0; i <= kNodes; ++i) {
+    values_[static_cast<size_t>(i)] = static_cast<float>(1.0 / model.Attenuation(i / scale_));
+  }
+}
+
 }  // namespace soffit

@@ -72,6 +72,30 @@ inline double NormalisedRadius2(const Camera& camera, double x, double y) {
          (0.25 * (double(camera.width) * camera.width + double(camera.height) * camera.height));
 }
 
+// 1 / V over one camera's frame, tabulated in r^2 from the centre to the farthest corner and
+// interpolated linearly between the nodes, for the warper's inner loop: there the exp of every
+// warped pixel took about a tenth of the render (perf, demo survey). With 4096 nodes the
+// table is within about 1e-7 of 1 / V for the smooth fall-offs the model fits, far below an
+// 8-bit or 16-bit code. Read-only after construction, so any number of threads may share it.
+class InverseFalloffTable {
+ public:
+  InverseFalloffTable() = default;
+  InverseFalloffTable(const VignettingModel& model, const Camera& camera);
+
+  float At(double r2) const {
+    const double t = r2 * scale_;
+    if (!(t < static_cast<double>(kNodes))) return values_[kNodes];  // past the corners
+    const int i = static_cast<int>(t);
+    const float f = static_cast<float>(t - i);
+    return values_[i] + f * (values_[i + 1] - values_[i]);
+  }
+
+ private:
+  static constexpr int kNodes = 4096;
+  double scale_ = 0;            // nodes per unit of r^2
+  std::vector<float> values_;   // kNodes + 1
+};
+
 struct PhotometricModel {
   std::vector<VignettingModel> cameras;  // one per survey camera
   std::vector<Eigen::Vector3d> gains;    // one per alignment image; (1, 1, 1) when unknown

@@ -95,6 +95,14 @@ Result<std::unique_ptr<TileWarper>> TileWarper::Create(
   w->photometric_ = photometric;
   w->options_ = options;
   w->sources_.resize(alignment.images.size());
+  if (photometric != nullptr) {
+    if (photometric->cameras.size() != cameras.size()) {
+      return Status::Internal("TileWarper: one flat field per camera expected");
+    }
+    for (size_t c = 0; c < cameras.size(); ++c) {
+      w->falloff_.emplace_back(photometric->cameras[c], cameras[c]);
+    }
+  }
   for (const AlignedImage& im : alignment.images) {
     if (!im.placed) continue;
     if (im.camera < 0 || im.camera >= static_cast<int>(cameras.size())) {
@@ -192,8 +200,8 @@ Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
   // Pass 1: where every pixel samples the source, and the source region that needs.
   const double sx = static_cast<double>(s.level_width) / s.file.width();
   const double sy = static_cast<double>(s.level_height) / s.file.height();
-  const VignettingModel* flat =
-      photometric_ != nullptr ? &photometric_->cameras[static_cast<size_t>(s.camera)] : nullptr;
+  const InverseFalloffTable* flat =
+      photometric_ != nullptr ? &falloff_[static_cast<size_t>(s.camera)] : nullptr;
   double min_x = std::numeric_limits<double>::max(), min_y = min_x;
   double max_x = std::numeric_limits<double>::lowest(), max_y = max_x;
   const int64_t i0 = std::clamp<int64_t>(s.x0 - rect.x, 0, rect.width);
@@ -216,10 +224,7 @@ Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
       const double lx = (px + 0.5) * sx - 0.5, ly = (py + 0.5) * sy - 0.5;
       scratch->lx[k] = static_cast<float>(lx);
       scratch->ly[k] = static_cast<float>(ly);
-      scratch->inv_light[k] =
-          flat != nullptr
-              ? static_cast<float>(1.0 / flat->Attenuation(NormalisedRadius2(cam, px, py)))
-              : 1.0f;
+      scratch->inv_light[k] = flat != nullptr ? flat->At(NormalisedRadius2(cam, px, py)) : 1.0f;
       min_x = std::min(min_x, static_cast<double>(scratch->lx[k]));
       max_x = std::max(max_x, static_cast<double>(scratch->lx[k]));
       min_y = std::min(min_y, static_cast<double>(scratch->ly[k]));

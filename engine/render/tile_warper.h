@@ -120,6 +120,7 @@ class TileWarper {
 
   const ImageReader* reader_ = nullptr;
   const PhotometricModel* photometric_ = nullptr;
+  std::vector<InverseFalloffTable> falloff_;  // per camera, with a photometric model
   TileWarperOptions options_;
   std::vector<Source> sources_;
   int prefilter_fallbacks_ = 0;

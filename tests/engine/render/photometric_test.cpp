@@ -97,6 +97,30 @@ TEST(PhotometricCostsTest, CrossCameraRatioGradients) {
       *cost, {{0.05, 0.01, -0.02}, {-0.03, 0.02, 0.0}, {-0.3, 0.05, -0.01}, {-0.2, 0.02, 0.03}});
 }
 
+// The warper's table of 1 / V against the model, over a frame with an off-centre principal
+// point and a fall-off stronger than real lenses (V = 0.45 at the corners).
+TEST(InverseFalloffTableTest, MatchesTheModelOverTheFrame) {
+  Camera cam;
+  cam.width = 2000;
+  cam.height = 1500;
+  cam.cx = 1130;
+  cam.cy = 690;
+  VignettingModel model;
+  model.log_coeffs = {-0.6, -0.15, -0.05};
+  const InverseFalloffTable table(model, cam);
+  double worst = 0;
+  for (double y = -0.5; y <= cam.height - 0.5; y += 7.3) {
+    for (double x = -0.5; x <= cam.width - 0.5; x += 5.9) {
+      const double r2 = NormalisedRadius2(cam, x, y);
+      const double want = 1.0 / model.Attenuation(r2);
+      worst = std::max(worst, std::abs(table.At(r2) - want) / want);
+    }
+  }
+  EXPECT_LT(worst, 1e-6);
+  const double corner = NormalisedRadius2(cam, -0.5, -0.5);
+  EXPECT_NEAR(table.At(corner), 1.0 / model.Attenuation(corner), 1e-5);
+}
+
 TEST(PhotometricCostsTest, ZeroPriorGradients) {
   std::unique_ptr<ceres::CostFunction> cost(photometric_internal::ZeroPriorCost::Create(0.5));
   ExpectGradientsMatch(*cost, {{0.1, -0.2, 0.3}});
