@@ -160,6 +160,16 @@ Errors RegistrationError(const Fixture& f, const Alignment& a, bool similarity) 
   return e;
 }
 
+// The pose-less cases' shared bounds (similarity gauge): every image placed, median under
+// 0.25 px, max under 1.5 px. Returns the errors for the caller's own checks and messages.
+Errors ExpectPoselessBounds(const Fixture& f, const Alignment& a) {
+  const Errors e = RegistrationError(f, a, true);
+  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
+  EXPECT_LT(e.median, 0.25);
+  EXPECT_LT(e.max, 1.5);
+  return e;
+}
+
 AlignOptions Quiet() {
   AlignOptions o;
   o.group_size = 4;
@@ -355,10 +365,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
   poseless.planes.clear();
   const AlignInput input{&poseless, &matches, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
-  const Errors e = RegistrationError(f, a, true);
-  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
-  EXPECT_LT(e.median, 0.25);
-  EXPECT_LT(e.max, 1.5);
+  ExpectPoselessBounds(f, a);
 }
 
 // A return strip photographed with the camera turned half round (the rig fixed to a vehicle
@@ -391,10 +398,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
   poseless.planes.clear();
   const AlignInput input{&poseless, &matches, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
-  const Errors e = RegistrationError(f, a, true);
-  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
-  EXPECT_LT(e.median, 0.25);
-  EXPECT_LT(e.max, 1.5);
+  ExpectPoselessBounds(f, a);
 }
 
 // Distorted photos (k1 = -0.08, k2 = 0.02 at the true focal length, each of the rig's two
@@ -450,10 +454,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
                 std::hypot((truth.width - 1) / 2.0 - truth.cx, (truth.height - 1) / 2.0 - truth.cy),
                 worst);
   }
-  const Errors e = RegistrationError(f, a, true);
-  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
-  EXPECT_LT(e.median, 0.25);
-  EXPECT_LT(e.max, 1.5);
+  const Errors e = ExpectPoselessBounds(f, a);
 
   // With the centre estimated too it comes out near the principal point, a pixel or two off
   // the image centre. On frames this small the matches see it only to a couple of pixels
@@ -597,10 +598,7 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
     // Within 3 px of its own centre, where the two are 19 px apart.
     EXPECT_LT(centre_error, 3.0) << lens.camera;
   }
-  const Errors e = RegistrationError(f, a, true);
-  EXPECT_EQ(e.placed, static_cast<int>(f.survey.images.size()));
-  EXPECT_LT(e.median, 0.25);
-  EXPECT_LT(e.max, 1.5);
+  const Errors e = ExpectPoselessBounds(f, a);
 
   // One camera for both: its one lens is wrong for each (RegistrationError undistorts the
   // truth with each true camera, the solution with the one lens).
