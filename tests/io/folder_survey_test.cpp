@@ -8,27 +8,17 @@
 #include <string>
 
 #include "io/survey_json.h"
+#include "tests/support/image_folder.h"
 
 namespace soffit {
 namespace {
 
 using ::testing::HasSubstr;
 
-class FolderCameraColumnTest : public ::testing::Test {
+class FolderCameraColumnTest : public testing::ImageFolderTest {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() / "soffit_folder_camera_column_test";
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  void WritePgm(const std::string& name, int w, int h) {
-    std::ofstream out(dir_ / name, std::ios::binary);
-    out << "P5\n" << w << " " << h << "\n255\n" << std::string(static_cast<size_t>(w) * h, '\x80');
-  }
   void WriteLayout(const std::string& text) { std::ofstream(dir_ / "layout.csv") << text; }
   Result<Survey> Load() { return LoadFolderSurvey(dir_, 1, dir_ / "layout.csv"); }
-  std::filesystem::path dir_;
 };
 
 TEST_F(FolderCameraColumnTest, SameSizedImagesOfTwoNamedCamerasAreTwoCameras) {

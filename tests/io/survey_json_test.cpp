@@ -10,6 +10,7 @@
 
 #include "io/canvas.h"
 #include "io/image_check.h"
+#include "tests/support/image_folder.h"
 
 namespace soffit {
 namespace {
@@ -255,20 +256,7 @@ TEST(SurveyJson, CanvasFromImageAgreesWithRayCasting) {
   }
 }
 
-class FolderSurveyTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() / "soffit_folder_survey_test";
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  void WritePgm(const std::string& name, int w, int h) {
-    std::ofstream out(dir_ / name, std::ios::binary);
-    out << "P5\n" << w << " " << h << "\n255\n" << std::string(static_cast<size_t>(w) * h, '\x80');
-  }
-  std::filesystem::path dir_;
-};
+using FolderSurveyTest = testing::ImageFolderTest;
 
 TEST_F(FolderSurveyTest, CutsSortedImagesIntoStrips) {
   for (int i = 0; i < 7; ++i) WritePgm("f" + std::to_string(i) + ".pgm", 32, 24);

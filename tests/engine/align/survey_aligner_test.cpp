@@ -160,6 +160,13 @@ Errors RegistrationError(const Fixture& f, const Alignment& a, bool similarity) 
   return e;
 }
 
+// The survey as the folder form gives it: no rough poses, no surveyed planes.
+Survey Poseless(Survey survey) {
+  for (SurveyImage& im : survey.images) im.rough_pose.reset();
+  survey.planes.clear();
+  return survey;
+}
+
 // The pose-less cases' shared bounds (similarity gauge): every image placed, median under
 // 0.25 px, max under 1.5 px. Returns the errors for the caller's own checks and messages.
 Errors ExpectPoselessBounds(const Fixture& f, const Alignment& a) {
@@ -329,9 +336,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPoses) {
   p.k1 = p.k2 = 0;  // the folder form knows no lens
   Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 2);
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  const Survey poseless = Poseless(f.survey);
   const AlignInput input{&poseless, &matches, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
   EXPECT_FALSE(a.posed);
@@ -360,9 +365,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
   p.k1 = p.k2 = 0;
   Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 3);
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  const Survey poseless = Poseless(f.survey);
   const AlignInput input{&poseless, &matches, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
   ExpectPoselessBounds(f, a);
@@ -393,9 +396,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
     f.truth.push_back(canvas_from_image);
   }
   const SurveyMatches matches = TruthMatches(f, 0.3, 4);
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  const Survey poseless = Poseless(f.survey);
   const AlignInput input{&poseless, &matches, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
   ExpectPoselessBounds(f, a);
@@ -417,9 +418,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
   p.k2 = 0.02;
   Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 5, /*recorded=*/true);
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  Survey poseless = Poseless(f.survey);
   for (Camera& c : poseless.cameras) {  // as io/folder_survey.cpp makes them
     c.fx = c.fy = c.k1 = c.k2 = c.p1 = c.p2 = 0;
     c.cx = (c.width - 1) / 2.0;
@@ -512,9 +511,7 @@ TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
     kept.matches.push_back(sm);
   }
   ASSERT_GE(link, 0);
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  const Survey poseless = Poseless(f.survey);
   const AlignInput input{&poseless, &kept, {}, {}};
   const Alignment a = AlignSurvey(input, Quiet()).value();
   const PairResidual& r = a.pairs[static_cast<size_t>(link)];
@@ -635,9 +632,7 @@ TEST(SurveyAlignerTest, PoselessChainOnDistortedPhotosDoesNotCompoundTheDistorti
     ASSERT_TRUE(fit.ok);
     sm.match.a_from_b = fit.dst_from_src;
   }
-  Survey poseless = f.survey;
-  for (SurveyImage& im : poseless.images) im.rough_pose.reset();
-  poseless.planes.clear();
+  const Survey poseless = Poseless(f.survey);
   AlignOptions chain_only = Quiet();
   ASSERT_TRUE(chain_only.SetLevels("chain").ok());
   const AlignInput input{&poseless, &matches, {}, {}};
