@@ -39,14 +39,17 @@ Fixture MakeFixture(const SynthParams& p) {
   return f;
 }
 
-Fixture MakeFixture(int strips, int frames) {
+// The tiny preset cut to strips x frames, without its near-duplicate and blurred frames.
+SynthParams TinyParams(int strips, int frames) {
   SynthParams p = SynthPreset("tiny").value();
   p.strips = strips;
   p.frames = frames;
   p.duplicates = 0;
   p.blurred = 0;
-  return MakeFixture(p);
+  return p;
 }
+
+Fixture MakeFixture(int strips, int frames) { return MakeFixture(TinyParams(strips, frames)); }
 
 bool Inside(const Camera& c, const Eigen::Vector2d& p, double margin = 2) {
   return p.x() >= margin && p.y() >= margin && p.x() <= c.width - 1 - margin &&
@@ -328,11 +331,7 @@ TEST(SurveyAlignerTest, EveryLevelSelectionAligns) {
 }
 
 TEST(SurveyAlignerTest, AlignsWithoutPoses) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 6;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 6);
   p.k1 = p.k2 = 0;  // the folder form knows no lens
   Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 2);
@@ -357,11 +356,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPoses) {
 // the match residuals are in image pixels (in canvas pixels the noise shrinks the frames
 // along the strip, median 1.0 px, max 6 px; with both: 0.07 px, max 0.5 px).
 TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 25;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 25);
   p.k1 = p.k2 = 0;
   Fixture f = MakeFixture(p);
   const SurveyMatches matches = TruthMatches(f, 0.3, 3);
@@ -376,11 +371,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
 // The frame prior asks only for a similarity about the centre, so they align as the others
 // do (the paper's distortion term pulled every frame towards the reference's axes).
 TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 10;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 10);
   p.k1 = p.k2 = 0;
   Fixture f;
   f.scene = BuildSynthScene(p).value();
@@ -409,11 +400,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAStripTurnedHalfRound) {
 // distortion-free photos. With the lens held at none (lens_terms 0) the same matches fit
 // tens of times worse.
 TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 10;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 10);
   p.k1 = -0.08;
   p.k2 = 0.02;
   Fixture f = MakeFixture(p);
@@ -489,11 +476,7 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesEstimatingTheLens) {
 // the strips and that pair fitting badly (its points 12 px off), dropping it would leave the second
 // strip with nothing holding it to the first; it stays, flagged by its residual.
 TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 6;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 6);
   p.k1 = p.k2 = 0;
   Fixture f = MakeFixture(p);
   SurveyMatches matches = TruthMatches(f, 0.3, 6);
@@ -527,11 +510,7 @@ TEST(SurveyAlignerTest, PoselessDropRoundsKeepTheOnlyLinkBetweenStrips) {
 // and, with lens_centre, the distortion centre, near its own truth; without the column the
 // two are one camera with one lens, which fits neither.
 TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 2;
-  p.frames = 10;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(2, 10);
   p.k1 = -0.08;
   p.k2 = 0.02;
   Fixture f = MakeFixture(p);
@@ -615,11 +594,7 @@ TEST(SurveyAlignerTest, PoselessFolderCameraColumnRecoversEachCamerasLens) {
 // distortion as scale and perspective. Chained along a strip those compound; the aligner
 // chains rigid motions fitted to the same points instead, which stay within pixels.
 TEST(SurveyAlignerTest, PoselessChainOnDistortedPhotosDoesNotCompoundTheDistortion) {
-  SynthParams p = SynthPreset("tiny").value();
-  p.strips = 1;
-  p.frames = 24;
-  p.duplicates = 0;
-  p.blurred = 0;
+  SynthParams p = TinyParams(1, 24);
   p.k1 = -0.08;
   p.k2 = 0.02;
   Fixture f = MakeFixture(p);
