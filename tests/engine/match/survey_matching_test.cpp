@@ -428,11 +428,15 @@ TEST_F(SurveyMatchingTest, ASecondRunReusesEveryPair) {
   for (size_t k = 0; k < first_->matches.size(); ++k) {
     const PairMatch &x = first_->matches[k].match, &y = again->matches[k].match;
     EXPECT_EQ(x.ok, y.ok);
-    EXPECT_LT((x.a_from_b - y.a_from_b).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_EQ(x.a_from_b, y.a_from_b);
+    EXPECT_EQ(x.inlier_ratio, y.inlier_ratio);
     ASSERT_EQ(x.pairs.size(), y.pairs.size());
     for (size_t i = 0; i < x.pairs.size(); ++i) {
-      // The store keeps coordinates as f32.
-      EXPECT_LT((x.pairs[i].point_in_a - y.pairs[i].point_in_a).norm(), 1e-3);
+      // The very same numbers, though the store keeps coordinates as f32: the first run goes
+      // on with what it stored, so a rerun's solve (and a pose-less run's lens, and the
+      // lens-keyed rematch after it) is the first run's.
+      EXPECT_EQ(x.pairs[i].point_in_a, y.pairs[i].point_in_a);
+      EXPECT_EQ(x.pairs[i].point_in_b, y.pairs[i].point_in_b);
     }
   }
   std::printf("  rerun: %d of %zu pairs reused in %.3f s (first run %.2f s)\n", again->reused,
