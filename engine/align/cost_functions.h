@@ -394,19 +394,24 @@ void CentredJacobian(const T* h, const Eigen::Vector2d& c, T jacobian[4], T pers
 // What a pinhole camera looking nearly square-on at a plane allows its canvas_from_image
 // homography, taken about the image centre `centre` (where the optical axis meets the image):
 // a similarity there (any scale, any rotation: the camera's height and heading), up to
-// second order in the tilt, and a perspective of tilt / focal length. The shear and aspect
-// of the local map at the centre are therefore held tightly (`sigma_shape`, dimensionless;
-// a 2 degree tilt makes 6e-4), and the perspective only loosely (`sigma_perspective`, as the
-// relative scale change it makes at `radius` pixels from the centre, e.g. the half diagonal:
-// 0.05 is a tilt of about 4 degrees at a 64 degree field of view), since a tilted frame
-// really has it. Unlike the distortion and shape terms above, which are taken about pixel
-// (0, 0) and read a tilted frame's perspective as shear and stretch, this leaves every true
-// frame of such a camera nearly free; across the whole canvas it still fixes the projective
-// freedom that no match observes (the mean tilt), to zero.
-// Residual (4), in sigmas, J and p as CentredJacobian gives them:
-//   [0] (J00 - J11) / sigma_shape   [1] (J01 + J10) / sigma_shape
+// second order in the tilt, times the camera's own pixel shape (its aspect fy/fx and skew,
+// which every frame of that camera shares), and a perspective of tilt / focal length. The
+// shear and aspect of the local map at the centre, less the camera's, are therefore held
+// tightly (`sigma_shape`, dimensionless; a 2 degree tilt makes 6e-4), and the perspective
+// only loosely (`sigma_perspective`, as the relative scale change it makes at `radius` pixels
+// from the centre, e.g. the half diagonal: 0.05 is a tilt of about 4 degrees at a 64 degree
+// field of view), since a tilted frame really has it. Unlike the distortion and shape terms
+// above, which are taken about pixel (0, 0) and read a tilted frame's perspective as shear and
+// stretch, this leaves every true frame of such a camera nearly free; across the whole canvas
+// it still fixes the projective freedom that no match observes (the mean tilt), to zero.
+// The camera's shape is a parameter, not zero: a camera whose fy/fx is 1.0005 (a real unit,
+// or one of the synthetic rig's) makes every one of its frames 5 sigmas off a zero shape
+// prior, and on a two-camera survey the solve bent the canvas to share that out.
+// Residual (4), in sigmas, J and p as CentredJacobian gives them, s the camera's shape:
+//   [0] (J00 - J11 - s0) / sigma_shape   [1] (J01 + J10 - s1) / sigma_shape
 //   [2] p0 * radius / sigma_perspective   [3] p1 * radius / sigma_perspective
-// Parameter blocks: [0] the image's homography (8).
+// Parameter blocks: [0] the image's homography (8), [1] its camera's shape (2): the aspect
+// and skew its pixels give a similarity about the centre (J00 - J11 and J01 + J10).
 struct HomographyFramePriorCost {
   HomographyFramePriorCost(const Eigen::Vector2d& centre, double radius, double sigma_shape,
                            double sigma_perspective)
@@ -415,11 +420,11 @@ struct HomographyFramePriorCost {
         perspective_weight_(radius / sigma_perspective) {}
 
   template <typename T>
-  bool operator()(const T* h, T* residual) const {
+  bool operator()(const T* h, const T* camera_shape, T* residual) const {
     T j[4], p[2];
     align_internal::CentredJacobian(h, centre_, j, p);
-    residual[0] = T(shape_weight_) * (j[0] - j[3]);
-    residual[1] = T(shape_weight_) * (j[1] + j[2]);
+    residual[0] = T(shape_weight_) * (j[0] - j[3] - camera_shape[0]);
+    residual[1] = T(shape_weight_) * (j[1] + j[2] - camera_shape[1]);
     residual[2] = T(perspective_weight_) * p[0];
     residual[3] = T(perspective_weight_) * p[1];
     return true;
@@ -427,7 +432,7 @@ struct HomographyFramePriorCost {
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& centre, double radius,
                                      double sigma_shape, double sigma_perspective) {
-    return new ceres::AutoDiffCostFunction<HomographyFramePriorCost, 4, 8>(
+    return new ceres::AutoDiffCostFunction<HomographyFramePriorCost, 4, 8, 2>(
         new HomographyFramePriorCost(centre, radius, sigma_shape, sigma_perspective));
   }
 
@@ -437,26 +442,28 @@ struct HomographyFramePriorCost {
 };
 
 // The canvas's scale and rotation, pinned on one image (the reference): its local map at
-// `centre` is the identity, so the canvas is in that image's pixels and axes. Residual (4):
-// (J - I) / sigma, J row-major as CentredJacobian gives it. Parameter blocks: [0] (8).
-struct HomographyCentreIdentityCost {
-  HomographyCentreIdentityCost(const Eigen::Vector2d& centre, double sigma)
+// `centre` is a rotation-free unit similarity plus whatever shape the frame has, so the canvas
+// is in that image's pixel size and axes. The shape itself is left to the frame priors and the
+// reference camera's shape, held at none: pinned here, on one frame, the canvas would take
+// that frame's own second-order tilt as a stretch of the whole canvas. Residual (2):
+//   [0] ((J00 + J11) / 2 - 1) / sigma   [1] ((J10 - J01) / 2) / sigma
+// J row-major as CentredJacobian gives it. Parameter blocks: [0] (8).
+struct HomographyCentreScaleRotationCost {
+  HomographyCentreScaleRotationCost(const Eigen::Vector2d& centre, double sigma)
       : centre_(centre), weight_(1.0 / sigma) {}
 
   template <typename T>
   bool operator()(const T* h, T* residual) const {
     T j[4], p[2];
     align_internal::CentredJacobian(h, centre_, j, p);
-    residual[0] = T(weight_) * (j[0] - T(1));
-    residual[1] = T(weight_) * j[1];
-    residual[2] = T(weight_) * j[2];
-    residual[3] = T(weight_) * (j[3] - T(1));
+    residual[0] = T(weight_) * (T(0.5) * (j[0] + j[3]) - T(1));
+    residual[1] = T(weight_) * (T(0.5) * (j[2] - j[1]));
     return true;
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& centre, double sigma) {
-    return new ceres::AutoDiffCostFunction<HomographyCentreIdentityCost, 4, 8>(
-        new HomographyCentreIdentityCost(centre, sigma));
+    return new ceres::AutoDiffCostFunction<HomographyCentreScaleRotationCost, 2, 8>(
+        new HomographyCentreScaleRotationCost(centre, sigma));
   }
 
  private:

@@ -9,6 +9,7 @@
 #include <ceres/ceres.h>
 
 #include "engine/align/cost_functions.h"
+#include "engine/align/pair_weight.h"
 #include "engine/check.h"
 #include "engine/match/survey_image_cache.h"
 #include "io/canvas.h"
@@ -189,6 +190,8 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
   const bool estimate_lens = options.global && options.lens_terms > 0 &&
                             std::find(lens_free.begin(), lens_free.end(), 1) != lens_free.end();
   std::vector<char> camera_used(cameras, 0);
+  // Each camera's pixel shape about its centre (HomographyFramePriorCost): aspect, skew.
+  std::vector<double> shape(static_cast<size_t>(cameras) * 2, 0.0);
 
   Alignment a;
   a.survey_name = survey.name;
@@ -236,6 +239,11 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     Progress progress("align: global", 1, "solve");
     SolverSummary total;
     total.level = "global";
+    // Each pair's matches are weighted by how well the last solve fitted them (pair_weight.h),
+    // so that a motion-blurred frame's smeared corners do not move its neighbours. Rounds go
+    // on while a pair is dropped or a weight moves by more than kReweightChange, at most
+    // max_drop_rounds.
+    std::vector<double> weight(edges.size(), 1.0);
     for (int round = 0;; ++round) {
       ceres::Problem problem;
       for (int i = 0; i < n; ++i) {
@@ -251,6 +259,9 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
               options.loss == RobustLoss::kHuber    ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(options.loss_scale_px))
               : options.loss == RobustLoss::kCauchy ? new ceres::CauchyLoss(options.loss_scale_px)
                                                     : nullptr;
+          if (weight[e] != 1.0) {
+            loss = new ceres::ScaledLoss(loss, weight[e], ceres::TAKE_OWNERSHIP);
+          }
           const int ca = camera_of(edge.a), cb = camera_of(edge.b);
           if (ca == cb) {
             problem.AddResidualBlock(
@@ -273,7 +284,10 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
           if (!camera_used[c]) continue;
           std::vector<int> held;
           if (options.lens_terms < 2) held.push_back(1);
-          if (hold_centre || !options.lens_centre) held.insert(held.end(), {2, 3});
+          if (hold_centre || !options.lens_centre) {
+            held.push_back(2);  // not insert({2, 3}): GCC 12 warns falsely of an overflow there
+            held.push_back(3);
+          }
           problem.SetManifold(&lens[c * kLens],
                               held.empty() ? nullptr : new ceres::SubsetManifold(kLens, held));
         }
@@ -300,14 +314,17 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
         problem.AddResidualBlock(
             HomographyFramePriorCost::Create(centre, radius, options.frame_shape_sigma,
                                              options.frame_perspective_sigma),
-            nullptr, &h[i * 8]);
+            nullptr, &h[i * 8], &shape[camera_of(i) * 2]);
         ++residuals;
         if (i == reference) {
-          problem.AddResidualBlock(HomographyCentreIdentityCost::Create(centre, 1e-6), nullptr,
-                                   &h[i * 8]);
+          problem.AddResidualBlock(HomographyCentreScaleRotationCost::Create(centre, 1e-6),
+                                   nullptr, &h[i * 8]);
           ++residuals;
         }
       }
+      // The reference camera's pixels are the canvas's: its shape is none, which fixes the
+      // stretch and shear of the whole canvas; every other camera's is estimated.
+      problem.SetParameterBlockConstant(&shape[camera_of(reference) * 2]);
       problem.SetManifold(&h[reference * 8], new ceres::SubsetManifold(8, {2, 5}));
       ceres::Solver::Options so;
       so.max_num_iterations = options.max_iterations;
@@ -395,7 +412,16 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
         drop_reason[e] = "residual " + std::to_string(rms[e]) + " px after the global solve";
         ++count;
       }
-      if (count == 0) break;
+      if (count > 0) continue;
+      double moved = 0;
+      const double median = Median(live);
+      for (size_t e = 0; e < edges.size(); ++e) {
+        if (dropped[e] || !placed[edges[e].a] || !placed[edges[e].b]) continue;
+        const double w = PairWeight(rms[e], median);
+        moved = std::max(moved, std::abs(w - weight[e]) / weight[e]);
+        weight[e] = w;
+      }
+      if (moved <= kReweightChange) break;
     }
     total.seconds = progress.elapsed_seconds();
     progress.Advance();

@@ -10,6 +10,7 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include "engine/align/pair_weight.h"
 #include "engine/check.h"
 
 namespace soffit {
@@ -247,15 +248,22 @@ SolverSummary PoseGraph::SolveOnce(const SolveSpec& spec, std::vector<RigState>*
     RigState& sb = (*state)[po.instant_b];
     const Camera& ca = cameras[images[po.a].camera];
     const Camera& cb = cameras[images[po.b].camera];
+    ceres::LossFunction* pair_loss = point_loss;
+    if (!spec.pair_weight.empty() && spec.pair_weight[p] != 1.0) {
+      // ScaledLoss of no loss is a plain weight, as wanted for the plain first solve.
+      losses.push_back(std::make_unique<ceres::ScaledLoss>(point_loss, spec.pair_weight[p],
+                                                           ceres::DO_NOT_TAKE_OWNERSHIP));
+      pair_loss = losses.back().get();
+    }
     for (size_t k = 0; k < po.rays_a.size(); ++k) {
       Eigen::Vector3d d0a, c0a, d0b, c0b;
       RigVectors(sa, ca, po.rays_a[k], &d0a, &c0a);
       RigVectors(sb, cb, po.rays_b[k], &d0b, &c0b);
       if (po.instant_a == po.instant_b) {
         problem.AddResidualBlock(RigPointPairCost::Create(plane_, d0a, c0a, d0b, c0b),
-                                 point_loss, sa.pose);
+                                 pair_loss, sa.pose);
       } else {
-        problem.AddResidualBlock(PointPairCost::Create(plane_, d0a, c0a, d0b, c0b), point_loss,
+        problem.AddResidualBlock(PointPairCost::Create(plane_, d0a, c0a, d0b, c0b), pair_loss,
                                  sa.pose, sb.pose);
       }
       ++residual_count;
@@ -392,7 +400,16 @@ SolverSummary PoseGraph::Solve(const SolveSpec& spec, std::vector<RigState>* sta
       dropped->push_back({p, why.str()});
       ++count;
     }
-    if (count == 0) break;
+    if (count > 0) continue;
+    if (local.pair_weight.empty()) local.pair_weight.assign(pairs_.size(), 1.0);
+    const double median = Median(rms);
+    double moved = 0;
+    for (const auto& [p, r] : fits) {
+      const double w = PairWeight(r, median);
+      moved = std::max(moved, std::abs(w - local.pair_weight[p]) / local.pair_weight[p]);
+      local.pair_weight[p] = w;
+    }
+    if (moved <= kReweightChange) break;
   }
   return total;
 }

@@ -78,6 +78,9 @@ struct SolveSpec {
   std::string level;
   std::vector<int> instants;  // pose blocks; pairs with both instants here are included
   std::vector<char> pair_allowed;  // per pair (empty: every usable pair)
+  // Per pair, the factor on its match terms' cost (empty: 1 each). Solve() sets it from the
+  // pairs' fits between rounds (PairWeight in pose_graph.cpp).
+  std::vector<double> pair_weight;
   bool lines = false;
   bool markers = false;
   bool priors = true;
@@ -110,7 +113,9 @@ class PoseGraph {
   void ApplyPlaneMotion(const Rigid2d& motion, RigState* state) const;
 
   // Builds and solves one problem; leaves out pairs whose residual stays high and solves
-  // again, appending them with the reason to `dropped`. Returns the summary of all rounds.
+  // again, appending them with the reason to `dropped`; then weights each pair that fits far
+  // worse than the median pair less (pair_weight.h), and solves again while a weight moves by
+  // more than a fifth (both within options.max_drop_rounds). Returns the summary of all rounds.
   // Const, so that groups can be solved in parallel on their own states; the caller applies
   // the drops with MarkDropped() afterwards.
   SolverSummary Solve(const SolveSpec& spec, std::vector<RigState>* state,

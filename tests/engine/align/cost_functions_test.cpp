@@ -343,38 +343,70 @@ TEST(CostFunctionsTest, HomographyFramePriorGradientsAndValue) {
   std::unique_ptr<ceres::CostFunction> cost(
       HomographyFramePriorCost::Create(centre, 1802.6, 1e-4, 0.05));
   const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
-  ExpectGradientsMatch(*cost, {h});
+  const double some_shape[2] = {3e-4, -1e-4};
+  ExpectGradientsMatch(*cost, {h, some_shape});
 
   // A tilted frame far out on the canvas: similarity about the centre, then perspective.
   // Its shear and aspect there are nil even though the homography about pixel (0, 0) has
   // both; its perspective is charged as the relative scale change at the radius.
   const HomographyFramePriorCost value(centre, 1802.6, 1e-4, 0.05);
+  const double no_shape[2] = {0, 0};
   const std::vector<double> tilted =
       CentredHomography(centre, 1.013, 0.2, Eigen::Vector2d(12000, -800), 4e-6, -2e-6);
   ASSERT_GT(std::abs(tilted[0] - tilted[4]), 1e-3);  // the old, uncentred reading: a stretch
   double r[4];
-  ASSERT_TRUE(value(tilted.data(), r));
+  ASSERT_TRUE(value(tilted.data(), no_shape, r));
   EXPECT_NEAR(r[0], 0, 1e-6);
   EXPECT_NEAR(r[1], 0, 1e-6);
   EXPECT_NEAR(r[2], 4e-6 * 1802.6 / 0.05, 1e-9);
   EXPECT_NEAR(r[3], -2e-6 * 1802.6 / 0.05, 1e-9);
 
-  // A shear of 1e-4 about the centre costs one sigma.
+  // A shear of 1e-4 about the centre costs one sigma...
   const double sheared[8] = {1, 1e-4, 0, 0, 1, 0, 0, 0};
-  ASSERT_TRUE(value(sheared, r));
+  ASSERT_TRUE(value(sheared, no_shape, r));
   EXPECT_NEAR(r[1], 1.0, 1e-9);
   EXPECT_NEAR(r[0], 0, 1e-12);
+  // ...unless its camera's pixels have that skew: then nothing.
+  const double skewed_camera[2] = {0, 1e-4};
+  ASSERT_TRUE(value(sheared, skewed_camera, r));
+  EXPECT_NEAR(r[1], 0, 1e-12);
+
+  // A camera whose fy/fx is 1.0005, seen through a similarity about its centre: every one of
+  // its frames is 5 sigmas off a shape of none, and square on with its own.
+  const double t = 0.3, scale = 0.98;  // radians
+  Eigen::Matrix3d g = Eigen::Matrix3d::Identity(), pixels = Eigen::Matrix3d::Identity();
+  g.topLeftCorner<2, 2>() << scale * std::cos(t), -scale * std::sin(t), scale * std::sin(t),
+      scale * std::cos(t);
+  g.topRightCorner<2, 1>() = Eigen::Vector2d(-400, 2500);
+  pixels(1, 1) = 1.0005;
+  Eigen::Matrix3d to_centre = Eigen::Matrix3d::Identity();
+  to_centre.topRightCorner<2, 1>() = -centre;
+  const Eigen::Matrix3d stretched = g * pixels * to_centre;
+  const double hs[8] = {stretched(0, 0), stretched(0, 1), stretched(0, 2), stretched(1, 0),
+                        stretched(1, 1), stretched(1, 2), stretched(2, 0), stretched(2, 1)};
+  ASSERT_TRUE(value(hs, no_shape, r));
+  EXPECT_NEAR(std::hypot(r[0], r[1]), scale * 5.0, 0.01);
+  // Its shape, as the prior reads it: J00 - J11 and J01 + J10 of the scaled rotation times
+  // diag(1, 1.0005).
+  const double own[2] = {scale * (std::cos(t) - 1.0005 * std::cos(t)),
+                         scale * (-1.0005 * std::sin(t) + std::sin(t))};
+  ASSERT_TRUE(value(hs, own, r));
+  EXPECT_NEAR(r[0], 0, 1e-6);
+  EXPECT_NEAR(r[1], 0, 1e-6);
 }
 
-TEST(CostFunctionsTest, HomographyCentreIdentityGradientsAndValue) {
+TEST(CostFunctionsTest, HomographyCentreScaleRotationGradientsAndValue) {
   const Eigen::Vector2d centre(319.5, 239.5);
-  std::unique_ptr<ceres::CostFunction> cost(HomographyCentreIdentityCost::Create(centre, 1e-3));
+  std::unique_ptr<ceres::CostFunction> cost(
+      HomographyCentreScaleRotationCost::Create(centre, 1e-3));
   const double h[8] = {1.01, 0.02, 5, -0.01, 0.99, -3, 1e-5, -2e-5};
   ExpectGradientsMatch(*cost, {h});
 
-  // Moved and tilted, but the identity at its centre: no cost. Scaled by 1.001: one sigma.
-  const HomographyCentreIdentityCost value(centre, 1e-3);
-  double r[4];
+  // Moved and tilted, but unit scale and no rotation at its centre: no cost. Scaled by
+  // 1.001: one sigma. Stretched along x and shrunk along y as much, or sheared: no cost
+  // (the frame priors and the camera's shape hold those).
+  const HomographyCentreScaleRotationCost value(centre, 1e-3);
+  double r[2];
   const std::vector<double> tilted =
       CentredHomography(centre, 1.0, 0.0, Eigen::Vector2d(50, 20), 1e-5, 3e-6);
   ASSERT_TRUE(value(tilted.data(), r));
@@ -383,7 +415,15 @@ TEST(CostFunctionsTest, HomographyCentreIdentityGradientsAndValue) {
       CentredHomography(centre, 1.001, 0.0, Eigen::Vector2d(50, 20), 0, 0);
   ASSERT_TRUE(value(scaled.data(), r));
   EXPECT_NEAR(r[0], 1.0, 1e-9);
-  EXPECT_NEAR(r[3], 1.0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+  const double stretched[8] = {1.002, 3e-4, 0, 3e-4, 0.998, 0, 0, 0};
+  ASSERT_TRUE(value(stretched, r));
+  EXPECT_NEAR(r[0], 0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+  const std::vector<double> turned =
+      CentredHomography(centre, 1.0, 0.01, Eigen::Vector2d(0, 0), 0, 0);
+  ASSERT_TRUE(value(turned.data(), r));
+  EXPECT_NEAR(r[1], std::sin(0.01) / 1e-3, 1e-6);
 }
 
 }  // namespace

@@ -366,6 +366,69 @@ TEST(SurveyAlignerTest, AlignsWithoutPosesAlongDemoLengthStrips) {
   ExpectPoselessBounds(f, a);
 }
 
+// The matches of every pair that holds an image of instant `order` of strip `strip` as a
+// motion-blurred frame gives them: each pair's points in that image off by its own random
+// stretch about the frame's centre (sigma `stretch`) and by `noise_px` more of noise, so no
+// one homography of the blurred frame fits all its pairs. (On the demo survey the blurred
+// frames' pairs fit 15 to 25 times worse than the median pair.)
+void BlurInstant(const Fixture& f, int strip, int order, double stretch, double noise_px,
+                 SurveyMatches* matches) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const auto blurred = [&](int image) {
+    const SurveyImage& im = f.survey.images[image];
+    return im.strip == strip && im.order == order;
+  };
+  for (SurveyMatch& sm : matches->matches) {
+    for (const bool in_a : {true, false}) {
+      const int image = in_a ? sm.pair.a : sm.pair.b;
+      if (!blurred(image)) continue;
+      const Camera& c = f.survey.cameras[f.survey.images[image].camera];
+      const Eigen::Vector2d centre(0.5 * (c.width - 1), 0.5 * (c.height - 1));
+      const double sx = stretch * unit(rng), sy = stretch * unit(rng);
+      for (PointPair& pp : sm.match.pairs) {
+        Eigen::Vector2d& q = in_a ? pp.point_in_a : pp.point_in_b;
+        const Eigen::Vector2d d = q - centre;
+        q += Eigen::Vector2d(sx * d.x() + noise_px * unit(rng), sy * d.y() + noise_px * unit(rng));
+      }
+    }
+  }
+}
+
+// One motion-blurred instant among demo-length strips (its pairs some 15 times worse than
+// the rest): with every pair's terms weighted alike, its pairs moved the well-matched frames
+// around it (pose-less median 0.23 px, max 0.82 px; posed 0.065 px, max 0.38 px). Weighted
+// by their fit (pair_weight.h): 0.066 / 0.27 px and 0.009 / 0.058 px. Its own frames are
+// left out of the figures: their content is smeared, and where they land is the least of it.
+TEST(SurveyAlignerTest, ABlurredFramesPairsAreTrustedLess) {
+  SynthParams p = TinyParams(2, 25);
+  p.k1 = p.k2 = 0;
+  Fixture f = MakeFixture(p);
+  SurveyMatches matches = TruthMatches(f, 0.1, 5);
+  BlurInstant(f, 1, 12, 4e-3, 1.0, &matches);
+  const auto without_blurred = [&](Alignment a) {
+    for (AlignedImage& im : a.images) {
+      if (im.strip == 1 && im.order == 12) im.placed = false;
+    }
+    return a;
+  };
+  {
+    const Survey poseless = Poseless(f.survey);
+    const AlignInput input{&poseless, &matches, {}, {}};
+    const Alignment a = AlignSurvey(input, Quiet()).value();
+    const Errors e = RegistrationError(f, without_blurred(a), true);
+    EXPECT_LT(e.median, 0.12) << "pose-less";
+    EXPECT_LT(e.max, 0.5) << "pose-less";
+  }
+  {
+    const AlignInput input{&f.survey, &matches, {}, {}};
+    const Alignment a = AlignSurvey(input, Quiet()).value();
+    const Errors e = RegistrationError(f, without_blurred(a), true);
+    EXPECT_LT(e.median, 0.03) << "posed";
+    EXPECT_LT(e.max, 0.2) << "posed";
+  }
+}
+
 // A return strip photographed with the camera turned half round (the rig fixed to a vehicle
 // that turned at the end of the span): its frames' homographies are rotated by 180 degrees.
 // The frame prior asks only for a similarity about the centre, so they align as the others
