@@ -259,9 +259,43 @@ void TileWarper::Interpolate(const Source& s, int64_t n, int64_t rx0, int64_t ry
                              const T* region, const Scratch& scratch, WarpedLayer* out) const {
   // In linear light, then corrected.
   const float* decode = s.file.decode_table();
+  const int64_t lw = s.level_width, lh = s.level_height;
+  if (options_.interpolation == Interpolation::kBilinear) {
+    // The default, on its own: the general loop's kernel call, six-tap arrays and per-tap
+    // clamps were a third of its time (perf, demo survey). The same operations in the same
+    // order, so the same values to the bit, and the same clamps (edge replication; on a
+    // coarser level a first column's floor can be -1).
+    const Eigen::Vector3f& inv_gain = s.inv_gain;
+    for (int64_t k = 0; k < n; ++k) {
+      if (out->valid[static_cast<size_t>(k)] == 0) continue;
+      const double tx = scratch.lx[static_cast<size_t>(k)], ty = scratch.ly[static_cast<size_t>(k)];
+      const double fx = std::floor(tx), fy = std::floor(ty);
+      const double ax = tx - fx, ay = ty - fy;
+      const double wx0 = 1 - ax, wy0 = 1 - ay;
+      const int64_t ix = static_cast<int64_t>(fx), iy = static_cast<int64_t>(fy);
+      const int64_t x0 = std::clamp<int64_t>(ix, 0, lw - 1) - rx0;
+      const int64_t x1 = std::clamp<int64_t>(ix + 1, 0, lw - 1) - rx0;
+      const int64_t y0 = std::clamp<int64_t>(iy, 0, lh - 1) - ry0;
+      const int64_t y1 = std::clamp<int64_t>(iy + 1, 0, lh - 1) - ry0;
+      const T* r0 = region + static_cast<size_t>(y0 * rw) * 3;
+      const T* r1 = region + static_cast<size_t>(y1 * rw) * 3;
+      const T* p00 = r0 + x0 * 3;
+      const T* p01 = r0 + x1 * 3;
+      const T* p10 = r1 + x0 * 3;
+      const T* p11 = r1 + x1 * 3;
+      const float light = scratch.inv_light[static_cast<size_t>(k)];
+      float* o = &out->rgb[static_cast<size_t>(k) * 3];
+      for (int c = 0; c < 3; ++c) {
+        const double top = wx0 * decode[p00[c]] + ax * decode[p01[c]];
+        const double bottom = wx0 * decode[p10[c]] + ax * decode[p11[c]];
+        const double v = wy0 * top + ay * bottom;
+        o[c] = std::max(0.0f, static_cast<float>(v)) * light * inv_gain[c];
+      }
+    }
+    return;
+  }
   const int radius = InterpolationRadius(options_.interpolation);
   const int taps = 2 * radius;
-  const int64_t lw = s.level_width, lh = s.level_height;
   double wx[6], wy[6];
   int64_t ix[6], iy[6];
   for (int64_t k = 0; k < n; ++k) {
