@@ -102,10 +102,17 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
   }
   if (!contested) return;
 
-  // Keep, per present layer, the edges that can be nearest somewhere in the block.
+  // Keep, per present layer, the edges that can be nearest somewhere in the block, and
+  // bound the layer's border distance over the block: every pixel's is at most `upper`
+  // (its nearest edge is no farther than the edge whose farthest corner is nearest) and at
+  // least `lower` (the nearest any kept edge comes to the box).
   const double x0 = static_cast<double>(block.x), y0 = static_cast<double>(block.y);
   const double x1 = static_cast<double>(block.x_end() - 1),
                y1 = static_cast<double>(block.y_end() - 1);
+  std::vector<double>& lower_bound = scratch->lower;
+  std::vector<double>& upper_bound = scratch->upper;
+  lower_bound.assign(layers, 0.0);
+  upper_bound.assign(layers, 0.0);
   for (size_t l = 0; l < layers; ++l) {
     std::vector<Edge>& kept = scratch->edges[l];
     kept.clear();
@@ -124,9 +131,34 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
     }
     // Slack for rounding in the bounds: keeping an extra edge never changes the minimum.
     const double limit = upper * (1 + 1e-9) + 1e-9;
+    double lower = std::numeric_limits<double>::max();
     for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
       const Edge e{poly[j], poly[i]};
-      if (SquaredDistanceBoxToSegment(e, x0, y0, x1, y1) <= limit) kept.push_back(e);
+      const double d = SquaredDistanceBoxToSegment(e, x0, y0, x1, y1);
+      if (d <= limit) {
+        kept.push_back(e);
+        lower = std::min(lower, d);
+      }
+    }
+    lower_bound[l] = lower;
+    upper_bound[l] = upper;
+  }
+
+  // A layer whose border is farther from every pixel of the block than any other layer's is
+  // from any: it owns every contested pixel of the block where it is valid, with no distance
+  // to compute there (most blocks away from a seam; the per-pixel search below was a sixth
+  // of the demo render). The same owner as the search gives, with slack for rounding.
+  int dominant = -1;
+  for (size_t l = 0; l < layers; ++l) {
+    if (present[l] && (dominant < 0 || lower_bound[l] > lower_bound[dominant])) {
+      dominant = static_cast<int>(l);
+    }
+  }
+  const double dominant_floor = lower_bound[dominant] * (1 - 1e-9) - 1e-9;
+  for (size_t l = 0; l < layers && dominant >= 0; ++l) {
+    if (present[l] && static_cast<int>(l) != dominant &&
+        !(dominant_floor > upper_bound[l] * (1 + 1e-9) + 1e-9)) {
+      dominant = -1;
     }
   }
 
@@ -141,6 +173,10 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
       for (size_t l = static_cast<size_t>(first); l < layers && count < 2; ++l)
         count += valid[l][k] != 0;
       if (count < 2) continue;
+      if (dominant >= 0 && valid[static_cast<size_t>(dominant)][k] != 0) {
+        owner[k] = dominant;
+        continue;
+      }
       const double px = static_cast<double>(block.x + i);
       double best = -1;
       int best_layer = first;

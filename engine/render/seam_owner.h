@@ -42,6 +42,7 @@ class SeamOwner {
   struct Scratch {
     std::vector<std::vector<Edge>> edges;  // kept border edges, per layer
     std::vector<char> present;             // layers valid somewhere in the block
+    std::vector<double> lower, upper;      // per layer, bounds of its border distance there
   };
 
   // `index` must outlive the owner.
