@@ -70,6 +70,10 @@ struct PairResidual {
   double rms_px = 0;        // residual of its point pairs under the final poses
   double median_px = 0;
   double max_px = 0;
+  // The factor on its match terms' cost that its final fit earns (pair_weight.h's rule,
+  // against the median RMS of the used pairs): 1 for a pair fitted like most, less for one
+  // the solve trusted less; 0 for an unused pair.
+  double weight = 0;
 };
 
 // An image or pair left out, with the reason.

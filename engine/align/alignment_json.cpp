@@ -151,6 +151,8 @@ PairResidual ParsePair(const JsonField& f) {
   p.rms_px = f["rms_px"].Number();
   p.median_px = f["median_px"].Number();
   p.max_px = f["max_px"].Number();
+  // Written since the pair weights; before them every used pair counted alike.
+  p.weight = f.NumberOr("weight", p.used ? 1.0 : 0.0);
   return p;
 }
 
@@ -341,6 +343,8 @@ void ValidatePair(Validator& v, const PairResidual& p, size_t i, int images) {
   v.NonNegative(p.rms_px, path + ".rms_px");
   v.NonNegative(p.median_px, path + ".median_px");
   v.NonNegative(p.max_px, path + ".max_px");
+  v.Require(std::isfinite(p.weight) && p.weight >= 0 && p.weight <= 1, path + ".weight",
+            "must be in [0, 1], got " + FormatNumber(p.weight));
 }
 
 void ValidateSolver(Validator& v, const SolverSummary& s, size_t i) {
@@ -475,6 +479,7 @@ std::string AlignmentToJson(const Alignment& a) {
     j["rms_px"] = r.rms_px;
     j["median_px"] = r.median_px;
     j["max_px"] = r.max_px;
+    j["weight"] = r.weight;
     pairs.push_back(std::move(j));
   }
   doc["pairs"] = std::move(pairs);

@@ -509,6 +509,7 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
     }
     a.pairs.push_back(std::move(r));
   }
+  SetReportedWeights(&a.pairs);
   a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return a;
 }

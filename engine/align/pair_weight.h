@@ -17,6 +17,9 @@
 #pragma once
 
 #include <algorithm>
+#include <vector>
+
+#include "engine/align/alignment.h"
 
 namespace soffit {
 
@@ -37,6 +40,21 @@ inline double PairWeight(double rms, double median) {
   const double trusted = std::max(kTrustedRatio * median, kTrustedRmsPx);
   if (!(rms > trusted)) return 1.0;
   return std::max(kMinPairWeight, (trusted / rms) * (trusted / rms));
+}
+
+// Sets every pair's reported `weight` from its final fit: PairWeight against the median RMS
+// of the used pairs, 0 for an unused one.
+inline void SetReportedWeights(std::vector<PairResidual>* pairs) {
+  std::vector<double> rms;
+  for (const PairResidual& p : *pairs) {
+    if (p.used) rms.push_back(p.rms_px);
+  }
+  double median = 0;
+  if (!rms.empty()) {
+    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+    median = rms[rms.size() / 2];
+  }
+  for (PairResidual& p : *pairs) p.weight = p.used ? PairWeight(p.rms_px, median) : 0.0;
 }
 
 }  // namespace soffit

@@ -12,6 +12,7 @@
 #include <tbb/parallel_for.h>
 
 #include "engine/align/homography_aligner.h"
+#include "engine/align/pair_weight.h"
 #include "engine/align/pose_graph.h"
 #include "engine/check.h"
 #include "io/canvas.h"
@@ -426,6 +427,7 @@ class HierarchicalSolve {
       }
       a.pairs.push_back(std::move(r));
     }
+    SetReportedWeights(&a.pairs);
     return a;
   }
 

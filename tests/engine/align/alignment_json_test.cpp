@@ -77,10 +77,10 @@ Alignment PosedAlignment() {
   // Image 4 is unplaced but posed: its rough pose is kept.
   a.images[4].world_from_rig = OddPose(7);
   a.pairs.push_back({0, 1, PairKind::kRig, 412, 0.87654321098765432, true, "", 0.12345678901234568,
-                     0.1, 0.98765432109876543});
+                     0.1, 0.98765432109876543, 0.031250000000000007});
   a.pairs.push_back({0, 2, PairKind::kAlong, 17, 1.0 / 3.0, false, "residual 14 px after solve",
-                     14.000000000000002, 12.5, 40.0 / 3.0});
-  a.pairs.push_back({1, 3, PairKind::kCross, 0, 0, false, "matcher found no overlap", 0, 0, 0});
+                     14.000000000000002, 12.5, 40.0 / 3.0, 0});
+  a.pairs.push_back({1, 3, PairKind::kCross, 0, 0, false, "matcher found no overlap", 0, 0, 0, 0});
   a.dropped.push_back({"image 4 (images/s02_f004_c0.jpg)", "no pair survived the solve"});
   a.dropped.push_back({"pair 0-2", "residual 14 px after solve"});
   a.solver.push_back({"group", 3, 15, 1200, 7, 1234.5678901234567, 0.012345678901234567, 0.1 / 3.0,
@@ -164,6 +164,7 @@ void ExpectSame(const Alignment& a, const Alignment& b) {
     EXPECT_EQ(x.rms_px, y.rms_px);
     EXPECT_EQ(x.median_px, y.median_px);
     EXPECT_EQ(x.max_px, y.max_px);
+    EXPECT_EQ(x.weight, y.weight);
   }
   ASSERT_EQ(a.dropped.size(), b.dropped.size());
   for (size_t i = 0; i < a.dropped.size(); ++i) {
@@ -239,6 +240,18 @@ TEST_F(AlignmentJsonTest, EveryFieldRoundTripsExactly) {
     // A second generation is byte-identical: nothing drifts on repeated saves.
     EXPECT_EQ(AlignmentToJson(*loaded), AlignmentToJson(original));
   }
+}
+
+// Files written before the pair weights have none: a used pair counted fully, an unused one
+// not at all.
+TEST_F(AlignmentJsonTest, PairWeightsDefaultToHowEarlierSolvesCountedThem) {
+  Json j = Json::parse(AlignmentToJson(PosedAlignment()));
+  for (Json& p : j["pairs"]) p.erase("weight");
+  const Result<Alignment> r = ParseAlignment(j.dump(1), "alignment.json");
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_EQ(r->pairs.size(), 3u);
+  EXPECT_EQ(r->pairs[0].weight, 1.0);  // used
+  EXPECT_EQ(r->pairs[1].weight, 0.0);  // dropped
 }
 
 TEST_F(AlignmentJsonTest, WritesFormatVersionAndReadableAngles) {
@@ -346,6 +359,8 @@ TEST_F(AlignmentJsonTest, BrokenFilesNameTheField) {
             "or cross)");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["pairs"][1]["b"] = 5; }),
             "alignment.json: pairs[1].b: image 5 does not exist (5 images)");
+  EXPECT_EQ(ErrorAfter([](Json& j) { j["pairs"][0]["weight"] = 1.5; }),
+            "alignment.json: pairs[0].weight: must be in [0, 1], got 1.5");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["images"][4].erase("reason"); }),
             "alignment.json: images[4].reason: an unplaced image needs a reason");
   EXPECT_EQ(ErrorAfter([](Json& j) { j["images"][2]["index"] = 7; }),

@@ -406,6 +406,27 @@ TEST(SurveyAlignerTest, ABlurredFramesPairsAreTrustedLess) {
   Fixture f = MakeFixture(p);
   SurveyMatches matches = TruthMatches(f, 0.1, 5);
   BlurInstant(f, 1, 12, 4e-3, 1.0, &matches);
+  // The blurred instant's pairs are reported as trusted less, nearly all others fully.
+  const auto expect_reported_weights = [&](const Alignment& a, const char* what) {
+    int blurred_low = 0, blurred = 0, others_full = 0, others = 0;
+    for (const PairResidual& r : a.pairs) {
+      if (!r.used) continue;
+      const SurveyImage& ia = f.survey.images[r.a];
+      const SurveyImage& ib = f.survey.images[r.b];
+      const bool touches = (ia.strip == 1 && ia.order == 12) || (ib.strip == 1 && ib.order == 12);
+      const bool rig = r.kind == PairKind::kRig;  // both images blurred alike
+      if (touches && !rig) {
+        ++blurred;
+        blurred_low += r.weight < 0.5;
+      } else if (!touches) {
+        ++others;
+        others_full += r.weight == 1.0;
+      }
+    }
+    EXPECT_GT(blurred, 0) << what;
+    EXPECT_EQ(blurred_low, blurred) << what;
+    EXPECT_GE(others_full, others * 95 / 100) << what;
+  };
   const auto without_blurred = [&](Alignment a) {
     for (AlignedImage& im : a.images) {
       if (im.strip == 1 && im.order == 12) im.placed = false;
@@ -419,6 +440,7 @@ TEST(SurveyAlignerTest, ABlurredFramesPairsAreTrustedLess) {
     const Errors e = RegistrationError(f, without_blurred(a), true);
     EXPECT_LT(e.median, 0.12) << "pose-less";
     EXPECT_LT(e.max, 0.5) << "pose-less";
+    expect_reported_weights(a, "pose-less");
   }
   {
     const AlignInput input{&f.survey, &matches, {}, {}};
@@ -426,6 +448,7 @@ TEST(SurveyAlignerTest, ABlurredFramesPairsAreTrustedLess) {
     const Errors e = RegistrationError(f, without_blurred(a), true);
     EXPECT_LT(e.median, 0.03) << "posed";
     EXPECT_LT(e.max, 0.2) << "posed";
+    expect_reported_weights(a, "posed");
   }
 }
 
