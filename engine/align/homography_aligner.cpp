@@ -73,12 +73,6 @@ Eigen::Matrix3d ChainStep(const Edge& e, const Survey& survey, const Eigen::Matr
   return a_from_b;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 }  // namespace
 
 Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions& options) {

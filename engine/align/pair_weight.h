@@ -17,11 +17,20 @@
 #pragma once
 
 #include <algorithm>
+#include <utility>
 #include <vector>
 
 #include "engine/align/alignment.h"
 
 namespace soffit {
+
+// The middle element (of an even count the higher of the two middle ones), 0 of none: the
+// median the pair rules (these weights, the solves' drop limits) are taken against.
+inline double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
 
 constexpr double kMinPairWeight = 0.01;
 constexpr double kTrustedRatio = 2.0;  // pairs up to this times the median RMS keep weight 1
@@ -49,11 +58,7 @@ inline void SetReportedWeights(std::vector<PairResidual>* pairs) {
   for (const PairResidual& p : *pairs) {
     if (p.used) rms.push_back(p.rms_px);
   }
-  double median = 0;
-  if (!rms.empty()) {
-    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
-    median = rms[rms.size() / 2];
-  }
+  const double median = Median(std::move(rms));
   for (PairResidual& p : *pairs) p.weight = p.used ? PairWeight(p.rms_px, median) : 0.0;
 }
 

@@ -63,12 +63,6 @@ void RigVectors(const RigState& s, const Camera& camera, const Eigen::Vector3d& 
   *c0 = s.r0 * camera.rig_from_camera.position;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 }  // namespace
 
 PoseGraph::PoseGraph(const Survey& survey, const SurveyMatches& matches,
