@@ -97,7 +97,7 @@ void RunMatch(const MatchArgs& args) {
     const ImageFeatures fa = FeaturesFor(args.a, pa, o, store.get());
     const ImageFeatures fb = FeaturesFor(args.b, pb, o, store.get());
     m = PairMatcher(o).Match(pa, fa, pb, fb, predicted);
-    if (store) ThrowIfError(store->PutMatch(key_a, key_b, m));
+    if (store) ThrowIfError(store->PutMatch(key_a, key_b, m).status());
   }
   if (!m.ok) {
     throw StatusError(

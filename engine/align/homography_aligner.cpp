@@ -368,7 +368,8 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
         rms[e] = edge_fit(e, nullptr, nullptr);
         live.push_back(rms[e]);
       }
-      const double limit = std::max(options.drop_pair_rms_px, options.drop_pair_factor * Median(live));
+      const double median = Median(live);  // the drop limit's and the weights'
+      const double limit = std::max(options.drop_pair_rms_px, options.drop_pair_factor * median);
       // Worst first; a pair whose drop would cut the match graph stays, since an image (or a
       // strip) it alone connects would keep its place with nothing holding it there (on a
       // one-camera demo survey the one cross-strip pair left joined the strips, and dropping it
@@ -408,7 +409,6 @@ Result<Alignment> AlignWithoutPoses(const AlignInput& input, const AlignOptions&
       }
       if (count > 0) continue;
       double moved = 0;
-      const double median = Median(live);
       for (size_t e = 0; e < edges.size(); ++e) {
         if (dropped[e] || !placed[edges[e].a] || !placed[edges[e].b]) continue;
         const double w = PairWeight(rms[e], median);

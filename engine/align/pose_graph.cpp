@@ -381,8 +381,9 @@ SolverSummary PoseGraph::Solve(const SolveSpec& spec, std::vector<RigState>* sta
     }
     std::vector<double> rms;
     for (const auto& f : fits) rms.push_back(f.second);
+    const double median = Median(rms);  // the drop threshold's and the weights'
     const double threshold =
-        std::max(options_.drop_pair_rms_px, options_.drop_pair_factor * Median(rms));
+        std::max(options_.drop_pair_rms_px, options_.drop_pair_factor * median);
     int count = 0;
     for (const auto& [p, r] : fits) {
       if (r <= threshold) continue;
@@ -396,7 +397,6 @@ SolverSummary PoseGraph::Solve(const SolveSpec& spec, std::vector<RigState>* sta
     }
     if (count > 0) continue;
     if (local.pair_weight.empty()) local.pair_weight.assign(pairs_.size(), 1.0);
-    const double median = Median(rms);
     double moved = 0;
     for (const auto& [p, r] : fits) {
       const double w = PairWeight(r, median);

@@ -6,6 +6,7 @@
 
 #include "engine/match/feature_file.h"
 #include "engine/match/match_file.h"
+#include "io/atomic_file.h"
 
 namespace soffit {
 namespace {
@@ -97,11 +98,13 @@ Result<ImageFeatures> FeatureStore::GetFeatures(std::string_view image_key,
   return f;
 }
 
-Status FeatureStore::PutMatch(std::string_view key_a, std::string_view key_b,
-                              const PairMatch& match) const {
+Result<PairMatch> FeatureStore::PutMatch(std::string_view key_a, std::string_view key_b,
+                                         const PairMatch& match) const {
   const std::filesystem::path path = MatchPath(key_a, key_b);
   SOFFIT_RETURN_IF_ERROR(MakeFolder(path.parent_path()));
-  return WritePairMatch(path, match);
+  const std::string bytes = EncodePairMatch(match);
+  SOFFIT_RETURN_IF_ERROR(WriteFileAtomically(path, bytes));
+  return DecodePairMatch(bytes, path.string());
 }
 
 Result<PairMatch> FeatureStore::GetMatch(std::string_view key_a, std::string_view key_b,

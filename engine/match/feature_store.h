@@ -45,7 +45,10 @@ class FeatureStore {
   // `fingerprint`: MatchOptions::FeatureFingerprint() of the run that wants them.
   Result<ImageFeatures> GetFeatures(std::string_view image_key, uint64_t fingerprint) const;
 
-  Status PutMatch(std::string_view key_a, std::string_view key_b, const PairMatch& match) const;
+  // Returns the match as the store now holds it (its points f32), which is what a later
+  // GetMatch gives: a caller that goes on with it solves on the numbers a rerun will.
+  Result<PairMatch> PutMatch(std::string_view key_a, std::string_view key_b,
+                             const PairMatch& match) const;
   // `fingerprint`: MatchOptions::MatchFingerprint().
   Result<PairMatch> GetMatch(std::string_view key_a, std::string_view key_b,
                              uint64_t fingerprint) const;

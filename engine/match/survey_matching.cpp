@@ -24,7 +24,6 @@
 
 #include "engine/check.h"
 #include "engine/match/feature_extractor.h"
-#include "engine/match/match_file.h"
 #include "engine/match/gray_image.h"
 #include "engine/match/homography_fit.h"
 #include "engine/match/image_pyramid.h"
@@ -499,15 +498,12 @@ Result<SurveyMatches> SurveyMatcher::Run(const std::vector<SurveyPair>* explicit
       const LoadedImage& b = cache_.at(p.b);
       const PairMatch fresh =
           matcher_.Match(a.pyramid, a.features, b.pyramid, b.features, p.predicted_a_from_b);
-      const Status put = store_.PutMatch(keys_[p.a], keys_[p.b], fresh);
-      if (!put.ok()) throw StatusError(put);
       // The run goes on with what the store now holds (its points are f32), not the f64
       // result, so a rerun that reads the store solves on the very same numbers. Otherwise
       // a pose-less run's estimated lens differed from a rerun's in the seventh digit, its
       // lens-keyed rematch missed the store, and the rerun ended elsewhere: 0.35 px against
       // 0.62 px median on the demo survey's folder form.
-      Result<PairMatch> as_stored = DecodePairMatch(
-          EncodePairMatch(fresh), store_.MatchPath(keys_[p.a], keys_[p.b]).string());
+      Result<PairMatch> as_stored = store_.PutMatch(keys_[p.a], keys_[p.b], fresh);
       if (!as_stored.ok()) throw StatusError(as_stored.status());
       PairMatch m = std::move(as_stored).value();
       Subsample(&m.pairs, o_.max_points_per_pair);
