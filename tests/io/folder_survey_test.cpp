@@ -19,6 +19,12 @@ class FolderCameraColumnTest : public testing::ImageFolderTest {
  protected:
   void WriteLayout(const std::string& text) { std::ofstream(dir_ / "layout.csv") << text; }
   Result<Survey> Load() { return LoadFolderSurvey(dir_, 1, dir_ / "layout.csv"); }
+  // The message of a load that must fail ("(loaded)" when it does not).
+  std::string LoadError() {
+    const Result<Survey> r = Load();
+    EXPECT_FALSE(r.ok());
+    return r.ok() ? "(loaded)" : r.status().message();
+  }
 };
 
 TEST_F(FolderCameraColumnTest, SameSizedImagesOfTwoNamedCamerasAreTwoCameras) {
@@ -54,43 +60,33 @@ TEST_F(FolderCameraColumnTest, WithoutTheColumnSameSizedImagesShareOneCamera) {
 TEST_F(FolderCameraColumnTest, ReportsABadCameraNameWithFileLineAndField) {
   WritePgm("a.pgm", 8, 8);
   WriteLayout("path,strip,order,camera\na.pgm,0,0,left cam\n");
-  Result<Survey> r = Load();
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(), HasSubstr("layout.csv: line 2: camera: must be a name"));
-  EXPECT_THAT(r.status().message(), HasSubstr("\"left cam\""));
-  EXPECT_EQ(r.status().message().find('\n'), std::string::npos);
+  const std::string error = LoadError();
+  EXPECT_THAT(error, HasSubstr("layout.csv: line 2: camera: must be a name"));
+  EXPECT_THAT(error, HasSubstr("\"left cam\""));
+  EXPECT_EQ(error.find('\n'), std::string::npos);
 
   WriteLayout("path,strip,order,camera\na.pgm,0,0,\n");
-  r = Load();
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(), HasSubstr("layout.csv: line 2: camera: must be a name"));
+  EXPECT_THAT(LoadError(), HasSubstr("layout.csv: line 2: camera: must be a name"));
 }
 
 TEST_F(FolderCameraColumnTest, ReportsACameraWhoseImagesDifferInSize) {
   WritePgm("a.pgm", 32, 24);
   WritePgm("b.pgm", 16, 12);
   WriteLayout("a.pgm,0,0,c0\nb.pgm,0,1,c0\n");
-  Result<Survey> r = Load();
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(),
+  EXPECT_THAT(LoadError(),
               HasSubstr("layout.csv: line 2: camera: b.pgm is 16x12 but camera \"c0\" is 32x24"));
 }
 
 TEST_F(FolderCameraColumnTest, ReportsLinesWithAndWithoutTheColumn) {
   for (const char* n : {"a.pgm", "b.pgm"}) WritePgm(n, 8, 8);
   WriteLayout("a.pgm,0,0,c0\nb.pgm,0,1\n");
-  Result<Survey> r = Load();
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(),
-              HasSubstr("layout.csv: line 2: expected path,strip,order,camera"));
+  EXPECT_THAT(LoadError(), HasSubstr("layout.csv: line 2: expected path,strip,order,camera"));
 }
 
 TEST_F(FolderCameraColumnTest, ASlotTakenTwiceByOneCameraIsReported) {
   for (const char* n : {"a.pgm", "b.pgm"}) WritePgm(n, 8, 8);
   WriteLayout("a.pgm,0,0,c0\nb.pgm,0,0,c0\n");
-  Result<Survey> r = Load();
-  ASSERT_FALSE(r.ok());
-  EXPECT_THAT(r.status().message(), HasSubstr("already has an image from this camera"));
+  EXPECT_THAT(LoadError(), HasSubstr("already has an image from this camera"));
 }
 
 }  // namespace
