@@ -557,7 +557,6 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
   for (int y = box.y.lo; y < box.y.hi; ++y) {
     const float* __restrict rgb = in.rgb + (y * W + box.x.lo) * 3;
     const uint8_t* __restrict v = in.valid + y * W + box.x.lo;
-    const float* __restrict wt = in.weight + y * W + box.x.lo;
     float* __restrict nr = layer[0][0].at(box.x.lo, y);
     float* __restrict ng = layer[0][1].at(box.x.lo, y);
     float* __restrict nb = layer[0][2].at(box.x.lo, y);
@@ -571,7 +570,14 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
       ng[x] = ok ? rgb[3 * x + 1] : 0.0f;
       nb[x] = ok ? rgb[3 * x + 2] : 0.0f;
       a[x] = ok ? 1.0f : 0.0f;
-      w[x] = ok ? wt[x] : 0.0f;
+    }
+    if (in.weight != nullptr) {
+      const float* __restrict wt = in.weight + y * W + box.x.lo;
+      for (int x = 0; x < n; ++x) w[x] = v[x] != 0 ? wt[x] : 0.0f;
+    } else {
+      const int32_t* __restrict own = in.owner + y * W + box.x.lo;
+      const int32_t id = in.owner_id;
+      for (int x = 0; x < n; ++x) w[x] = v[x] != 0 && own[x] == id ? 1.0f : 0.0f;
     }
     int x0 = 0;
     while (x0 < n && !(w[x0] > 0.0f)) ++x0;
@@ -592,8 +598,7 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
 void MultiBandBlender::Session::Add(const BlendLayer& in) {
   State& s = *state_;
   SOFFIT_CHECK(!s.finished, "blend session: Add after Finish");
-  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
-               "blend layer with a null array");
+  SOFFIT_CHECK(in.complete(), "blend layer with a null array");
   const Geometry& g = s.geo;
 
   Rect box, wbox;
@@ -624,8 +629,7 @@ void MultiBandBlender::Session::AddAlone(const BlendLayer& in) {
   State& s = *state_;
   SOFFIT_CHECK(!s.finished && s.top != nullptr && s.alone == nullptr,
                "blend session: AddAlone needs a fresh two-stage session");
-  SOFFIT_CHECK(in.rgb != nullptr && in.weight != nullptr && in.valid != nullptr,
-               "blend layer with a null array");
+  SOFFIT_CHECK(in.complete(), "blend layer with a null array");
   Rect box, wbox;
   s.FillLevel0(in, &box, &wbox);
   s.alone = in.rgb;

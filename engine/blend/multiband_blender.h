@@ -45,6 +45,18 @@ struct BlendLayer {
   // Pixels from one row to the next in all three arrays (0: the region's width), so a
   // session over part of a larger buffer reads it in place.
   int64_t stride = 0;
+  // Instead of `weight` (left null): an owner per pixel, shared by all the layers of a blend,
+  // the weight being 1 where owner == owner_id and 0 elsewhere. A renderer whose weights are
+  // a partition so holds 4 bytes per pixel, not 4 per pixel and layer.
+  const int32_t* owner = nullptr;
+  int32_t owner_id = -1;
+  // The layer's weight at pixel k (k counted with the stride).
+  float WeightAt(int64_t k) const {
+    return weight != nullptr ? weight[k] : owner[k] == owner_id ? 1.0f : 0.0f;
+  }
+  bool complete() const {
+    return rgb != nullptr && valid != nullptr && (weight != nullptr || owner != nullptr);
+  }
 };
 
 struct MultiBandOptions {

@@ -1,7 +1,5 @@
-// The multi-band blender (engine/blend/multiband_blender.h) as a RegionBlender, ready for
-// MakeRegionBlender (engine/render/region_blender.cpp) once the blender's implementation is
-// merged. Header-only, so it compiles against the blender's header today (the renderer's
-// build checks that the APIs fit) without needing the implementation until it is used.
+// The multi-band blender (engine/blend/multiband_blender.h) as a RegionBlender, the one
+// MakeRegionBlender (engine/render/region_blender.cpp) gives for any band count above 0.
 //
 // Thread safety: as MultiBandBlender (Blend is const and reentrant).
 #pragma once

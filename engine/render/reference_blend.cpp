@@ -22,7 +22,7 @@ void ReferenceBlend(int bands, int64_t origin_x, int64_t origin_y, int width, in
                    out.y + out.height <= height,
                "output rectangle outside the blend region");
   for (const BlendLayer& l : layers) {
-    SOFFIT_CHECK(l.rgb != nullptr && l.weight != nullptr && l.valid != nullptr,
+    SOFFIT_CHECK(l.complete(),
                  "a blend layer lacks rgb, weight or valid");
   }
   for (int64_t j = 0; j < int64_t{out.width} * out.height; ++j) {
@@ -32,7 +32,7 @@ void ReferenceBlend(int bands, int64_t origin_x, int64_t origin_y, int width, in
     for (const BlendLayer& l : layers) {
       if (l.valid[k] == 0) continue;
       const float* p = l.rgb + 3 * k;
-      const double w = l.weight[k];
+      const double w = l.WeightAt(k);
       for (int c = 0; c < 3; ++c) {
         sum[c] += w * p[c];
         mean[c] += p[c];

@@ -4,8 +4,8 @@
 //
 // Contract (the multi-band blender's, engine/blend/multiband_blender.h): Blend() receives
 // layers over the region [origin_x, origin_x + width) x [origin_y, origin_y + height), each
-// with 3 floats of linear RGB, a seam weight (1 where the layer owns the pixel) and a validity
-// mask per pixel; it writes, for the rectangle `out` of the region only (the tile: computing
+// with 3 floats of linear RGB, a seam weight (1 where the layer owns the pixel: a float array,
+// or an owner array shared by the layers, BlendLayer::owner) and a validity mask per pixel; it writes, for the rectangle `out` of the region only (the tile: computing
 // the halo's pixels too would be work thrown away), 3 floats per pixel and the coverage (1
 // where some layer is valid), packed rows of out.width. The region's origin must be a multiple
 // of origin_multiple(), and a result pixel may depend on inputs up to halo() pixels away
@@ -48,9 +48,9 @@ class RegionBlender {
                      float* out_alpha) const = 0;
 };
 
-// `bands` < 0: automatic, from the overlap width `overlap_px` between neighbouring footprints.
-// Today this is the reference blender whatever `bands` says (the multi-band blender's
-// implementation lands separately); see docs/rendering.md for the switch.
+// `bands` < 0: automatic, from the overlap width `overlap_px` between neighbouring footprints
+// (BandsForOverlap); 0: the reference blender (the seam-weighted average, a hard cut for 0/1
+// weights); otherwise the multi-band blender with that many bands. docs/rendering.md, "Blend".
 std::unique_ptr<RegionBlender> MakeRegionBlender(int bands, double overlap_px);
 
 }  // namespace soffit

@@ -26,19 +26,21 @@ PixelRect TileRenderer::BlendRegion(const RegionBlender& blender, const PixelRec
   return tile.Grown(aligned ? blender.aligned_halo() : blender.halo()).WithAlignedOrigin(m);
 }
 
-int64_t TileRenderer::ScratchBytes(const RegionBlender& blender, int64_t tile_size, int layers,
-                                   int64_t source_pixels) {
-  const int64_t side = tile_size + 2 * blender.halo() + blender.origin_multiple();
-  const int64_t px = side * side;
-  // Per layer: warped RGB (12) + validity (1) + seam weight (4); per pixel: the warper's
-  // positions and flat field (12), the owner (4); the tile's blend output (16 per pixel).
-  const int64_t per_pixel = int64_t{layers} * 17 + 12 + 4;
+int64_t TileRenderer::ScratchBytes(const RegionBlender& blender, const PixelRect& region,
+                                   int64_t tile_size, int layers, int64_t source_pixels) {
+  const int64_t px = region.pixel_count();
+  // Per layer: warped RGB (12) + validity (1); per pixel: the warper's positions and flat
+  // field (12), the owner (4), which is also every layer's seam weight; the tile's blend
+  // output (16 per pixel).
+  const int64_t per_pixel = int64_t{layers} * 13 + 12 + 4;
   // The source region of one warp: the region at up to 2x the canvas scale (the MIP level
   // leaves at most a 2x reduction), plus the kernel, but never more than the image.
-  const int64_t source = std::min(source_pixels, (2 * side + 8) * (2 * side + 8)) * 6;
-  const int s = static_cast<int>(side), t = static_cast<int>(tile_size);
+  const int64_t source =
+      std::min(source_pixels, (2 * region.width + 8) * (2 * region.height + 8)) * 6;
+  const int t = static_cast<int>(tile_size);
   return px * per_pixel + tile_size * tile_size * 16 + source +
-         blender.ScratchBytes(s, s, t, t, layers);
+         blender.ScratchBytes(static_cast<int>(region.width), static_cast<int>(region.height), t,
+                              t, layers);
 }
 
 Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* region_out,
@@ -77,16 +79,14 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   seams_.Assign(region, s->images, valid, &s->seams, s->owner.data());
   if (labels_ != nullptr) labels_->Apply(region, s->images, valid, s->owner.data());
 
-  if (s->weights.size() < layers) s->weights.resize(layers);
+  // The owners (layer positions here) are every layer's seam weight: 1 where it owns.
   std::vector<BlendLayer> blend(layers);
   for (size_t l = 0; l < layers; ++l) {
-    std::vector<float>& w = s->weights[l];
-    w.resize(static_cast<size_t>(n));
-    for (int64_t k = 0; k < n; ++k) {
-      w[static_cast<size_t>(k)] =
-          s->owner[static_cast<size_t>(k)] == static_cast<int32_t>(l) ? 1.0f : 0.0f;
-    }
-    blend[l] = BlendLayer{s->layers[l].rgb.data(), w.data(), s->layers[l].valid.data()};
+    BlendLayer& b = blend[l];
+    b.rgb = s->layers[l].rgb.data();
+    b.valid = s->layers[l].valid.data();
+    b.owner = s->owner.data();
+    b.owner_id = static_cast<int32_t>(l);
   }
   SOFFIT_CHECK(region.width <= (int64_t{1} << 30) && region.height <= (int64_t{1} << 30),
                "blend region too large");

@@ -17,7 +17,7 @@
 //
 // Thread safety: immutable; the Render methods are const and may run on any number of
 // threads, each with its own Scratch (never shared). Memory: the Scratch, about
-// ScratchBytes(tile_size, layers) per thread, reused from tile to tile.
+// ScratchBytes(...) per thread, reused from tile to tile.
 #pragma once
 
 #include <cstdint>
@@ -47,7 +47,6 @@ class TileRenderer {
     TileWarper::Scratch warp;
     SeamOwner::Scratch seams;
     std::vector<int32_t> owner;
-    std::vector<std::vector<float>> weights;
     std::vector<float> rgb, alpha;
   };
 
@@ -68,11 +67,13 @@ class TileRenderer {
   Status RenderRgba8(const PixelRect& tile, Scratch* scratch, uint8_t* out, int64_t stride = 0,
                      TileRenderStats* stats = nullptr) const;
 
-  // Scratch bytes a thread needs for tiles of `tile_size` touched by at most `layers` images
-  // whose sources are at most `source_pixels` pixels each, blended by `blender` (for the
-  // run's memory plan, which is made before the renderer exists).
-  static int64_t ScratchBytes(const RegionBlender& blender, int64_t tile_size, int layers,
-                              int64_t source_pixels);
+  // Scratch bytes a thread needs for tiles of `tile_size` whose blend regions (BlendRegion)
+  // are at most `region`'s size, touched by at most `layers` images whose sources are at most
+  // `source_pixels` pixels each, blended by `blender` (for the run's memory plan, which is
+  // made before the renderer exists). The scratch keeps its capacity from tile to tile, so
+  // the largest region and the most layers bound it.
+  static int64_t ScratchBytes(const RegionBlender& blender, const PixelRect& region,
+                              int64_t tile_size, int layers, int64_t source_pixels);
 
  private:
   // Steps 1-4 over the blend region, then the blend; results in scratch->rgb / alpha.

@@ -82,11 +82,16 @@ Result<RenderMemoryPlan> PlanRenderMemory(int64_t budget, int64_t canvas_width, 
   p.base.total = budget;
   // The pyramid needs about four tile rows of level 0, plus the rows the writers may lag
   // behind, to never spill; rendering reads sources at every tile, so whatever the pyramid
-  // does not need goes to the ImageCache.
+  // does not need goes to the ImageCache. When the pool cannot hold both, the ImageCache
+  // comes first and the tile cache gets at most a quarter: a spilled tile costs one zstd
+  // round trip through the scratch file, but a source band evicted from the ImageCache is
+  // decoded again, from the top of the file for a JPEG. (On a 1.5-gigapixel canvas at 512 MiB,
+  // halving the pool between them made the render 1.8 times slower than a budget that held
+  // the sources; the spills cost nothing measurable. docs/rendering.md, "Memory".)
   const int64_t pool = p.base.image_cache + p.base.tile_cache;
   const int64_t suggested = PyramidBuilder::SuggestedBudgetBytes(info, tile_size, threads) +
                             writer_backlog_rows * canvas_width * info.bytes_per_pixel();
-  p.base.tile_cache = std::clamp(suggested, builder_min, std::max(builder_min, pool / 2));
+  p.base.tile_cache = std::clamp(suggested, builder_min, std::max(builder_min, pool / 4));
   p.base.image_cache = std::max(kImageCacheFloor, pool - p.base.tile_cache);
   return p;
 }
@@ -249,20 +254,33 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                                                          canvas.height, o.graph_cut);
       label_budget = SeamLabels::MaxBytes(canvas.width, canvas.height, seam_scale);
     }
-    // The most images one tile's blend region touches: what the per-thread scratch must hold.
+    // The most images one tile's blend region touches, and the regions' shapes (tiles at the
+    // canvas's right and bottom edges are cut short, which costs them the smaller, aligned
+    // halo): what the per-thread scratch must hold.
+    std::vector<std::pair<int64_t, int64_t>> region_shapes;
     {
       std::vector<int> near;
       const int64_t tx = (canvas.width + ts - 1) / ts, ty = (canvas.height + ts - 1) / ts;
       for (int64_t t = 0; t < tx * ty; ++t) {
-        const PixelRect tile{(t % tx) * ts, (t / tx) * ts, ts, ts};
-        index.Query(TileRenderer::BlendRegion(*blender, tile), &near);
+        const int64_t x = (t % tx) * ts, y = (t / tx) * ts;
+        const PixelRect tile{x, y, std::min<int64_t>(ts, canvas.width - x),
+                             std::min<int64_t>(ts, canvas.height - y)};
+        const PixelRect region = TileRenderer::BlendRegion(*blender, tile);
+        index.Query(region, &near);
         report.max_layers = std::max(report.max_layers, static_cast<int>(near.size()));
+        const std::pair<int64_t, int64_t> shape{region.width, region.height};
+        if (std::find(region_shapes.begin(), region_shapes.end(), shape) == region_shapes.end()) {
+          region_shapes.push_back(shape);
+        }
       }
     }
-
-    const int64_t per_thread =
-        TileRenderer::ScratchBytes(*blender, ts, std::max(report.max_layers, 1), largest_source) +
-        int64_t{ts} * ts * 4;  // the tile's RGBA buffer
+    int64_t per_thread = 0;
+    for (const auto& [w, h] : region_shapes) {
+      per_thread = std::max(per_thread, TileRenderer::ScratchBytes(
+                                            *blender, PixelRect{0, 0, w, h}, ts,
+                                            std::max(report.max_layers, 1), largest_source));
+    }
+    per_thread += int64_t{ts} * ts * 4;  // the tile's RGBA buffer
     // How far the writers may lag (see the pipeline below): at least two of their tallest
     // bands (a writer consumes nothing until a whole band is ready) and one tile row.
     const int64_t writer_band =

@@ -299,6 +299,44 @@ TEST(MultiBandBlenderTest, SessionOverASubRectangleEqualsTheWholeBlend) {
   EXPECT_LE(scratch.bytes(), MultiBandBlender::ScratchBytes(n, n, r.width, r.height, 4) + 64);
 }
 
+// The renderer gives the blender one owner array for all layers instead of a weight per
+// layer: the same blend, bit for bit, since the weights are exactly 0 and 1 either way.
+TEST(MultiBandBlenderTest, AnOwnerArrayBlendsAsTheWeightsItStandsFor) {
+  const int n = 256;
+  std::vector<TestLayer> layers = ThreeLayers(n, n);
+  std::vector<int32_t> owner(size_t(n) * n, -1);
+  for (size_t i = 0; i < owner.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (layers[k].weight[i] > 0.0f) owner[i] = k;
+    }
+  }
+  // A pixel some layer owns where it is not valid must weigh nothing, as with the weights.
+  owner[size_t(n) * n - 1] = 0;
+  layers[0].weight[size_t(n) * n - 1] = 1.0f;
+  ASSERT_EQ(layers[0].valid[size_t(n) * n - 1], 0);
+  std::vector<BlendLayer> by_owner = Views(layers);
+  for (int k = 0; k < 3; ++k) {
+    by_owner[k].weight = nullptr;
+    by_owner[k].owner = owner.data();
+    by_owner[k].owner_id = k;
+  }
+  for (int bands : {0, 3, 5}) {
+    MultiBandBlender blender({bands});
+    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
+    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
+    blender.Blend(0, 0, n, n, Views(layers), a.data(), a_alpha.data());
+    blender.Blend(0, 0, n, n, by_owner, b.data(), b_alpha.data());
+    ASSERT_EQ(a, b) << bands << " bands";
+    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
+    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
+  }
+  // Neither weights nor owners: refused.
+  by_owner[1].owner = nullptr;
+  MultiBandBlender blender({3});
+  std::vector<float> out(size_t(n) * n * 3), alpha(size_t(n) * n);
+  EXPECT_THROW(blender.Blend(0, 0, n, n, by_owner, out.data(), alpha.data()), StatusError);
+}
+
 TEST(MultiBandBlenderTest, BlendingHidesAGainStepAcrossTheSeam) {
   // Two exposures of one texture (gain 1 and 0.8): a hard cut shows the step, the blend
   // spreads it, so the largest column-to-column jump of the row means falls a lot.
