@@ -185,6 +185,7 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   static int OnTiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
   const std::filesystem::path& path() const { return path_; }
+  const TiffPyramidOptions& options() const { return options_; }
   int64_t backlog() const { return runner_ != nullptr ? runner_->pending() : 0; }
   bool bigtiff() const { return bigtiff_; }
   int levels() const { return static_cast<int>(levels_.size()); }
@@ -565,6 +566,9 @@ Status TiffPyramidWriter::TileReady(int level, int64_t tx, int64_t ty) {
 Status TiffPyramidWriter::Finish() { return impl_->Finish(); }
 
 std::string TiffPyramidWriter::name() const { return impl_->path().string(); }
+int TiffPyramidWriter::levels_read(const PyramidInfo& info) const {
+  return LevelsToWrite(info, impl_->options());
+}
 int64_t TiffPyramidWriter::backlog() const { return impl_->backlog(); }
 
 bool TiffPyramidWriter::is_bigtiff() const { return impl_->bigtiff(); }

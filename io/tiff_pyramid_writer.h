@@ -88,6 +88,7 @@ class TiffPyramidWriter final : public PyramidSink {
   TiffPyramidWriter& operator=(const TiffPyramidWriter&) = delete;
 
   Status Begin(const PyramidInfo& info, const LevelReader& reader) override;
+  int levels_read(const PyramidInfo& info) const override;  // LevelsToWrite
   bool wants_tiles() const override { return true; }
   Status TileReady(int level, int64_t tx, int64_t ty) override;
   Status Finish() override;

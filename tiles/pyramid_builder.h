@@ -88,6 +88,8 @@ class PyramidBuilder final : public LevelReader {
   PyramidBuilder& operator=(const PyramidBuilder&) = delete;
 
   const PyramidInfo& info() const { return info_; }
+  // The levels made: the most any sink reads (PyramidSink::levels_read), every level down to
+  // 1x1 without sinks.
   int level_count() const { return static_cast<int>(levels_.size()); }
   int tile_size() const override { return options_.tile_size; }
   int64_t tiles_x(int level) const { return levels_[level].canvas->tiles_x(); }
@@ -198,6 +200,7 @@ class PyramidBuilder final : public LevelReader {
   PyramidBuilderOptions options_;
   DownsampleFormat format_;
   std::vector<Level> levels_;
+  int built_levels_ = 0;  // levels_.size(), known before levels_ is filled
   int64_t total_tiles_ = 0;
 
   std::mutex frontier_mutex_;  // frontiers, row counts and the announcement queues

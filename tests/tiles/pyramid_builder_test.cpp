@@ -184,6 +184,8 @@ class RecordingSink : public PyramidSink {
     EXPECT_FALSE(failed_);
     finished_ = true;
     for (size_t k = 0; k < levels_.size(); ++k) {
+      // Levels past its own it may hear of (another sink reads them) or not.
+      if (static_cast<int>(k) >= levels_read(info_)) continue;
       EXPECT_EQ(announced_[k], levels_[k].h) << "level " << k << " incomplete";
       if (consume_) continue;
       // Announced rows stay readable until Finish returns, however much was spilled since.
@@ -196,6 +198,18 @@ class RecordingSink : public PyramidSink {
   }
 
   std::string name() const override { return "recording sink"; }
+  // 0: every level (the default); n: only levels [0, n).
+  void set_levels_read(int n) { reads_ = n; }
+  int levels_read(const PyramidInfo& info) const override {
+    return reads_ > 0 ? reads_ : info.level_count();
+  }
+  int max_level_announced() const {
+    int m = -1;
+    for (size_t k = 0; k < announced_.size(); ++k) {
+      if (announced_[k] > 0) m = static_cast<int>(k);
+    }
+    return m;
+  }
   int64_t RowsConsumed(int level) const override {
     return consume_ ? consumed_[static_cast<size_t>(level)].load() : 0;
   }
@@ -210,6 +224,7 @@ class RecordingSink : public PyramidSink {
 
   int fail_at_;
   bool consume_;
+  int reads_ = 0;
   std::vector<std::atomic<int64_t>> consumed_;
   PyramidInfo info_;
   const LevelReader* reader_ = nullptr;
@@ -362,6 +377,45 @@ INSTANTIATE_TEST_SUITE_P(Sizes, PyramidLevels,
                                            SizeCase{97, 61, 1, SampleType::kFloat32, 16},
                                            SizeCase{2, 2, 2, SampleType::kUint8, 2}),
                          CaseName);
+
+// A flat TIFF reads level 0 only: the builder then reduces nothing. With a second sink that
+// reads every level, every level is made again, and both see the same level 0.
+TEST(PyramidBuilderTest, MakesOnlyTheLevelsItsSinksRead) {
+  const PyramidInfo info = Info(300, 200, 4, SampleType::kUint8);
+  ASSERT_GT(info.level_count(), 3);
+  const Raster base = MakeBase(info, 5);
+  const auto want = ReferencePyramid(info, base, /*alpha=*/true);
+  for (const int second_reads : {-1, 2, 0}) {
+    TileCacheOptions options;
+    options.budget_bytes = int64_t{16} << 20;
+    options.store.scratch_dir = std::filesystem::temp_directory_path();
+    options.store.disk_limit_bytes = -1;
+    auto cache = std::move(TileCache::Create(options)).value();
+    RecordingSink flat, second;
+    flat.set_levels_read(1);
+    second.set_levels_read(second_reads);
+    std::vector<PyramidSink*> sinks{&flat};
+    if (second_reads >= 0) sinks.push_back(&second);
+    PyramidBuilderOptions bo;
+    bo.tile_size = 64;
+    auto builder = std::move(PyramidBuilder::Create(cache.get(), info, sinks, bo)).value();
+    const int made = second_reads < 0 ? 1 : second_reads == 0 ? info.level_count() : 2;
+    EXPECT_EQ(builder->level_count(), made) << second_reads;
+    for (int64_t ty = 0; ty < builder->tiles_y(0); ++ty) {
+      for (int64_t tx = 0; tx < builder->tiles_x(0); ++tx) {
+        ASSERT_TRUE(builder->AddTile(tx, ty, base.at(tx * 64, ty * 64), base.w * base.bpp).ok());
+      }
+    }
+    ASSERT_TRUE(builder->Finish().ok());
+    EXPECT_TRUE(flat.finished());
+    EXPECT_EQ(flat.levels()[0].px, want[0].px);
+    EXPECT_EQ(flat.max_level_announced(), made - 1) << "row sinks hear every level made";
+    if (second_reads >= 0) {
+      EXPECT_EQ(second.max_level_announced(), made - 1);
+      for (int k = 0; k < made; ++k) EXPECT_EQ(second.levels()[k].px, want[k].px) << k;
+    }
+  }
+}
 
 TEST(PyramidBuilderTest, IdenticalWhateverTileOrderAndThreadCount) {
   const PyramidInfo info = Info(511, 385, 4, SampleType::kUint8);
