@@ -80,8 +80,8 @@ class PyramidSink {
   virtual ~PyramidSink() = default;
   virtual Status Begin(const PyramidInfo& info, const LevelReader& reader) = 0;
   // How many levels, from level 0, this sink reads for `info` (called before Begin, from the
-  // sink's options alone). The builder makes only the most that any of its sinks reads, and
-  // announces no others: a flat TIFF needs no reductions.
+  // sink's options alone). The builder makes only the most that any of its sinks reads (a flat
+  // TIFF needs no reductions), so a sink may still hear of levels past its own.
   virtual int levels_read(const PyramidInfo& info) const { return info.level_count(); }
   // True: the builder calls TileReady, never RowsReady.
   virtual bool wants_tiles() const { return false; }

@@ -22,8 +22,7 @@ void ReferenceBlend(int bands, int64_t origin_x, int64_t origin_y, int width, in
                    out.y + out.height <= height,
                "output rectangle outside the blend region");
   for (const BlendLayer& l : layers) {
-    SOFFIT_CHECK(l.complete(),
-                 "a blend layer lacks rgb, weight or valid");
+    SOFFIT_CHECK(l.complete(), "a blend layer lacks rgb, weight (or owner) or valid");
   }
   for (int64_t j = 0; j < int64_t{out.width} * out.height; ++j) {
     const int64_t k = (out.y + j / out.width) * width + out.x + j % out.width;

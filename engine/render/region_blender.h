@@ -5,10 +5,11 @@
 // Contract (the multi-band blender's, engine/blend/multiband_blender.h): Blend() receives
 // layers over the region [origin_x, origin_x + width) x [origin_y, origin_y + height), each
 // with 3 floats of linear RGB, a seam weight (1 where the layer owns the pixel: a float array,
-// or an owner array shared by the layers, BlendLayer::owner) and a validity mask per pixel; it writes, for the rectangle `out` of the region only (the tile: computing
-// the halo's pixels too would be work thrown away), 3 floats per pixel and the coverage (1
-// where some layer is valid), packed rows of out.width. The region's origin must be a multiple
-// of origin_multiple(), and a result pixel may depend on inputs up to halo() pixels away
+// or an owner array shared by the layers, BlendLayer::owner) and a validity mask per pixel; it
+// writes, for the rectangle `out` of the region only (the tile: computing the halo's pixels
+// too would be work thrown away), 3 floats per pixel and the coverage (1 where some layer is
+// valid), packed rows of out.width. The region's origin must be a multiple of
+// origin_multiple(), and a result pixel may depend on inputs up to halo() pixels away
 // (aligned_halo() for an `out` whose four edges lie on multiples of origin_multiple()); the
 // renderer therefore blends each tile grown by that halo with its origin moved down to a
 // multiple of origin_multiple().
