@@ -53,7 +53,6 @@ Status PyramidBuilder::Init() {
   int count = sinks_.empty() ? info_.level_count() : 1;
   for (const PyramidSink* sink : sinks_) count = std::max(count, sink->levels_read(info_));
   count = std::min(count, info_.level_count());
-  built_levels_ = count;
   levels_ = std::vector<Level>(static_cast<size_t>(count));
   for (int k = 0; k < count; ++k) {
     CanvasSpec spec;
@@ -144,7 +143,7 @@ Status PyramidBuilder::TileDone(int64_t tx, int64_t ty) {
 }
 
 int16_t PyramidBuilder::InitialHolds(int level) const {
-  const int parent = level + 1 < built_levels_ ? 1 : 0;
+  const int parent = level + 1 < level_count() ? 1 : 0;  // levels_ is sized before it is filled
   return static_cast<int16_t>(parent + static_cast<int>(tile_sinks_.size()) +
                               (row_sinks_.empty() ? 0 : 1));
 }

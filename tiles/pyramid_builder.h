@@ -200,7 +200,6 @@ class PyramidBuilder final : public LevelReader {
   PyramidBuilderOptions options_;
   DownsampleFormat format_;
   std::vector<Level> levels_;
-  int built_levels_ = 0;  // levels_.size(), known before levels_ is filled
   int64_t total_tiles_ = 0;
 
   std::mutex frontier_mutex_;  // frontiers, row counts and the announcement queues

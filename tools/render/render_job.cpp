@@ -85,7 +85,7 @@ Result<RenderMemoryPlan> PlanRenderMemory(int64_t budget, int64_t canvas_width, 
   // does not need goes to the ImageCache. When the pool cannot hold both, the ImageCache
   // comes first and the tile cache gets at most a quarter: a spilled tile costs one zstd
   // round trip through the scratch file, but a source band evicted from the ImageCache is
-  // decoded again, from the top of the file for a JPEG. (On a 1.5-gigapixel canvas at 512 MiB,
+  // decoded again, from the top of the file for a JPEG. (On the large preset's canvas at 512 MiB,
   // halving the pool between them made the render 1.8 times slower than a budget that held
   // the sources; the spills cost nothing measurable. docs/rendering.md, "Memory".)
   const int64_t pool = p.base.image_cache + p.base.tile_cache;
@@ -254,9 +254,9 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
                                                          canvas.height, o.graph_cut);
       label_budget = SeamLabels::MaxBytes(canvas.width, canvas.height, seam_scale);
     }
-    // The most images one tile's blend region touches, and the regions' shapes (tiles at the
-    // canvas's right and bottom edges are cut short, which costs them the smaller, aligned
-    // halo): what the per-thread scratch must hold.
+    // The most images one tile's blend region touches, and the regions' shapes (tiles cut short
+    // at the canvas's right and bottom edges are off the 2^bands grid and take the full halo,
+    // the others the smaller aligned one): what the per-thread scratch must hold.
     std::vector<std::pair<int64_t, int64_t>> region_shapes;
     {
       std::vector<int> near;
