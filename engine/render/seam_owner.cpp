@@ -154,11 +154,13 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
       dominant = static_cast<int>(l);
     }
   }
-  const double dominant_floor = lower_bound[dominant] * (1 - 1e-9) - 1e-9;
-  for (size_t l = 0; l < layers && dominant >= 0; ++l) {
-    if (present[l] && static_cast<int>(l) != dominant &&
-        !(dominant_floor > upper_bound[l] * (1 + 1e-9) + 1e-9)) {
-      dominant = -1;
+  if (dominant >= 0) {
+    const double dominant_floor = lower_bound[dominant] * (1 - 1e-9) - 1e-9;
+    for (size_t l = 0; l < layers && dominant >= 0; ++l) {
+      if (present[l] && static_cast<int>(l) != dominant &&
+          !(dominant_floor > upper_bound[l] * (1 + 1e-9) + 1e-9)) {
+        dominant = -1;
+      }
     }
   }
 
