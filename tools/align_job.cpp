@@ -1,5 +1,6 @@
 #include "tools/align_job.h"
 
+#include <malloc.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
@@ -47,11 +48,42 @@ std::vector<T> ForEachImage(const Survey& survey, const char* stage, Observe obs
   return all;
 }
 
+// The run's budget as every matching pass of the job plans against it (bytes 0: none).
+struct MatchBudget {
+  int64_t bytes = 0;
+  int threads = 1;
+  int max_pyramids = 24;  // what the user asked for, the most any pass holds
+};
+
+// `options` fitted to `budget` beside `held_bytes` (PlanMatchMemory): as many pyramids as fit
+// and, when fewer threads than the run's fit, TBB's pool capped for as long as `fewer` lives.
+SurveyMatchOptions FitMatching(const MatchBudget& budget, const Survey& survey,
+                               SurveyMatchOptions options, int64_t held_bytes,
+                               std::optional<tbb::global_control>* fewer) {
+  options.max_pyramids = budget.max_pyramids;
+  if (budget.bytes <= 0) return options;
+  const MatchMemoryPlan mp = ValueOrThrow(
+      PlanMatchMemory(survey, budget.bytes, budget.threads, budget.max_pyramids, held_bytes));
+  if (!Progress::quiet() && (mp.max_pyramids < budget.max_pyramids || mp.threads < budget.threads)) {
+    std::fprintf(stderr,
+                 "align: --memory %s holds %d image pyramids on %d thread(s) while matching, "
+                 "beside %s of matches\n",
+                 FormatBytes(static_cast<double>(budget.bytes)).c_str(), mp.max_pyramids,
+                 mp.threads, FormatBytes(static_cast<double>(held_bytes)).c_str());
+  }
+  options.max_pyramids = mp.max_pyramids;
+  if (mp.threads < budget.threads) {
+    fewer->emplace(tbb::global_control::max_allowed_parallelism, mp.threads);
+  }
+  return options;
+}
+
 // A second chance for pairs that failed under the rough poses' prediction: with the first
 // solve's canvas_from_image the prediction is off by pixels, not decimetres, so the guided
 // stages can find what SIFT could not.
-int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
-                     const FeatureStore& store, const Alignment& first, SurveyMatches* matches) {
+int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& match_options,
+                     const MatchBudget& budget, const FeatureStore& store, const Alignment& first,
+                     SurveyMatches* matches) {
   std::vector<SurveyPair> retry;
   std::vector<size_t> slot;
   for (size_t m = 0; m < matches->matches.size(); ++m) {
@@ -66,6 +98,12 @@ int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& options,
     slot.push_back(m);
   }
   if (retry.empty()) return 0;
+  std::optional<tbb::global_control> fewer;
+  const SurveyMatchOptions options = FitMatching(
+      budget, survey, match_options,
+      HeldMatchBytes(*matches) + MatchResultBytes(static_cast<int64_t>(retry.size()),
+                                                  match_options.max_points_per_pair),
+      &fewer);
   Progress progress("align: rematch", static_cast<int64_t>(retry.size()), "pairs");
   const SurveyMatches again = ValueOrThrow(MatchSurveyPairs(survey, options, store, retry, &progress));
   progress.Finish();
@@ -202,10 +240,26 @@ void AddAlignJobOptions(CLI::App* cmd, AlignJobOptions* options) {
   cmd->add_option("--threads", options->threads, "Worker threads (default: every core)");
 }
 
+// Per match, beside its points: the SurveyMatch itself and its failure line's heap block.
+constexpr int64_t kMatchOverheadBytes = static_cast<int64_t>(sizeof(SurveyMatch)) + 64;
+
+int64_t HeldMatchBytes(const SurveyMatches& matches) {
+  int64_t held = 0;
+  for (const SurveyMatch& m : matches.matches) {
+    held += static_cast<int64_t>(m.match.pairs.capacity() * sizeof(PointPair)) + kMatchOverheadBytes;
+  }
+  return held;
+}
+
+int64_t MatchResultBytes(int64_t pairs, int max_points_per_pair) {
+  const int64_t points = max_points_per_pair > 0 ? max_points_per_pair : 1000;
+  return pairs * (points * static_cast<int64_t>(sizeof(PointPair)) + kMatchOverheadBytes);
+}
+
 Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, int threads,
-                                        int max_pyramids) {
+                                        int max_pyramids, int64_t held_bytes) {
   MatchMemoryPlan p;
-  p.fixed_bytes = kFixedOverheadBytes;
+  p.fixed_bytes = kFixedOverheadBytes + held_bytes;
   int64_t largest = 0;
   for (const Camera& c : survey.cameras) {
     const int64_t px = int64_t{c.width} * c.height;
@@ -233,19 +287,17 @@ Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, in
 
 Result<int> PointsPerPairForBudget(const SurveyMatches& matches, int64_t budget,
                                    int max_points_per_pair) {
-  int64_t held = 0, pairs = 0;
-  for (const SurveyMatch& m : matches.matches) {
-    held += static_cast<int64_t>(m.match.pairs.size() * sizeof(PointPair)) + 256;
-    pairs += m.match.ok;
-  }
+  const int64_t held = HeldMatchBytes(matches);
+  int64_t pairs = 0;
+  for (const SurveyMatch& m : matches.matches) pairs += m.match.ok;
   if (pairs == 0) return max_points_per_pair;
-  const int64_t fit = (budget - kFixedOverheadBytes - held) / (pairs * kSolveBytesPerPoint);
+  const int64_t beside = kFixedOverheadBytes + held + pairs * kSolveBytesPerPair;
+  const int64_t fit = (budget - beside) / (pairs * kSolveBytesPerPoint);
   if (fit < 4) {
     return Status::Invalid("--memory " + FormatBytes(static_cast<double>(budget)) +
                            " cannot hold the bundle adjustment of " + std::to_string(pairs) +
                            " matched pairs (4 points each): give at least " +
-                           FormatBytes(static_cast<double>(kFixedOverheadBytes + held +
-                                                           4 * pairs * kSolveBytesPerPoint)));
+                           FormatBytes(static_cast<double>(beside + 4 * pairs * kSolveBytesPerPoint)));
   }
   return static_cast<int>(std::min<int64_t>(fit, max_points_per_pair));
 }
@@ -290,26 +342,21 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   }
 
   const FeatureStore store(store_root);
+  const MatchBudget budget{args.memory_budget, threads, args.match.max_pyramids};
   SurveyMatches matches;
   {
-    std::optional<tbb::global_control> fewer;
-    if (args.memory_budget > 0) {
-      const MatchMemoryPlan mp = ValueOrThrow(
-          PlanMatchMemory(survey, args.memory_budget, threads, args.match.max_pyramids));
-      if (!Progress::quiet() && (mp.max_pyramids < args.match.max_pyramids || mp.threads < threads)) {
-        std::fprintf(stderr,
-                     "align: --memory %s holds %d image pyramids on %d thread(s) while "
-                     "matching\n",
-                     FormatBytes(static_cast<double>(args.memory_budget)).c_str(),
-                     mp.max_pyramids, mp.threads);
-      }
-      args.match.max_pyramids = mp.max_pyramids;
-      if (mp.threads < threads) {
-        fewer.emplace(tbb::global_control::max_allowed_parallelism, mp.threads);
-      }
+    // Pose-less surveys add the coarse pass's cross pairs to the planned ones: up to
+    // coarse_cross_candidates per image and neighbouring strip.
+    int64_t pairs = static_cast<int64_t>(PlanSurveyPairs(survey, args.match.plan).size());
+    if (!survey.has_poses()) {
+      pairs += 2 * static_cast<int64_t>(survey.images.size()) * args.match.coarse_cross_candidates;
     }
+    std::optional<tbb::global_control> fewer;
+    const SurveyMatchOptions options = FitMatching(
+        budget, survey, args.match, MatchResultBytes(pairs, args.match.max_points_per_pair),
+        &fewer);
     Progress progress("align: match", 0, "pairs");
-    matches = ValueOrThrow(MatchSurvey(survey, args.match, store, &progress));
+    matches = ValueOrThrow(MatchSurvey(survey, options, store, &progress));
     progress.Finish();
   }
 
@@ -332,7 +379,15 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   if (survey.has_poses() && args.align.use_markers && !survey.markers.empty()) {
     input.markers = ObserveMarkers(survey);
   }
-  Alignment a = ValueOrThrow(AlignSurvey(input, args.align));
+  // Each solve frees millions of small blocks (Ceres's residual blocks, the pose graph's
+  // costs); glibc keeps their pages, which on the large preset left RSS 150 MB above the live
+  // heap through the rematch, the line pass and the render after them. So they go back.
+  const auto solve = [&input](const AlignOptions& options) {
+    Alignment solved = ValueOrThrow(AlignSurvey(input, options));
+    malloc_trim(0);
+    return solved;
+  };
+  Alignment a = solve(args.align);
   // A pose-less solve that estimated a lens matched distorted photos, which no homography
   // maps onto each other: the matcher's geometric filter kept only the points a homography
   // fits, from the middle of each overlap (on the demo survey, 3 of 88 cross-strip pairs
@@ -356,17 +411,25 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     Survey undistorted = survey;
     undistorted.cameras = AlignedCameras(a, survey.cameras);
     {
+      // The first pass's matches stay held until the new ones replace them.
+      std::optional<tbb::global_control> fewer;
+      const SurveyMatchOptions options = FitMatching(
+          budget, undistorted, args.match,
+          HeldMatchBytes(matches) +
+              MatchResultBytes(static_cast<int64_t>(matches.matches.size()),
+                               args.match.max_points_per_pair),
+          &fewer);
       Progress progress("align: match with the lens of pass " + std::to_string(pass + 1), 0,
                         "pairs");
-      matches = ValueOrThrow(MatchSurvey(undistorted, args.match, store, &progress));
+      matches = ValueOrThrow(MatchSurvey(undistorted, options, store, &progress));
       progress.Finish();
     }
     RecordedPixels(undistorted, &matches);
     if (args.lens_centre < 0) args.align.lens_centre = true;
-    a = ValueOrThrow(AlignSurvey(input, args.align));
+    a = solve(args.align);
   }
-  if (RetryFailedPairs(survey, args.match, store, a, &matches) > 0) {
-    a = ValueOrThrow(AlignSurvey(input, args.align));
+  if (RetryFailedPairs(survey, args.match, budget, store, a, &matches) > 0) {
+    a = solve(args.align);
   }
   if (survey.has_poses() && args.align.use_lines && !survey.lines.empty()) {
     input.lines = ObserveLines(survey, a);
@@ -378,7 +441,7 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
           matches, args.memory_budget - samples * kSolveBytesPerPoint,
           args.align.max_points_per_pair));
     }
-    if (!input.lines.empty()) a = ValueOrThrow(AlignSurvey(input, args.align));
+    if (!input.lines.empty()) a = solve(args.align);
   }
   a.survey_manifest = manifest;
 

@@ -59,24 +59,39 @@ struct AlignJobOptions {
 // detection (SIFT on the coarsest level, doubled: Gaussian and difference octaves in floats;
 // corners at full resolution: about 15 bytes per pixel), and the rest for pyramids (4/3 of the
 // grey image plus features). Threads are given up, down to one, before pyramids fall below
-// 16 (fewer pyramids re-read images; fewer threads only slow the loads).
+// 16 (fewer pyramids re-read images; fewer threads only slow the loads). `held_bytes` is what
+// the job holds outside the matcher while it runs: the matches it is about to return (the
+// first pass: MatchResultBytes of the planned pairs) and, on a second pass, the first pass's
+// matches too (HeldMatchBytes). On the large preset at 512 MiB they are 60-100 MB, which a
+// plan without them spent on pyramids and so went 12 MiB over the budget.
 struct MatchMemoryPlan {
   int threads = 1;
   int max_pyramids = 2;
-  int64_t fixed_bytes = 0;   // overhead and undistortion tables
+  int64_t fixed_bytes = 0;   // overhead, undistortion tables and `held_bytes`
   int64_t loader_bytes = 0;  // per loading thread
   int64_t pyramid_bytes = 0;
 };
 // Fails (naming --memory and the least that fits) when not even two pyramids and one thread fit.
 Result<MatchMemoryPlan> PlanMatchMemory(const Survey& survey, int64_t budget, int threads,
-                                        int max_pyramids);
+                                        int max_pyramids, int64_t held_bytes);
+
+// What `matches` hold in memory: their point pairs, and per match its struct and failure line.
+int64_t HeldMatchBytes(const SurveyMatches& matches);
+// The most a matcher's result of `pairs` pairs can hold with `max_points_per_pair` kept points
+// each (0, keep all, is planned as 1000: the guided stages rarely keep more).
+int64_t MatchResultBytes(int64_t pairs, int max_points_per_pair);
 
 // The bundle adjustment's problems take about kSolveBytesPerPoint per point pair (Ceres's
-// residual block, cost functor, Jacobian block and its structure; measured on the large
-// preset: 820 MB peak RSS for 490k point pairs, before the costs shared their plane and loss).
+// residual block, cost functor, Jacobian block and its structure) and kSolveBytesPerPair per
+// matched pair (its record in the pose graph, Ceres's per-block bookkeeping, the loop
+// closures and the previous solve's alignment, which scale with the pairs). Measured on the
+// large preset (7,090 matched pairs, `soffit align --select --memory 512MiB` with
+// --points-per-pair 20 and 41, VmHWM sampled in the first global solve): 887 bytes more RSS
+// per point, and at no points 42 MiB (6.2 KB a pair) above the overhead and matches held.
 // The most points per pair (<= max_points_per_pair) whose problem fits `budget` beside the
 // overhead and the matches held; fails, naming --memory and the least that fits, below 4.
 constexpr int64_t kSolveBytesPerPoint = 1024;
+constexpr int64_t kSolveBytesPerPair = 8 << 10;
 Result<int> PointsPerPairForBudget(const SurveyMatches& matches, int64_t budget,
                                    int max_points_per_pair);
 

@@ -46,7 +46,7 @@ TEST(MatchMemoryPlan, PartsFitTheBudgetAndThreadsGoBeforePyramids) {
   const Survey s = TwoDistortedCameras();
   for (int64_t mib : {384, 512, 1024, 4096}) {
     const int64_t budget = mib << 20;
-    const MatchMemoryPlan p = PlanMatchMemory(s, budget, 2, 24).value();
+    const MatchMemoryPlan p = PlanMatchMemory(s, budget, 2, 24, 0).value();
     EXPECT_LE(p.fixed_bytes + p.threads * p.loader_bytes + p.max_pyramids * p.pyramid_bytes,
               budget)
         << mib;
@@ -57,13 +57,43 @@ TEST(MatchMemoryPlan, PartsFitTheBudgetAndThreadsGoBeforePyramids) {
       EXPECT_GE(p.max_pyramids, 16) << mib;
     }
   }
-  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24).value().max_pyramids, 24);
-  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24).value().threads, 2);
-  EXPECT_EQ(PlanMatchMemory(s, int64_t{512} << 20, 2, 24).value().threads, 1);
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24, 0).value().max_pyramids, 24);
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{4} << 30, 2, 24, 0).value().threads, 2);
+  EXPECT_EQ(PlanMatchMemory(s, int64_t{512} << 20, 2, 24, 0).value().threads, 1);
+}
+
+TEST(MatchMemoryPlan, WhatTheJobHoldsBesideTheMatcherComesOutOfThePyramids) {
+  const Survey s = TwoDistortedCameras();
+  const int64_t budget = int64_t{512} << 20;
+  // The large preset's 7,982 planned pairs with up to 300 points each.
+  const int64_t held = MatchResultBytes(7982, 300);
+  EXPECT_GE(held, 7982 * 300 * int64_t{sizeof(PointPair)});
+  const MatchMemoryPlan without = PlanMatchMemory(s, budget, 2, 24, 0).value();
+  const MatchMemoryPlan with = PlanMatchMemory(s, budget, 2, 24, held).value();
+  EXPECT_LT(with.max_pyramids, without.max_pyramids);
+  EXPECT_LE(with.fixed_bytes + with.threads * with.loader_bytes +
+                with.max_pyramids * with.pyramid_bytes,
+            budget);
+  EXPECT_GE(with.fixed_bytes, held);
+  // Too much held: the error says so rather than planning past the budget.
+  const Result<MatchMemoryPlan> full = PlanMatchMemory(s, budget, 2, 24, budget / 2);
+  ASSERT_FALSE(full.ok());
+  EXPECT_NE(full.status().message().find("give at least"), std::string::npos);
+}
+
+TEST(HeldMatchBytes, CountsThePointsEachMatchKeeps) {
+  SurveyMatches m;
+  m.matches.resize(3);
+  m.matches[1].match.pairs.resize(100);
+  const int64_t none = HeldMatchBytes(SurveyMatches{});
+  EXPECT_EQ(none, 0);
+  EXPECT_GE(HeldMatchBytes(m), 100 * int64_t{sizeof(PointPair)} + 3 * int64_t{sizeof(SurveyMatch)});
+  EXPECT_LE(HeldMatchBytes(m), MatchResultBytes(3, 100));
+  EXPECT_EQ(MatchResultBytes(2, 0), MatchResultBytes(2, 1000));
 }
 
 TEST(MatchMemoryPlan, TooSmallABudgetNamesTheOptionAndTheLeastThatFits) {
-  const Result<MatchMemoryPlan> p = PlanMatchMemory(TwoDistortedCameras(), 200 << 20, 2, 24);
+  const Result<MatchMemoryPlan> p = PlanMatchMemory(TwoDistortedCameras(), 200 << 20, 2, 24, 0);
   ASSERT_FALSE(p.ok());
   EXPECT_NE(p.status().message().find("--memory"), std::string::npos);
   EXPECT_NE(p.status().message().find("give at least"), std::string::npos);
@@ -93,8 +123,11 @@ TEST(PointsPerPairForBudget, FewerPointsForASmallerBudgetAndAClearErrorBelowFour
   EXPECT_LT(at512, 60);
   EXPECT_GE(at512, 4);
   // What it allows fits: overhead + matches held + the problem.
-  EXPECT_LE(kFixedOverheadBytes + 8000 * (60 * int64_t{sizeof(PointPair)} + 256) +
+  EXPECT_LE(kFixedOverheadBytes + HeldMatchBytes(m) + 8000 * kSolveBytesPerPair +
                 int64_t{at512} * 8000 * kSolveBytesPerPoint,
+            int64_t{512} << 20);
+  EXPECT_GT(kFixedOverheadBytes + HeldMatchBytes(m) + 8000 * kSolveBytesPerPair +
+                int64_t{at512 + 1} * 8000 * kSolveBytesPerPoint,
             int64_t{512} << 20);
   const Result<int> tiny = PointsPerPairForBudget(m, int64_t{160} << 20, 60);
   ASSERT_FALSE(tiny.ok());
