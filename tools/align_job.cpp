@@ -341,6 +341,12 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
                  full.images.size());
   }
 
+  // The job holds matches only to solve with them, and no solve reads more points of a pair
+  // than --points-per-pair (a budget only lowers it): the matcher keeps that many, the best
+  // spread over the overlap. Its default, 300, held 5 times as many at 60: about 80 MB of
+  // points on the large preset's 7,982 pairs (heaptrack) against 23 MB at most now. The
+  // store keeps every match whole, so this changes nothing a rerun reuses.
+  args.match.max_points_per_pair = args.align.max_points_per_pair;
   const FeatureStore store(store_root);
   const MatchBudget budget{args.memory_budget, threads, args.match.max_pyramids};
   SurveyMatches matches;

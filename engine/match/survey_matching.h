@@ -24,9 +24,10 @@
 // Memory: at most `max_pyramids` image pyramids (each 1.33x its image, with the image's
 // features, ~250 KiB) are held at once, an LRU over pairs processed in sweep order (below);
 // plus one remap table per distorted camera (6 bytes per pixel), each kept pair's point pairs
-// (at most `max_points_per_pair`, 40 bytes each) and, in the folder form's coarse pass, the
-// capped descriptors of two strips (`coarse_max_features` x 128 bytes per image). While an
-// image loads, its task also holds the decoded and the undistorted frame (2 bytes per pixel).
+// (at most `max_points_per_pair`, 48 bytes each: two Eigen::Vector2d and a float, 16-byte
+// aligned) and, in the folder form's coarse pass, the capped descriptors of two strips
+// (`coarse_max_features` x 128 bytes per image). While an image loads, its task also holds
+// the decoded and the undistorted frame (2 bytes per pixel).
 // Thread safety: free functions without shared state; MatchSurvey runs image loads and pairs
 // in parallel on TBB's pool; one MatchSurvey per store at a time is the supported use (two
 // would only repeat each other's work: every store write is atomic).

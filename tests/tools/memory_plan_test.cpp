@@ -3,6 +3,14 @@
 #include "tools/align_job.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <string>
+
+#include "tests/support/cli.h"
+#include "tools/command_util.h"
 
 namespace soffit {
 namespace {
@@ -133,6 +141,38 @@ TEST(PointsPerPairForBudget, FewerPointsForASmallerBudgetAndAClearErrorBelowFour
   ASSERT_FALSE(tiny.ok());
   EXPECT_NE(tiny.status().message().find("give at least"), std::string::npos);
   EXPECT_EQ(PointsPerPairForBudget(SurveyMatches{}, int64_t{160} << 20, 60).value(), 60);
+}
+
+}  // namespace
+}  // namespace soffit
+
+namespace soffit {
+namespace {
+
+// The job holds its matches only to solve with them: no match keeps more point pairs than
+// --points-per-pair, which is what the memory plans above count on.
+TEST(AlignJob, HoldsNoMorePointsPerPairThanTheSolvesRead) {
+  namespace fs = std::filesystem;
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("soffit_align_job_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const auto synth = testing::RunSoffit("--quiet synth --preset tiny -o " +
+                                        testing::Quoted(dir / "survey"));
+  ASSERT_EQ(synth.exit_code, 0) << synth.err;
+  const std::string manifest = (dir / "survey" / "survey.json").string();
+  Survey survey = LoadSurveyInput(manifest, SurveyInputOptions{});
+  CheckImagesOrThrow(&survey, SurveyInputOptions{});
+  AlignJobOptions options;
+  options.threads = 2;
+  options.align.max_points_per_pair = 20;
+  const AlignJobResult r = RunAlignJob(survey, manifest, options, dir / "store");
+  size_t most = 0;
+  for (const SurveyMatch& m : r.matches.matches) most = std::max(most, m.match.pairs.size());
+  EXPECT_EQ(most, 20u);  // the tiny survey's pairs find hundreds
+  int placed = 0;
+  for (const AlignedImage& im : r.alignment.images) placed += im.placed;
+  EXPECT_EQ(placed, static_cast<int>(survey.images.size()));
+  fs::remove_all(dir);
 }
 
 }  // namespace
