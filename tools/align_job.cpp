@@ -349,18 +349,19 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   args.match.max_points_per_pair = args.align.max_points_per_pair;
   const FeatureStore store(store_root);
   const MatchBudget budget{args.memory_budget, threads, args.match.max_pyramids};
+  // The most pairs a pass can return: the planned ones and, pose-less, the coarse pass's
+  // cross pairs (up to coarse_cross_candidates per image and neighbouring strip).
+  int64_t most_pairs = static_cast<int64_t>(PlanSurveyPairs(survey, args.match.plan).size());
+  if (!survey.has_poses()) {
+    most_pairs +=
+        2 * static_cast<int64_t>(survey.images.size()) * args.match.coarse_cross_candidates;
+  }
   SurveyMatches matches;
   {
-    // Pose-less surveys add the coarse pass's cross pairs to the planned ones: up to
-    // coarse_cross_candidates per image and neighbouring strip.
-    int64_t pairs = static_cast<int64_t>(PlanSurveyPairs(survey, args.match.plan).size());
-    if (!survey.has_poses()) {
-      pairs += 2 * static_cast<int64_t>(survey.images.size()) * args.match.coarse_cross_candidates;
-    }
     std::optional<tbb::global_control> fewer;
     const SurveyMatchOptions options = FitMatching(
-        budget, survey, args.match, MatchResultBytes(pairs, args.match.max_points_per_pair),
-        &fewer);
+        budget, survey, args.match,
+        MatchResultBytes(most_pairs, args.match.max_points_per_pair), &fewer);
     Progress progress("align: match", 0, "pairs");
     matches = ValueOrThrow(MatchSurvey(survey, options, store, &progress));
     progress.Finish();
@@ -386,8 +387,8 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     input.markers = ObserveMarkers(survey);
   }
   // Each solve frees millions of small blocks (Ceres's residual blocks, the pose graph's
-  // costs); glibc keeps their pages, which on the large preset left RSS 150 MB above the live
-  // heap through the rematch, the line pass and the render after them. So they go back.
+  // costs) whose pages glibc would keep through the passes and the render that follow, none
+  // of which reuses blocks of those sizes. So they go back.
   const auto solve = [&input](const AlignOptions& options) {
     Alignment solved = ValueOrThrow(AlignSurvey(input, options));
     malloc_trim(0);
@@ -421,9 +422,7 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
       std::optional<tbb::global_control> fewer;
       const SurveyMatchOptions options = FitMatching(
           budget, undistorted, args.match,
-          HeldMatchBytes(matches) +
-              MatchResultBytes(static_cast<int64_t>(matches.matches.size()),
-                               args.match.max_points_per_pair),
+          HeldMatchBytes(matches) + MatchResultBytes(most_pairs, args.match.max_points_per_pair),
           &fewer);
       Progress progress("align: match with the lens of pass " + std::to_string(pass + 1), 0,
                         "pairs");
