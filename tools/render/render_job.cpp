@@ -357,12 +357,15 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
       PhotometricOptions po = o.photometric_options;
       if (o.memory_budget > 0 && po.max_points == 0) {
         // The solve holds about kPhotometricBytesPerPoint per overlap point: cap the points so
-        // it fits beside the overhead and the thumbnails. (A small budget may so give slightly
-        // different gains than a large one; the fingerprint records the cap.)
+        // it fits beside the overhead, the thumbnails and the ImageCache, which the thumbnails
+        // filled and which keeps its tiles for the render. (A small budget may so give
+        // slightly different gains than a large one; the fingerprint records the cap.) Without
+        // the ImageCache in it the large preset's solve peaked at 526 MiB under 512 MiB.
         const int64_t thumbs = static_cast<int64_t>(index.footprints().size()) * 3 * 4 *
                                po.thumbnail_cells * po.thumbnail_cells * 3 / 4;
         po.max_points = std::max<int64_t>(
-            1, (o.memory_budget - kFixedOverheadBytes - thumbs) / kPhotometricBytesPerPoint);
+            1, (o.memory_budget - kFixedOverheadBytes - report.plan.base.image_cache - thumbs) /
+                   kPhotometricBytesPerPoint);
       }
       const std::string fingerprint = PhotometricFingerprint(pin, po);
       bool reused = false;
