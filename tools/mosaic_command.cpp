@@ -10,6 +10,7 @@
 // The crack stage reads the rendered mosaic.tif back through the ImageCache, tile by tile, like
 // `soffit cracks` on any mosaic: the same code and the same result for the same pixels. So with
 // --cracks on the TIFF is always written, even when --format names only dzi.
+#include <malloc.h>
 #include <tbb/info.h>
 
 #include <chrono>
@@ -203,6 +204,10 @@ void RunMosaic(const MosaicArgs& args_in) {
                         " images placed"});
   std::fprintf(stderr, "mosaic: align %s: %d of %zu images placed\n", reused ? "reused" : "done",
                placed, alignment.images.size());
+  // Each stage plans the whole budget beside the fixed overhead alone, so the heap the last
+  // one freed (the align's matches and solves, the render's decoded tiles and scratch) goes
+  // back to the system first instead of staying resident under the next stage's caches.
+  malloc_trim(0);
 
   // Render.
   const uint64_t render_fp =
@@ -239,6 +244,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                     std::to_string(alignment.canvas.width) + " x " +
                         std::to_string(alignment.canvas.height) + " px"});
   std::fprintf(stderr, "mosaic: render %s\n", reused ? "reused" : "done");
+  malloc_trim(0);  // as after the align stage
 
   // Cracks and density, on the rendered TIFF.
   std::optional<CrackJobReport> crack_report;
