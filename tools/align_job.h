@@ -62,8 +62,9 @@ struct AlignJobOptions {
 // 16 (fewer pyramids re-read images; fewer threads only slow the loads). `held_bytes` is what
 // the job holds outside the matcher while it runs: the matches it is about to return (the
 // first pass: MatchResultBytes of the planned pairs) and, on a second pass, the first pass's
-// matches too (HeldMatchBytes). On the large preset at 512 MiB they are 60-100 MB, which a
-// plan without them spent on pyramids and so went 12 MiB over the budget.
+// matches too (HeldMatchBytes). On the large preset at 512 MiB they were 60-100 MB while the
+// job's matcher kept 300 points per pair (25 MiB at the 60 it keeps now), and a plan without
+// them spent that on pyramids: 523.5 MiB of RSS from a full store, 594 MiB matching fresh.
 struct MatchMemoryPlan {
   int threads = 1;
   int max_pyramids = 2;
