@@ -52,19 +52,20 @@ std::vector<T> ForEachImage(const Survey& survey, const char* stage, Observe obs
 struct MatchBudget {
   int64_t bytes = 0;
   int threads = 1;
-  int max_pyramids = 24;  // what the user asked for, the most any pass holds
 };
 
-// `options` fitted to `budget` beside `held_bytes` (PlanMatchMemory): as many pyramids as fit
-// and, when fewer threads than the run's fit, TBB's pool capped for as long as `fewer` lives.
+// `options` (its max_pyramids the most any pass holds) fitted to `budget` beside what the job
+// holds while the pass runs: `held_bytes` already, and the pass's result of up to
+// `result_pairs` pairs (PlanMatchMemory). As many pyramids as fit and, when fewer threads than
+// the run's fit, TBB's pool capped for as long as `fewer` lives.
 SurveyMatchOptions FitMatching(const MatchBudget& budget, const Survey& survey,
                                SurveyMatchOptions options, int64_t held_bytes,
-                               std::optional<tbb::global_control>* fewer) {
-  options.max_pyramids = budget.max_pyramids;
+                               int64_t result_pairs, std::optional<tbb::global_control>* fewer) {
   if (budget.bytes <= 0) return options;
+  held_bytes += MatchResultBytes(result_pairs, options.max_points_per_pair);
   const MatchMemoryPlan mp = ValueOrThrow(
-      PlanMatchMemory(survey, budget.bytes, budget.threads, budget.max_pyramids, held_bytes));
-  if (!Progress::quiet() && (mp.max_pyramids < budget.max_pyramids || mp.threads < budget.threads)) {
+      PlanMatchMemory(survey, budget.bytes, budget.threads, options.max_pyramids, held_bytes));
+  if (!Progress::quiet() && (mp.max_pyramids < options.max_pyramids || mp.threads < budget.threads)) {
     std::fprintf(stderr,
                  "align: --memory %s holds %d image pyramids on %d thread(s) while matching, "
                  "beside %s of matches\n",
@@ -99,11 +100,9 @@ int RetryFailedPairs(const Survey& survey, const SurveyMatchOptions& match_optio
   }
   if (retry.empty()) return 0;
   std::optional<tbb::global_control> fewer;
-  const SurveyMatchOptions options = FitMatching(
-      budget, survey, match_options,
-      HeldMatchBytes(*matches) + MatchResultBytes(static_cast<int64_t>(retry.size()),
-                                                  match_options.max_points_per_pair),
-      &fewer);
+  const SurveyMatchOptions options =
+      FitMatching(budget, survey, match_options, HeldMatchBytes(*matches),
+                  static_cast<int64_t>(retry.size()), &fewer);
   Progress progress("align: rematch", static_cast<int64_t>(retry.size()), "pairs");
   const SurveyMatches again = ValueOrThrow(MatchSurveyPairs(survey, options, store, retry, &progress));
   progress.Finish();
@@ -348,7 +347,7 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   // store keeps every match whole, so this changes nothing a rerun reuses.
   args.match.max_points_per_pair = args.align.max_points_per_pair;
   const FeatureStore store(store_root);
-  const MatchBudget budget{args.memory_budget, threads, args.match.max_pyramids};
+  const MatchBudget budget{args.memory_budget, threads};
   // The most pairs a pass can return: the planned ones and, pose-less, the coarse pass's
   // cross pairs (up to coarse_cross_candidates per image and neighbouring strip).
   int64_t most_pairs = static_cast<int64_t>(PlanSurveyPairs(survey, args.match.plan).size());
@@ -359,9 +358,8 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
   SurveyMatches matches;
   {
     std::optional<tbb::global_control> fewer;
-    const SurveyMatchOptions options = FitMatching(
-        budget, survey, args.match,
-        MatchResultBytes(most_pairs, args.match.max_points_per_pair), &fewer);
+    const SurveyMatchOptions options =
+        FitMatching(budget, survey, args.match, 0, most_pairs, &fewer);
     Progress progress("align: match", 0, "pairs");
     matches = ValueOrThrow(MatchSurvey(survey, options, store, &progress));
     progress.Finish();
@@ -420,10 +418,8 @@ AlignJobResult RunAlignJob(const Survey& full, const std::string& manifest,
     {
       // The first pass's matches stay held until the new ones replace them.
       std::optional<tbb::global_control> fewer;
-      const SurveyMatchOptions options = FitMatching(
-          budget, undistorted, args.match,
-          HeldMatchBytes(matches) + MatchResultBytes(most_pairs, args.match.max_points_per_pair),
-          &fewer);
+      const SurveyMatchOptions options = FitMatching(budget, undistorted, args.match,
+                                                     HeldMatchBytes(matches), most_pairs, &fewer);
       Progress progress("align: match with the lens of pass " + std::to_string(pass + 1), 0,
                         "pairs");
       matches = ValueOrThrow(MatchSurvey(undistorted, options, store, &progress));
