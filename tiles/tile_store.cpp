@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <mutex>
+#include <optional>
 #include <system_error>
 #include <unordered_map>
 #include <vector>
@@ -47,27 +49,25 @@ bool AllZero(std::span<const std::byte> p) {
   return true;
 }
 
-// Per-thread zstd contexts and buffers: scratch belongs to the thread.
-struct ZstdScratch {
-  ZSTD_CCtx* cctx = nullptr;
-  ZSTD_DCtx* dctx = nullptr;
-  std::vector<std::byte> buffer;
-  ~ZstdScratch() {
-    ZSTD_freeCCtx(cctx);
-    ZSTD_freeDCtx(dctx);
-  }
-};
-
-ZstdScratch& Scratch() {
-  thread_local ZstdScratch scratch;
-  return scratch;
-}
-
 std::string ErrnoText(int err) { return std::system_category().message(err); }
 
 std::atomic<int> g_store_counter{0};
 
 }  // namespace
+
+// A zstd context pair and a buffer, one per Write or Read in flight (TileStore::zstd_).
+struct TileStore::ZstdScratch {
+  ZSTD_CCtx* cctx = nullptr;
+  ZSTD_DCtx* dctx = nullptr;
+  std::vector<std::byte> buffer;
+  ZstdScratch() = default;
+  ZstdScratch(const ZstdScratch&) = delete;
+  ZstdScratch& operator=(const ZstdScratch&) = delete;
+  ~ZstdScratch() {
+    ZSTD_freeCCtx(cctx);
+    ZSTD_freeDCtx(dctx);
+  }
+};
 
 struct TileStore::Layer {
   std::mutex mutex;
@@ -151,11 +151,14 @@ Status TileStore::Write(TileKey key, std::span<const std::byte> pixels) {
   Codec codec = Codec::kRaw;
   const std::byte* data = pixels.data();
   int64_t size = raw_size;
+  // Held to the end: `data` may point into its buffer.
+  std::optional<ScratchPool<ZstdScratch>::Lease> lease;
   if (AllZero(pixels)) {
     codec = Codec::kZero;
     size = 0;
   } else if (compression_ == TileCompression::kZstd) {
-    ZstdScratch& z = Scratch();
+    lease.emplace(zstd_.Take());
+    ZstdScratch& z = **lease;
     if (z.cctx == nullptr) z.cctx = ZSTD_createCCtx();
     z.buffer.resize(ZSTD_compressBound(pixels.size()));
     size_t n = ZSTD_compressCCtx(z.cctx, z.buffer.data(), z.buffer.size(), pixels.data(),
@@ -273,7 +276,8 @@ Result<bool> TileStore::Read(TileKey key, std::span<std::byte> out) const {
       break;
     }
     case Codec::kZstd: {
-      ZstdScratch& z = Scratch();
+      const ScratchPool<ZstdScratch>::Lease lease = zstd_.Take();
+      ZstdScratch& z = *lease;
       if (z.dctx == nullptr) z.dctx = ZSTD_createDCtx();
       z.buffer.resize(static_cast<size_t>(e.size));
       Status s = PreadAll(fd, z.buffer.data(), static_cast<size_t>(e.size),

@@ -26,8 +26,9 @@
 // Thread safety: every method may be called from many threads at once (pread/pwrite on
 // shared descriptors; the index is guarded per layer). Calls for one key must not overlap
 // (the tile cache guarantees that: a key is read or written by one thread at a time).
-// Memory: the index costs ~64 bytes per stored tile; each thread that writes with zstd keeps
-// one compression buffer of a tile's size (per-thread scratch).
+// Memory: the index costs ~64 bytes per stored tile; with zstd, each Write or Read in flight
+// uses a codec context and a buffer of a tile's size, pooled in the store (io/scratch_pool.h)
+// and freed with it.
 #pragma once
 
 #include <atomic>
@@ -38,6 +39,7 @@
 #include <span>
 #include <string>
 
+#include "io/scratch_pool.h"
 #include "io/status.h"
 #include "tiles/tile_key.h"
 
@@ -96,6 +98,7 @@ class TileStore {
 
  private:
   struct Layer;
+  struct ZstdScratch;
 
   TileStore(std::filesystem::path folder, int64_t disk_limit, TileCompression compression);
   Layer& LayerFor(uint32_t layer) const;
@@ -114,6 +117,7 @@ class TileStore {
   mutable std::atomic<int64_t> bytes_read_{0};
   mutable std::atomic<int64_t> disk_bytes_written_{0};
   std::atomic<int64_t> tiles_stored_{0};
+  mutable ScratchPool<ZstdScratch> zstd_;
 };
 
 }  // namespace soffit

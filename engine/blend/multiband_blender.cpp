@@ -782,8 +782,7 @@ const float* TopExpansion::row(int c, int y) const {
 void MultiBandBlender::Blend(int64_t origin_x, int64_t origin_y, int width, int height,
                              const std::vector<BlendLayer>& layers, float* out_rgb,
                              float* out_alpha) const {
-  // One arena per thread: tile after tile reuses it, so the hot loop allocates nothing.
-  thread_local BlendScratch scratch;
+  BlendScratch scratch;
   Session session(*this, origin_x, origin_y, width, height, BlendRect{0, 0, width, height},
                   &scratch);
   for (const BlendLayer& layer : layers) session.Add(layer);

@@ -113,7 +113,7 @@ inline int64_t BoxMeanNode(int64_t pixel, int level) {
 // Scratch memory for blending: pyramid planes, accumulators and row buffers, grown to the
 // largest region blended with it and then reused, so a thread that blends tile after tile
 // allocates only on its first tiles. Owned by the caller (one per thread: not thread safe);
-// Blend() without one uses a thread-local instance that lives as long as its thread.
+// Blend() without one makes one for the call.
 class BlendScratch {
  public:
   BlendScratch();
@@ -203,7 +203,8 @@ class MultiBandBlender {
 
   // Blends `layers` over the region [origin_x, origin_x + width) x [origin_y, ...), whose
   // origin must be a multiple of 2^bands. Writes 3 floats per pixel to `out_rgb` and the
-  // coverage (1 where some layer is valid, else 0) to `out_alpha` (may be null).
+  // coverage (1 where some layer is valid, else 0) to `out_alpha` (may be null). Allocates its
+  // scratch for the call: tile after tile, use a Session with a BlendScratch kept between tiles.
   void Blend(int64_t origin_x, int64_t origin_y, int width, int height,
              const std::vector<BlendLayer>& layers, float* out_rgb, float* out_alpha) const;
 

@@ -1,7 +1,8 @@
 // The multi-band blender (engine/blend/multiband_blender.h) as a RegionBlender, the one
 // MakeRegionBlender (engine/render/region_blender.cpp) gives for any band count above 0.
 //
-// Thread safety: as MultiBandBlender (Blend is const and reentrant).
+// Thread safety: as MultiBandBlender (Blend is const and reentrant). Memory: one blend arena
+// (MultiBandBlender::ScratchBytes) per tile blended at once, held until the blender is destroyed.
 #pragma once
 
 #include <cstdint>
@@ -10,6 +11,7 @@
 
 #include "engine/blend/multiband_blender.h"
 #include "engine/render/region_blender.h"
+#include "io/scratch_pool.h"
 
 namespace soffit {
 
@@ -32,15 +34,18 @@ class MultiBandRegionBlender final : public RegionBlender {
   void Blend(int64_t origin_x, int64_t origin_y, int width, int height, BlendRect out,
              const std::vector<BlendLayer>& layers, float* out_rgb,
              float* out_alpha) const override {
-    // One arena per thread, grown on its first tiles and reused after.
-    thread_local BlendScratch scratch;
-    MultiBandBlender::Session session(blender_, origin_x, origin_y, width, height, out, &scratch);
+    // An arena per concurrent tile, grown on the first tiles and reused after; the pool is the
+    // blender's, so the arenas go with the render (not with TBB's long-lived workers).
+    const ScratchPool<BlendScratch>::Lease scratch = scratch_.Take();
+    MultiBandBlender::Session session(blender_, origin_x, origin_y, width, height, out,
+                                      scratch.get());
     for (const BlendLayer& layer : layers) session.Add(layer);
     session.Finish(out_rgb, out_alpha);
   }
 
  private:
   MultiBandBlender blender_;
+  mutable ScratchPool<BlendScratch> scratch_;
 };
 
 }  // namespace soffit

@@ -16,8 +16,9 @@
 //
 // MakeRegionBlender(bands, overlap_px) is the one place that picks the implementation.
 //
-// Thread safety: Blend() is const and reentrant (per-call scratch only); one blender serves
-// every thread.
+// Thread safety: Blend() is const and reentrant; one blender serves every thread. Memory: the
+// scratch of the calls in flight, which a blender may keep between calls (one arena per
+// concurrent call) but frees when it is destroyed, never leaving it on the calling threads.
 #pragma once
 
 #include <cstdint>
@@ -40,8 +41,8 @@ class RegionBlender {
   virtual int bands() const = 0;
   virtual std::string name() const = 0;
   // Scratch bytes one call needs for a `width` x `height` region computing an `out_width` x
-  // `out_height` rectangle of it from `layers` layers (held by the calling thread between
-  // calls: it is reused tile after tile).
+  // `out_height` rectangle of it from `layers` layers (held by the blender between calls, one
+  // arena per call in flight: it is reused tile after tile).
   virtual int64_t ScratchBytes(int width, int height, int out_width, int out_height,
                                int layers) const = 0;
   virtual void Blend(int64_t origin_x, int64_t origin_y, int width, int height, BlendRect out,
