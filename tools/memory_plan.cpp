@@ -1,8 +1,24 @@
 #include "tools/memory_plan.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstdio>
 
 namespace soffit {
+
+int64_t ResidentBytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f == nullptr) return 0;
+  long long size = 0, resident = 0;
+  const int n = std::fscanf(f, "%lld %lld", &size, &resident);
+  std::fclose(f);
+  return n == 2 ? resident * sysconf(_SC_PAGESIZE) : 0;
+}
+
+int64_t ResidentBeyondOverhead() {
+  return std::max<int64_t>(0, ResidentBytes() - kFixedOverheadBytes);
+}
 
 MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
   MemoryPlan p;

@@ -23,6 +23,15 @@ struct MemoryPlan {
   int64_t scratch = 0;  // per-thread buffers and writer buffers, all threads together
 };
 
+// The process's resident set size now, in bytes (/proc/self/statm; 0 where it cannot be read).
+int64_t ResidentBytes();
+// What the process holds resident now beyond the fixed overhead the plans count (0 when less):
+// in `soffit mosaic`, the code the earlier stages paged in (Ceres and OpenCV's features take
+// the libraries' resident pages from 89 to 107 MiB) and heap they left. A stage that runs after
+// others in one process takes it off the share of its caches (RenderJobOptions and
+// CrackJobOptions::carried_bytes).
+int64_t ResidentBeyondOverhead();
+
 // `tile_bytes` is one working tile; `threads` the worker count.
 MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads);
 // The smallest budget whose plan gives the tile cache at least `tile_cache_bytes` from the

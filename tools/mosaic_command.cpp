@@ -33,6 +33,7 @@
 #include "tools/commands.h"
 #include "tools/crack/crack_job.h"
 #include "tools/crack/default_model.h"
+#include "tools/memory_plan.h"
 #include "tools/mosaic/checkpoint.h"
 #include "tools/mosaic/output_dir.h"
 #include "tools/output_options.h"
@@ -208,6 +209,7 @@ void RunMosaic(const MosaicArgs& args_in) {
   // one freed (the align's matches and solves, the render's decoded tiles and scratch) goes
   // back to the system first instead of staying resident under the next stage's caches.
   malloc_trim(0);
+  stages.back().resident_after_bytes = ResidentBytes();
 
   // Render.
   const uint64_t render_fp =
@@ -227,6 +229,11 @@ void RunMosaic(const MosaicArgs& args_in) {
     ro.out = args.out;
     ro.threads = args.job.threads;
     ro.memory_budget = budget;
+    ro.carried_bytes = ResidentBeyondOverhead();
+    if (ro.carried_bytes > 0) {
+      std::fprintf(stderr, "mosaic: render: planning the caches beside %s the align stage left "
+                   "resident\n", FormatBytes(static_cast<double>(ro.carried_bytes)).c_str());
+    }
     ro.seams = args.seams;
     ro.graph_cut.scale = args.seam_scale;
     // A render killed midway resumes from its journal (deleted when the render completes).
@@ -245,6 +252,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                         std::to_string(alignment.canvas.height) + " px"});
   std::fprintf(stderr, "mosaic: render %s\n", reused ? "reused" : "done");
   malloc_trim(0);  // as after the align stage
+  stages.back().resident_after_bytes = ResidentBytes();
 
   // Cracks and density, on the rendered TIFF.
   std::optional<CrackJobReport> crack_report;
@@ -252,6 +260,15 @@ void RunMosaic(const MosaicArgs& args_in) {
     CrackJobOptions co;
     co.model = args.crack_model;
     co.memory_budget = budget;
+    // The align and render stages leave their code paged in (and some heap): about 21 MiB above
+    // the fixed overhead on the large preset, which took the crack stage over the budget in
+    // this process when its caches were planned as if it ran alone (docs/mosaic.md, "Memory").
+    // The render's plan above does the same.
+    co.carried_bytes = ResidentBeyondOverhead();
+    if (co.carried_bytes > 0) {
+      std::fprintf(stderr, "mosaic: cracks: planning the caches beside %s the earlier stages left "
+                   "resident\n", FormatBytes(static_cast<double>(co.carried_bytes)).c_str());
+    }
     co.threads = args.job.threads;
     co.scratch = dir / "cracks";
     co.mm_per_pixel = alignment.canvas.gsd_m * 1000;
@@ -300,6 +317,8 @@ void RunMosaic(const MosaicArgs& args_in) {
                   total.value("crack_length_m", 0.0),
                   100 * total.value("crack_block_fraction", 0.0));
     stages.push_back({"cracks", Since(t), PeakRssBytes(), reused, detail});
+    malloc_trim(0);
+    stages.back().resident_after_bytes = ResidentBytes();
     std::fprintf(stderr, "mosaic: cracks %s: %s\n", reused ? "reused" : "done", detail);
   }
 

@@ -8,11 +8,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "engine/crack/crack_metrics.h"
+#include "io/progress.h"
+#include "tools/crack/crack_job.h"
 #include "tests/support/cli.h"
 #include "tools/synth/crack_network.h"
 #include "tools/synth/image_file_writer.h"
@@ -149,6 +152,33 @@ TEST(CracksCommandTest, WritesEveryLayerAndFindsTheSyntheticCracks) {
   const nlohmann::json stats = ReadJson(out / "crack_stats.json");
   EXPECT_GT(stats["total"]["crack_length_m"].get<double>(), 0.05);
   EXPECT_GE(stats["segments"].size(), 1u);
+}
+
+// In `soffit mosaic` the crack stage runs beside what the earlier stages left resident: that
+// comes off its caches, never off its tiling, so the layers are those of a fresh process.
+TEST(CracksCommandTest, MemoryCarriedFromEarlierStagesShrinksTheCachesNotTheLayers) {
+  const SynthCanvas& c = Canvas();
+  Progress::SetQuiet(true);
+  CrackJobOptions o;
+  o.memory_budget = int64_t{512} << 20;
+  o.threads = 2;
+  o.mm_per_pixel = 0.5;
+  const fs::path root = fs::path(::testing::TempDir()) / "cracks_carried";
+  fs::remove_all(root);
+  const CrackJobReport alone = RunCrackJob(c.image, root / "alone", o).value();
+  o.carried_bytes = int64_t{96} << 20;
+  const CrackJobReport carried = RunCrackJob(c.image, root / "carried", o).value();
+  EXPECT_LE(carried.plan.image_cache + carried.plan.tile_cache,
+            alone.plan.image_cache + alone.plan.tile_cache - (int64_t{64} << 20));
+  EXPECT_EQ(carried.scratch_bytes, alone.scratch_bytes);
+  for (const char* f : {"cracks_mask.tif", "crack_density.tif", "cracks_canvas.geojson",
+                        "crack_stats.csv"}) {
+    std::ifstream a(root / "alone" / f, std::ios::binary), b(root / "carried" / f, std::ios::binary);
+    const std::string bytes_a((std::istreambuf_iterator<char>(a)), {});
+    const std::string bytes_b((std::istreambuf_iterator<char>(b)), {});
+    EXPECT_FALSE(bytes_a.empty()) << f;
+    EXPECT_TRUE(bytes_a == bytes_b) << f << " differs";
+  }
 }
 
 TEST(CrackTrainEvalCommandTest, TrainOnSyntheticPatchesThenEvaluate) {

@@ -45,6 +45,12 @@ TEST(MosaicCommandTest, TinySurveyEndToEndAndResume) {
   EXPECT_LT(report["truth"]["absolute_median_px"].get<double>(), 1.0);
   ASSERT_EQ(report["stages"].size(), 3u);
   EXPECT_EQ(report["stages"][2]["name"], "cracks");
+  for (const nlohmann::json& stage : report["stages"]) {
+    // Measured after each stage, and never above the process's peak by then.
+    const int64_t after = stage["resident_after_bytes"].get<int64_t>();
+    EXPECT_GT(after, 0) << stage["name"];
+    EXPECT_LE(after, stage["peak_rss_bytes"].get<int64_t>()) << stage["name"];
+  }
   // The crack stage ran on the mosaic's own pixels: its layers exist and the report has its
   // figures (the tiny survey's synthetic surface has cracks, so some are found).
   for (const char* f : {"cracks/cracks_mask.tif", "cracks/cracks_mask.dzi",

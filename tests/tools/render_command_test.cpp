@@ -80,6 +80,16 @@ class RenderCommandTest : public ::testing::Test {
                      " -o " + Quoted(root_ / name) + " --format tiff --compression zstd " + extra);
   }
 
+  // The job's options as the tests that call RunRenderJob directly start from: a zstd TIFF
+  // on two threads, quiet.
+  static RenderJobOptions TiffJob() {
+    Progress::SetQuiet(true);
+    RenderJobOptions o;
+    o.out.formats = "tiff";
+    o.out.compression = "zstd";
+    o.threads = 2;
+    return o;
+  }
   static fs::path root_;
   static fs::path survey_;
   static fs::path alignment_;
@@ -195,15 +205,35 @@ TEST_F(RenderCommandTest, ThePhotometricModelIsStoredAndReused) {
   EXPECT_EQ(ReadJson(root_ / "reuse.render.json")["photometric"]["mode"], "off");
 }
 
+// In `soffit mosaic` the render runs beside what the align stage left resident: that comes off
+// its caches, never off what the pixels depend on (the threads, the photometric point cap),
+// so a render resumed in a fresh process gives the same pixels.
+TEST_F(RenderCommandTest, MemoryCarriedFromAnEarlierStageShrinksTheCachesNotThePixels) {
+  const Survey survey = LoadSurvey(survey_ / "survey.json").value();
+  const Alignment alignment = AlignmentFromTruth(*truth_);
+  RenderJobOptions o = TiffJob();
+  o.memory_budget = int64_t{512} << 20;
+  o.photometric_options.max_points = 0;  // capped from the budget
+  o.output = root_ / "alone";
+  const RenderJobReport alone = RunRenderJob(survey, alignment, o).value();
+  o.output = root_ / "carried";
+  o.carried_bytes = int64_t{96} << 20;
+  const RenderJobReport carried = RunRenderJob(survey, alignment, o).value();
+  const int64_t caches_alone = alone.plan.base.image_cache + alone.plan.base.tile_cache;
+  const int64_t caches_carried = carried.plan.base.image_cache + carried.plan.base.tile_cache;
+  EXPECT_LE(caches_carried, caches_alone - (int64_t{64} << 20));
+  EXPECT_EQ(carried.threads, alone.threads);
+  EXPECT_EQ(carried.photometric_summary.points, alone.photometric_summary.points);
+  EXPECT_EQ(MaxDifference(ReadImageFile(root_ / "alone.tif").value(),
+                          ReadImageFile(root_ / "carried.tif").value()),
+            0);
+}
+
 TEST_F(RenderCommandTest, CachesFarBelowTheCanvasSizeHoldTheirBudgets) {
   const Survey survey = LoadSurvey(survey_ / "survey.json").value();
   const Alignment alignment = AlignmentFromTruth(*truth_);
-  Progress::SetQuiet(true);
-  RenderJobOptions o;
-  o.out.formats = "tiff";
-  o.out.compression = "zstd";
+  RenderJobOptions o = TiffJob();
   o.out.tile_size = 128;
-  o.threads = 2;
   o.output = root_ / "roomy";
   const RenderJobReport roomy = RunRenderJob(survey, alignment, o).value();
   o.output = root_ / "tight";

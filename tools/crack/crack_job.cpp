@@ -191,7 +191,6 @@ Result<CrackJobReport> RunCrackJob(const fs::path& input, const fs::path& out_di
   }
   report.scratch_bytes = o.tokens * ScratchBytesPerToken(o);
   const int64_t tile_bytes = int64_t{o.tile_size} * o.tile_size * 4;
-  report.plan = PlanMemory(budget - report.scratch_bytes, tile_bytes, threads);
   const int64_t need =
       MinimumBudget(3 * PyramidBuilder::MinimumBudgetBytes(
                             PyramidInfo{1, 1, 4, SampleType::kUint8, 0}, o.tile_size, threads) +
@@ -203,6 +202,11 @@ Result<CrackJobReport> RunCrackJob(const fs::path& input, const fs::path& out_di
                            " is too small for the crack stage on " + std::to_string(threads) +
                            " threads; give at least " + FormatBytes(static_cast<double>(need)));
   }
+  // The caches' share, less what the process already holds (never below the least the stage
+  // needs). The tiling above stays a function of the budget alone, so the outputs are the same
+  // in a fresh process and in the mosaic's.
+  const int64_t carried = std::clamp<int64_t>(a.carried_bytes, 0, budget - need);
+  report.plan = PlanMemory(budget - report.scratch_bytes - carried, tile_bytes, threads);
 
   ImageReader reader(ImageReaderOptions{report.plan.image_cache, 256});
   Result<ImageInfo> input_info = reader.Info(input);

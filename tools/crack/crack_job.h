@@ -37,6 +37,10 @@ namespace soffit {
 struct CrackJobOptions {
   std::filesystem::path model;  // empty: the shipped default (tools/crack/default_model.h)
   int64_t memory_budget = int64_t{1} << 30;
+  // What the process already holds resident beyond the fixed overhead when the job starts
+  // (ResidentBeyondOverhead, tools/memory_plan.h: another stage's code and heap in the same
+  // process), taken off the caches' share of the budget. The outputs do not depend on it.
+  int64_t carried_bytes = 0;
   int threads = 0;                  // 0: all cores
   std::filesystem::path scratch;    // spilled tiles; empty: the output folder
   double mm_per_pixel = 0;          // 0: from the input's resolution tags

@@ -290,16 +290,27 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
     // Each thread holds a blend region's worth of scratch. When the thread count was left to
     // us and the budget cannot hold all of them, render on fewer threads (slower, same
     // pixels) rather than refuse: a laptop's budget should still get its mosaic.
-    Result<RenderMemoryPlan> plan_or =
-        PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads, per_thread,
-                         backlog_rows);
     const int threads_wanted = threads;
-    while (!plan_or.ok() && o.threads <= 0 && threads > 1) {
+    // The plan on the budget alone fixes the threads and what the pixels depend on (the
+    // photometric point cap below), so a render resumed in a fresh process gives the same
+    // ones; the caches stand beside what the process already holds, where that still fits.
+    Result<RenderMemoryPlan> nominal = PlanRenderMemory(o.memory_budget - label_budget, canvas.width,
+                                                       ts, threads, per_thread, backlog_rows);
+    while (!nominal.ok() && o.threads <= 0 && threads > 1) {
       --threads;
-      plan_or = PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads,
+      nominal = PlanRenderMemory(o.memory_budget - label_budget, canvas.width, ts, threads,
                                  per_thread, backlog_rows);
     }
-    if (!plan_or.ok()) return plan_or.status();
+    if (!nominal.ok()) return nominal.status();
+    const int64_t nominal_image_cache =
+        o.image_cache_bytes > 0 ? o.image_cache_bytes : nominal->base.image_cache;
+    Result<RenderMemoryPlan> plan_or = nominal;
+    if (o.carried_bytes > 0) {
+      Result<RenderMemoryPlan> carried =
+          PlanRenderMemory(o.memory_budget - label_budget - o.carried_bytes, canvas.width, ts,
+                           threads, per_thread, backlog_rows);
+      if (carried.ok()) plan_or = std::move(carried);
+    }
     std::optional<tbb::global_control> fewer;
     if (threads < threads_wanted) {
       fewer.emplace(tbb::global_control::max_allowed_parallelism, threads);
@@ -364,7 +375,7 @@ Result<RenderJobReport> RunRenderJob(const Survey& survey, const Alignment& alig
         const int64_t thumbs = static_cast<int64_t>(index.footprints().size()) * 3 * 4 *
                                po.thumbnail_cells * po.thumbnail_cells * 3 / 4;
         po.max_points = std::max<int64_t>(
-            1, (o.memory_budget - kFixedOverheadBytes - report.plan.base.image_cache - thumbs) /
+            1, (o.memory_budget - kFixedOverheadBytes - nominal_image_cache - thumbs) /
                    kPhotometricBytesPerPoint);
       }
       const std::string fingerprint = PhotometricFingerprint(pin, po);

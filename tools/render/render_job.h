@@ -42,6 +42,11 @@ struct RenderJobOptions {
   int threads = 0;               // 0: all cores
   int tokens = 0;                // tiles in flight (a memory bound); 0: 2 x threads
   int64_t memory_budget = int64_t{512} << 20;
+  // What the process already holds resident beyond the fixed overhead (ResidentBeyondOverhead,
+  // tools/memory_plan.h: an earlier stage's code and heap in the same process), taken off the
+  // caches and, if need be, the threads. The pixels do not depend on it: the photometric
+  // solve's point cap is planned on the budget alone.
+  int64_t carried_bytes = 0;
   // > 0: replace the planned size of that cache (tests, benchmarks); the rest of the plan
   // is unchanged.
   int64_t image_cache_bytes = 0;

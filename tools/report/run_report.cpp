@@ -140,7 +140,8 @@ nlohmann::json ReportJson(const RunReport& r) {
   nlohmann::json stages = nlohmann::json::array();
   for (const StageRecord& s : r.stages) {
     stages.push_back({{"name", s.name}, {"seconds", s.seconds},
-                      {"peak_rss_bytes", s.peak_rss_bytes}, {"reused", s.reused},
+                      {"peak_rss_bytes", s.peak_rss_bytes},
+                      {"resident_after_bytes", s.resident_after_bytes}, {"reused", s.reused},
                       {"detail", s.detail}});
   }
   j["stages"] = stages;
@@ -219,10 +220,12 @@ std::string ReportHtml(const RunReport& r) {
   }
   h << "</table>";
 
-  h << "<h2>Stages</h2><table><tr><th>stage</th><th>time</th><th>peak RSS</th><th></th></tr>";
+  h << "<h2>Stages</h2><table><tr><th>stage</th><th>time</th><th>peak RSS</th>"
+       "<th>resident after</th><th></th></tr>";
   for (const StageRecord& s : r.stages) {
     h << "<tr><td>" << Escape(s.name) << "</td><td>" << Num(s.seconds, 4) << " s</td><td>"
-      << Mib(s.peak_rss_bytes) << "</td><td>" << (s.reused ? "reused from checkpoint; " : "")
+      << Mib(s.peak_rss_bytes) << "</td><td>" << Mib(s.resident_after_bytes) << "</td><td>"
+      << (s.reused ? "reused from checkpoint; " : "")
       << Escape(s.detail) << "</td></tr>";
   }
   h << "</table>";

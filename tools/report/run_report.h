@@ -32,6 +32,9 @@ struct StageRecord {
   int64_t peak_rss_bytes = 0;  // the process's peak resident set at the end of the stage
   bool reused = false;         // taken from a checkpoint of an earlier run
   std::string detail;          // one line: what it produced
+  // What the process holds resident once the stage is over and its freed heap is handed back:
+  // the base the next stage's memory plan stands on (0 when not measured).
+  int64_t resident_after_bytes = 0;
 };
 
 struct RunReport {
