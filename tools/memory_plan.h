@@ -27,7 +27,7 @@ struct MemoryPlan {
 int64_t ResidentBytes();
 // What the process holds resident now beyond the fixed overhead the plans count (0 when less):
 // in `soffit mosaic`, the code the earlier stages paged in (Ceres and OpenCV's features take
-// the libraries' resident pages from 89 to 107 MiB) and heap they left. A stage that runs after
+// the libraries' resident pages from 87 to 104 MiB) and heap they left. A stage that runs after
 // others in one process takes it off the share of its caches (RenderJobOptions and
 // CrackJobOptions::carried_bytes).
 int64_t ResidentBeyondOverhead();
