@@ -1,5 +1,7 @@
 #include "tools/memory_plan.h"
 
+#include <malloc.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,6 +20,31 @@ int64_t ResidentBytes() {
 
 int64_t ResidentBeyondOverhead() {
   return std::max<int64_t>(0, ResidentBytes() - kFixedOverheadBytes);
+}
+
+int64_t HandBackIdleMemory() {
+  malloc_trim(0);
+  std::FILE* maps = std::fopen("/proc/self/maps", "r");
+  if (maps == nullptr) return 0;
+  int64_t advised = 0;
+  char line[4096];
+  while (std::fgets(line, sizeof line, maps) != nullptr) {
+    unsigned long begin = 0, end = 0, offset = 0, inode = 0;
+    char perms[8] = {0}, device[32] = {0};
+    if (std::sscanf(line, "%lx-%lx %7s %lx %31s %lu", &begin, &end, perms, &offset, device,
+                    &inode) != 6) {
+      continue;
+    }
+    // File-backed (an inode), private, not writable: code, constants, relocated read-only data.
+    if (inode == 0 || perms[1] == 'w' || perms[3] != 'p') continue;
+#ifdef MADV_PAGEOUT
+    if (madvise(reinterpret_cast<void*>(begin), end - begin, MADV_PAGEOUT) == 0) {
+      advised += static_cast<int64_t>(end - begin);
+    }
+#endif
+  }
+  std::fclose(maps);
+  return advised;
 }
 
 MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {

@@ -31,6 +31,16 @@ int64_t ResidentBytes();
 // others in one process takes it off the share of its caches (RenderJobOptions and
 // CrackJobOptions::carried_bytes).
 int64_t ResidentBeyondOverhead();
+// Hands memory the process holds but no longer uses back to the system: the heap's free pages
+// (malloc_trim), then the clean pages of the process's private read-only file mappings, which
+// are the shared libraries' code and constants (madvise MADV_PAGEOUT, Linux 5.4; elsewhere a
+// no-op). Debian's OpenImageIO and OpenCV bring about 270 libraries whose loading and static
+// initialisers touch some 87 MiB of such pages that no stage reads again, and each stage pages
+// in code the next one does not run (the align stage 17 MiB). Pages still in use fault back in
+// from the file; pages shared with other processes, and dirty ones without swap, are left as
+// they are. Returns the bytes of the mappings advised. Thread safety: any thread, any time;
+// best called between stages, when little runs.
+int64_t HandBackIdleMemory();
 
 // `tile_bytes` is one working tile; `threads` the worker count.
 MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads);

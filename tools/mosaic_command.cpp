@@ -10,7 +10,6 @@
 // The crack stage reads the rendered mosaic.tif back through the ImageCache, tile by tile, like
 // `soffit cracks` on any mosaic: the same code and the same result for the same pixels. So with
 // --cracks on the TIFF is always written, even when --format names only dzi.
-#include <malloc.h>
 #include <tbb/info.h>
 
 #include <chrono>
@@ -160,6 +159,8 @@ void RunMosaic(const MosaicArgs& args_in) {
   }
   Checkpoints checkpoints(dir);
   checkpoints.Load();
+  // What loading the libraries touched and no stage reads again.
+  HandBackIdleMemory();
   std::vector<StageRecord> stages;
   nlohmann::json settings = {{"survey", args.input},   {"memory", args.memory},
                              {"threads", args.job.threads}, {"formats", args.out.formats},
@@ -206,9 +207,10 @@ void RunMosaic(const MosaicArgs& args_in) {
   std::fprintf(stderr, "mosaic: align %s: %d of %zu images placed\n", reused ? "reused" : "done",
                placed, alignment.images.size());
   // Each stage plans the whole budget beside the fixed overhead alone, so the heap the last
-  // one freed (the align's matches and solves, the render's decoded tiles and scratch) goes
-  // back to the system first instead of staying resident under the next stage's caches.
-  malloc_trim(0);
+  // one freed (the align's matches and solves, the render's decoded tiles and scratch) and the
+  // code only it ran go back to the system first instead of staying resident under the next
+  // stage's caches (tools/memory_plan.h).
+  HandBackIdleMemory();
   stages.back().resident_after_bytes = ResidentBytes();
 
   // Render.
@@ -251,7 +253,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                     std::to_string(alignment.canvas.width) + " x " +
                         std::to_string(alignment.canvas.height) + " px"});
   std::fprintf(stderr, "mosaic: render %s\n", reused ? "reused" : "done");
-  malloc_trim(0);  // as after the align stage
+  HandBackIdleMemory();  // as after the align stage
   stages.back().resident_after_bytes = ResidentBytes();
 
   // Cracks and density, on the rendered TIFF.
@@ -317,7 +319,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                   total.value("crack_length_m", 0.0),
                   100 * total.value("crack_block_fraction", 0.0));
     stages.push_back({"cracks", Since(t), PeakRssBytes(), reused, detail});
-    malloc_trim(0);
+    HandBackIdleMemory();
     stages.back().resident_after_bytes = ResidentBytes();
     std::fprintf(stderr, "mosaic: cracks %s: %s\n", reused ? "reused" : "done", detail);
   }

@@ -50,6 +50,18 @@ Survey TwoDistortedCameras() {
   return s;
 }
 
+// The libraries' read-only mappings are advised, the process's resident set is measured, and
+// the code paged out runs again (it faults back in from the file).
+TEST(MemoryPlan, HandsBackIdlePagesAndKeepsRunning) {
+  const int64_t before = ResidentBytes();
+  EXPECT_GT(before, 0);
+  EXPECT_GT(HandBackIdleMemory(), int64_t{1} << 20);
+  EXPECT_GT(ResidentBytes(), 0);
+  const MemoryPlan p = PlanMemory(int64_t{512} << 20, 256 * 256 * 4, 2);
+  EXPECT_EQ(p.total, int64_t{512} << 20);
+  EXPECT_GT(p.tile_cache, 0);
+}
+
 TEST(MatchMemoryPlan, PartsFitTheBudgetAndThreadsGoBeforePyramids) {
   const Survey s = TwoDistortedCameras();
   for (int64_t mib : {384, 512, 1024, 4096}) {
