@@ -46,6 +46,24 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Ends a stage's record: the idle memory handed back (tools/memory_plan.h), then what the
+// process still holds, the base the next stage plans on.
+void HandBackAfter(StageRecord* stage) {
+  HandBackIdleMemory();
+  stage->resident_after_bytes = ResidentBytes();
+}
+
+// What the process holds beyond the fixed overhead as `stage` plans its caches, said on stderr
+// when there is any (RenderJobOptions and CrackJobOptions::carried_bytes).
+int64_t CarriedInto(const char* stage) {
+  const int64_t carried = ResidentBeyondOverhead();
+  if (carried > 0) {
+    std::fprintf(stderr, "mosaic: %s: planning the caches beside %s the earlier stages left "
+                 "resident\n", stage, FormatBytes(static_cast<double>(carried)).c_str());
+  }
+  return carried;
+}
+
 struct MosaicArgs {
   std::string input;
   std::string output;
@@ -210,8 +228,7 @@ void RunMosaic(const MosaicArgs& args_in) {
   // one freed (the align's matches and solves, the render's decoded tiles and scratch) and the
   // code only it ran go back to the system first instead of staying resident under the next
   // stage's caches (tools/memory_plan.h).
-  HandBackIdleMemory();
-  stages.back().resident_after_bytes = ResidentBytes();
+  HandBackAfter(&stages.back());
 
   // Render.
   const uint64_t render_fp =
@@ -231,11 +248,7 @@ void RunMosaic(const MosaicArgs& args_in) {
     ro.out = args.out;
     ro.threads = args.job.threads;
     ro.memory_budget = budget;
-    ro.carried_bytes = ResidentBeyondOverhead();
-    if (ro.carried_bytes > 0) {
-      std::fprintf(stderr, "mosaic: render: planning the caches beside %s the align stage left "
-                   "resident\n", FormatBytes(static_cast<double>(ro.carried_bytes)).c_str());
-    }
+    ro.carried_bytes = CarriedInto("render");
     ro.seams = args.seams;
     ro.graph_cut.scale = args.seam_scale;
     // A render killed midway resumes from its journal (deleted when the render completes).
@@ -253,8 +266,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                     std::to_string(alignment.canvas.width) + " x " +
                         std::to_string(alignment.canvas.height) + " px"});
   std::fprintf(stderr, "mosaic: render %s\n", reused ? "reused" : "done");
-  HandBackIdleMemory();  // as after the align stage
-  stages.back().resident_after_bytes = ResidentBytes();
+  HandBackAfter(&stages.back());  // as after the align stage
 
   // Cracks and density, on the rendered TIFF.
   std::optional<CrackJobReport> crack_report;
@@ -262,15 +274,10 @@ void RunMosaic(const MosaicArgs& args_in) {
     CrackJobOptions co;
     co.model = args.crack_model;
     co.memory_budget = budget;
-    // The align and render stages leave their code paged in (and some heap): about 21 MiB above
-    // the fixed overhead on the large preset, which took the crack stage over the budget in
-    // this process when its caches were planned as if it ran alone (docs/mosaic.md, "Memory").
-    // The render's plan above does the same.
-    co.carried_bytes = ResidentBeyondOverhead();
-    if (co.carried_bytes > 0) {
-      std::fprintf(stderr, "mosaic: cracks: planning the caches beside %s the earlier stages left "
-                   "resident\n", FormatBytes(static_cast<double>(co.carried_bytes)).c_str());
-    }
+    // Before the idle pages were handed back, the align and render stages left 17.8 MiB above
+    // the fixed overhead on the large preset, and the crack stage, planned as if it ran alone,
+    // went over the budget in this process (docs/mosaic.md, "Memory"). As for the render.
+    co.carried_bytes = CarriedInto("cracks");
     co.threads = args.job.threads;
     co.scratch = dir / "cracks";
     co.mm_per_pixel = alignment.canvas.gsd_m * 1000;
@@ -319,8 +326,7 @@ void RunMosaic(const MosaicArgs& args_in) {
                   total.value("crack_length_m", 0.0),
                   100 * total.value("crack_block_fraction", 0.0));
     stages.push_back({"cracks", Since(t), PeakRssBytes(), reused, detail});
-    HandBackIdleMemory();
-    stages.back().resident_after_bytes = ResidentBytes();
+    HandBackAfter(&stages.back());
     std::fprintf(stderr, "mosaic: cracks %s: %s\n", reused ? "reused" : "done", detail);
   }
 
