@@ -17,6 +17,25 @@ add_link_options(-Wl,--as-needed)
 
 option(SOFFIT_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SOFFIT_CLANG_TIDY "Run clang-tidy on the project's sources while compiling" OFF)
+option(SOFFIT_NATIVE "Compile for the build machine's CPU (-march=native); OFF: any x86-64" ON)
+
+# Floating-point expressions are rounded as written, never fused into multiply-adds: the
+# blender's single-owner path and its pyramids must give the very same bits from different
+# code (docs/blending.md), and a contraction the compiler makes in one and not the other
+# breaks that. GCC fuses by default in C++ whenever the target has FMA.
+add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
+# soffit is built where it runs (tools/quickstart.sh), so by default its pixel loops use the
+# machine's vector width: Debian's compiler otherwise targets the 2003 x86-64 baseline (SSE2),
+# a quarter of what the AVX-512 machines it runs on can do. The blend's and the mosaic's pixels
+# came out byte-identical with and without it; the alignment differs in the last bits of the
+# sums Eigen vectorises (docs/building.md).
+if(SOFFIT_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native SOFFIT_HAS_MARCH_NATIVE)
+  if(SOFFIT_HAS_MARCH_NATIVE)
+    add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+  endif()
+endif()
 
 include(cmake/SoffitHelpers.cmake)
 
