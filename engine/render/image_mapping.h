@@ -17,6 +17,8 @@
 
 #include <Eigen/Core>
 
+#include <cstdint>
+
 #include "io/camera.h"
 
 namespace soffit {
@@ -49,6 +51,36 @@ class ImageMapping {
   // domain every interpolation can serve without leaving the frame.
   bool InFrame(double px, double py) const {
     return px >= 0 && py >= 0 && px <= camera_.width - 1 && py <= camera_.height - 1;
+  }
+  // ToImage and InFrame over canvas points (x0 + i, y), i < n: `ok[i]` is 1 where both hold,
+  // and there `px[i]`, `py[i]` are ToImage's very values (the same operations in the same
+  // order); elsewhere they are unspecified. Written without branches so that the compiler
+  // computes several pixels per instruction: the mapping was a third of a render (perf,
+  // large preset).
+  void ToImageRow(double x0, double y, int64_t n, double* __restrict px, double* __restrict py,
+                  uint8_t* __restrict ok) const {
+    const double a00 = h_(0, 0), a01 = h_(0, 1), a02 = h_(0, 2);
+    const double a10 = h_(1, 0), a11 = h_(1, 1), a12 = h_(1, 2);
+    const double a20 = h_(2, 0), a21 = h_(2, 1), a22 = h_(2, 2);
+    const double cx = camera_.cx, cy = camera_.cy, fx = camera_.fx, fy = camera_.fy;
+    const double k1 = camera_.k1, k2 = camera_.k2, p1 = camera_.p1, p2 = camera_.p2;
+    const double max_r2 = max_r2_, w1 = camera_.width - 1, h1 = camera_.height - 1;
+    for (int64_t i = 0; i < n; ++i) {
+      const double x = x0 + static_cast<double>(i);
+      const double qx = a00 * x + a01 * y + a02;
+      const double qy = a10 * x + a11 * y + a12;
+      const double qz = a20 * x + a21 * y + a22;
+      const double nx = (qx / qz - cx) / fx;
+      const double ny = (qy / qz - cy) / fy;
+      const double r2 = nx * nx + ny * ny;
+      const double radial = 1 + k1 * r2 + k2 * r2 * r2;
+      const double dx = nx * radial + 2 * p1 * nx * ny + p2 * (r2 + 2 * nx * nx);
+      const double dy = ny * radial + p1 * (r2 + 2 * ny * ny) + 2 * p2 * nx * ny;
+      const double u = fx * dx + cx, v = fy * dy + cy;
+      px[i] = u;
+      py[i] = v;
+      ok[i] = (qz > 0) & (r2 <= max_r2) & (u >= 0) & (v >= 0) & (u <= w1) & (v <= h1);
+    }
   }
 
   const Camera& camera() const { return camera_; }

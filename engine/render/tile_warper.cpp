@@ -208,15 +208,18 @@ Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
   const int64_t i1 = std::clamp<int64_t>(s.x1 - rect.x, 0, rect.width);
   const int64_t j0 = std::clamp<int64_t>(s.y0 - rect.y, 0, rect.height);
   const int64_t j1 = std::clamp<int64_t>(s.y1 - rect.y, 0, rect.height);
+  const int64_t row_n = std::max<int64_t>(0, i1 - i0);
+  scratch->px.resize(static_cast<size_t>(row_n));
+  scratch->py.resize(static_cast<size_t>(row_n));
+  scratch->ok.resize(static_cast<size_t>(row_n));
   for (int64_t j = j0; j < j1; ++j) {
+    s.mapping.ToImageRow(static_cast<double>(rect.x + i0), static_cast<double>(rect.y + j), row_n,
+                         scratch->px.data(), scratch->py.data(), scratch->ok.data());
     for (int64_t i = i0; i < i1; ++i) {
       const size_t k = static_cast<size_t>(j * rect.width + i);
-      double px, py;
-      if (!s.mapping.ToImage(static_cast<double>(rect.x + i), static_cast<double>(rect.y + j), &px,
-                             &py) ||
-          !s.mapping.InFrame(px, py)) {
-        continue;
-      }
+      const size_t r = static_cast<size_t>(i - i0);
+      if (scratch->ok[r] == 0) continue;
+      const double px = scratch->px[r], py = scratch->py[r];
       out->valid[k] = 1;
       ++out->valid_count;
       // Level pixel centres by their normalised position, as the levels are made (a level

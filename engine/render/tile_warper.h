@@ -74,6 +74,8 @@ class TileWarper {
   struct Scratch {
     std::vector<float> lx, ly;     // sample position at the source level, per pixel
     std::vector<float> inv_light;  // 1 / flat field, per pixel
+    std::vector<double> px, py;    // one row's recorded pixels (ImageMapping::ToImageRow)
+    std::vector<uint8_t> ok;       // and where they are in the frame
     std::vector<uint16_t> region;  // source codes (uint8_t or uint16_t, see SourceImage)
   };
 
