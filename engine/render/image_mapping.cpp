@@ -14,6 +14,11 @@ ImageMapping::ImageMapping(const Camera& camera, const Eigen::Matrix3d& canvas_f
       camera.UndistortPixel({0.5 * (camera.width - 1), 0.5 * (camera.height - 1)});
   const Eigen::Vector3d c = canvas_from_image * centre.homogeneous();
   if ((h_ * c).z() < 0) h_ = -h_;
+  for (int r = 0; r < 3; ++r) {
+    for (int col = 0; col < 3; ++col) k_.h[3 * r + col] = h_(r, col);
+  }
+  k_.fx = camera.fx, k_.fy = camera.fy, k_.cx = camera.cx, k_.cy = camera.cy;
+  k_.k1 = camera.k1, k_.k2 = camera.k2, k_.p1 = camera.p1, k_.p2 = camera.p2;
 
   // The frame's largest undistorted radius, from its corners.
   double corner_r2 = 0;

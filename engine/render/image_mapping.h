@@ -32,19 +32,10 @@ class ImageMapping {
   // it (behind the camera, or outside the radius where the model holds). A true result may
   // still lie outside the frame: see InFrame.
   bool ToImage(double x, double y, double* px, double* py) const {
-    const double qx = h_(0, 0) * x + h_(0, 1) * y + h_(0, 2);
-    const double qy = h_(1, 0) * x + h_(1, 1) * y + h_(1, 2);
-    const double qz = h_(2, 0) * x + h_(2, 1) * y + h_(2, 2);
-    if (!(qz > 0)) return false;
-    const double nx = (qx / qz - camera_.cx) / camera_.fx;
-    const double ny = (qy / qz - camera_.cy) / camera_.fy;
-    const double r2 = nx * nx + ny * ny;
-    if (!(r2 <= max_r2_)) return false;
-    const double radial = 1 + camera_.k1 * r2 + camera_.k2 * r2 * r2;
-    const double dx = nx * radial + 2 * camera_.p1 * nx * ny + camera_.p2 * (r2 + 2 * nx * nx);
-    const double dy = ny * radial + camera_.p1 * (r2 + 2 * ny * ny) + 2 * camera_.p2 * nx * ny;
-    *px = camera_.fx * dx + camera_.cx;
-    *py = camera_.fy * dy + camera_.cy;
+    const Mapped m = Map(k_, x, y);
+    if (!(m.qz > 0) || !(m.r2 <= max_r2_)) return false;
+    *px = m.px;
+    *py = m.py;
     return true;
   }
   // Whether a recorded pixel lies in the pixel-centre rectangle [0, w-1] x [0, h-1], the
@@ -53,33 +44,20 @@ class ImageMapping {
     return px >= 0 && py >= 0 && px <= camera_.width - 1 && py <= camera_.height - 1;
   }
   // ToImage and InFrame over canvas points (x0 + i, y), i < n: `ok[i]` is 1 where both hold,
-  // and there `px[i]`, `py[i]` are ToImage's very values (the same operations in the same
-  // order); elsewhere they are unspecified. Written without branches so that the compiler
+  // and there `px[i]`, `py[i]` are ToImage's very values (both are Map); elsewhere they are
+  // unspecified. Written without branches so that the compiler
   // computes several pixels per instruction: the mapping was a third of a render (perf,
   // large preset).
   void ToImageRow(double x0, double y, int64_t n, double* __restrict px, double* __restrict py,
                   uint8_t* __restrict ok) const {
-    const double a00 = h_(0, 0), a01 = h_(0, 1), a02 = h_(0, 2);
-    const double a10 = h_(1, 0), a11 = h_(1, 1), a12 = h_(1, 2);
-    const double a20 = h_(2, 0), a21 = h_(2, 1), a22 = h_(2, 2);
-    const double cx = camera_.cx, cy = camera_.cy, fx = camera_.fx, fy = camera_.fy;
-    const double k1 = camera_.k1, k2 = camera_.k2, p1 = camera_.p1, p2 = camera_.p2;
+    const Coefficients k = k_;  // on the stack: the rows written cannot alias it
     const double max_r2 = max_r2_, w1 = camera_.width - 1, h1 = camera_.height - 1;
     for (int64_t i = 0; i < n; ++i) {
-      const double x = x0 + static_cast<double>(i);
-      const double qx = a00 * x + a01 * y + a02;
-      const double qy = a10 * x + a11 * y + a12;
-      const double qz = a20 * x + a21 * y + a22;
-      const double nx = (qx / qz - cx) / fx;
-      const double ny = (qy / qz - cy) / fy;
-      const double r2 = nx * nx + ny * ny;
-      const double radial = 1 + k1 * r2 + k2 * r2 * r2;
-      const double dx = nx * radial + 2 * p1 * nx * ny + p2 * (r2 + 2 * nx * nx);
-      const double dy = ny * radial + p1 * (r2 + 2 * ny * ny) + 2 * p2 * nx * ny;
-      const double u = fx * dx + cx, v = fy * dy + cy;
-      px[i] = u;
-      py[i] = v;
-      ok[i] = (qz > 0) & (r2 <= max_r2) & (u >= 0) & (v >= 0) & (u <= w1) & (v <= h1);
+      const Mapped m = Map(k, x0 + static_cast<double>(i), y);
+      px[i] = m.px;
+      py[i] = m.py;
+      ok[i] = (m.qz > 0) & (m.r2 <= max_r2) & (m.px >= 0) & (m.py >= 0) & (m.px <= w1) &
+              (m.py <= h1);
     }
   }
 
@@ -87,8 +65,32 @@ class ImageMapping {
   const Eigen::Matrix3d& image_from_canvas() const { return h_; }
 
  private:
+  // What the mapping reads, as plain numbers: h_ row-major and the lens.
+  struct Coefficients {
+    double h[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double fx = 0, fy = 0, cx = 0, cy = 0, k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  };
+  struct Mapped {
+    double px, py;  // the recorded pixel
+    double qz, r2;  // the homogeneous depth and the squared normalised radius, for the tests
+  };
+  // One formula for ToImage and ToImageRow, without branches.
+  static Mapped Map(const Coefficients& k, double x, double y) {
+    const double qx = k.h[0] * x + k.h[1] * y + k.h[2];
+    const double qy = k.h[3] * x + k.h[4] * y + k.h[5];
+    const double qz = k.h[6] * x + k.h[7] * y + k.h[8];
+    const double nx = (qx / qz - k.cx) / k.fx;
+    const double ny = (qy / qz - k.cy) / k.fy;
+    const double r2 = nx * nx + ny * ny;
+    const double radial = 1 + k.k1 * r2 + k.k2 * r2 * r2;
+    const double dx = nx * radial + 2 * k.p1 * nx * ny + k.p2 * (r2 + 2 * nx * nx);
+    const double dy = ny * radial + k.p1 * (r2 + 2 * ny * ny) + 2 * k.p2 * nx * ny;
+    return {k.fx * dx + k.cx, k.fy * dy + k.cy, qz, r2};
+  }
+
   Camera camera_;
   Eigen::Matrix3d h_ = Eigen::Matrix3d::Identity();
+  Coefficients k_;
   double max_r2_ = 0;  // squared normalised undistorted radius beyond which nothing maps
 };
 
