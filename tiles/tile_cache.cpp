@@ -14,8 +14,8 @@
 #include <sstream>
 #include <unordered_map>
 
-#include <unistd.h>
 
+#include "io/process_memory.h"
 #include "io/progress.h"
 
 namespace soffit {
@@ -170,20 +170,6 @@ void TileCache::AddHeld(int64_t delta) {
   if (delta > 0) UpdatePeak(now);
 }
 
-namespace {
-
-// The process's resident bytes (/proc/self/statm), -1 where unknown.
-int64_t ResidentBytes() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (f == nullptr) return -1;
-  long total = 0, resident = 0;
-  const int n = std::fscanf(f, "%ld %ld", &total, &resident);
-  std::fclose(f);
-  return n == 2 ? int64_t{resident} * sysconf(_SC_PAGESIZE) : -1;
-}
-
-}  // namespace
-
 void TileCache::ReturnFreed(int64_t bytes) {
   // "Freed memory" (tile_cache.h). One thread looks per period; the others go on.
   const int64_t period = std::max<int64_t>(budget_ / 8, int64_t{4} << 20);
@@ -196,7 +182,7 @@ void TileCache::ReturnFreed(int64_t bytes) {
   // A heap whose freed blocks are reused (tiles of one size) keeps it flat, and trimming that
   // would only make the next allocations fault their pages in again.
   const int64_t resident = ResidentBytes();
-  if (resident < 0) return;
+  if (resident <= 0) return;  // unknown
   const int64_t excess = resident - held_.load(std::memory_order_relaxed);
   if (excess > excess_after_trim_ + period / 2) {
     malloc_trim(0);

@@ -2,21 +2,13 @@
 
 #include <malloc.h>
 #include <sys/mman.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
 
-namespace soffit {
+#include "io/process_memory.h"
 
-int64_t ResidentBytes() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (f == nullptr) return 0;
-  long long size = 0, resident = 0;
-  const int n = std::fscanf(f, "%lld %lld", &size, &resident);
-  std::fclose(f);
-  return n == 2 ? resident * sysconf(_SC_PAGESIZE) : 0;
-}
+namespace soffit {
 
 int64_t ResidentBeyondOverhead() {
   return std::max<int64_t>(0, ResidentBytes() - kFixedOverheadBytes);

@@ -12,6 +12,8 @@
 
 #include <cstdint>
 
+#include "io/process_memory.h"
+
 namespace soffit {
 
 constexpr int64_t kFixedOverheadBytes = int64_t{144} << 20;
@@ -23,9 +25,8 @@ struct MemoryPlan {
   int64_t scratch = 0;  // per-thread buffers and writer buffers, all threads together
 };
 
-// The process's resident set size now, in bytes (/proc/self/statm; 0 where it cannot be read).
-int64_t ResidentBytes();
-// What the process holds resident now beyond the fixed overhead the plans count (0 when less):
+// What the process holds resident now (ResidentBytes, io/process_memory.h) beyond the fixed
+// overhead the plans count (0 when less):
 // in `soffit mosaic`, the code the earlier stages paged in (Ceres and OpenCV's features take
 // the libraries' resident pages from 87 to 104 MiB) and heap they left. A stage that runs after
 // others in one process takes it off the share of its caches (RenderJobOptions and

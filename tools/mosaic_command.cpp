@@ -26,6 +26,7 @@
 #include "io/byte_size.h"
 #include "io/progress.h"
 #include "io/canvas.h"
+#include "io/process_memory.h"
 #include "engine/crack/crack_density.h"
 #include "tools/align_job.h"
 #include "tools/command_util.h"
@@ -274,9 +275,9 @@ void RunMosaic(const MosaicArgs& args_in) {
     CrackJobOptions co;
     co.model = args.crack_model;
     co.memory_budget = budget;
-    // Before the idle pages were handed back, the align and render stages left 17.8 MiB above
-    // the fixed overhead on the large preset, and the crack stage, planned as if it ran alone,
-    // went over the budget in this process (docs/mosaic.md, "Memory"). As for the render.
+    // What the align and render stages leave resident above the fixed overhead comes off the
+    // caches: planned as if it ran alone, the crack stage went over the budget in this process
+    // (docs/mosaic.md, "Memory"). As for the render.
     co.carried_bytes = CarriedInto("cracks");
     co.threads = args.job.threads;
     co.scratch = dir / "cracks";

@@ -13,6 +13,8 @@
 #include <thread>
 #include <vector>
 
+#include "io/process_memory.h"
+
 namespace soffit {
 namespace {
 
@@ -348,14 +350,6 @@ TEST(TileCacheTest, DropLayerFreesMemoryAndDisk) {
 }
 
 #if defined(__GLIBC__)
-int64_t ResidentBytes() {
-  long pages_total = 0, pages_resident = 0;
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (f == nullptr) return -1;
-  const int n = std::fscanf(f, "%ld %ld", &pages_total, &pages_resident);
-  std::fclose(f);
-  return n == 2 ? int64_t{pages_resident} * 4096 : -1;
-}
 
 // Tiles of two sizes interleaved on the heap, then the smaller ones dropped: their holes are
 // too small for the next, larger tiles, so without the cache handing freed pages back

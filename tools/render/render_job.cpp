@@ -1,7 +1,6 @@
 #include "tools/render/render_job.h"
 
 #include <malloc.h>
-#include <sys/resource.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -21,6 +20,7 @@
 #include "io/atomic_file.h"
 #include "io/byte_size.h"
 #include "io/image_reader.h"
+#include "io/process_memory.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/raster_tile_loop.h"
@@ -41,12 +41,6 @@ PyramidInfo CanvasPyramidInfo(int64_t width, int64_t height) {
   info.channels = 4;  // RGBA: alpha 0 is no data, which the reductions and writers honour
   info.sample = SampleType::kUint8;
   return info;
-}
-
-int64_t PeakRssBytes() {
-  rusage u{};
-  if (getrusage(RUSAGE_SELF, &u) != 0) return 0;
-  return static_cast<int64_t>(u.ru_maxrss) * 1024;  // Linux reports KiB
 }
 
 void UpdateMax(std::atomic<int64_t>* m, int64_t v) {

@@ -1,7 +1,5 @@
 #include "tools/report/run_report.h"
 
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -123,12 +121,6 @@ struct PairStats {
 };
 
 }  // namespace
-
-int64_t PeakRssBytes() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<int64_t>(usage.ru_maxrss) * 1024;
-}
 
 nlohmann::json ReportJson(const RunReport& r) {
   const Alignment& a = *r.alignment;

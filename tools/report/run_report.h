@@ -54,7 +54,4 @@ std::string ReportHtml(const RunReport& report);
 // Writes report.json and report.html into `dir`.
 Status WriteReport(const RunReport& report, const std::filesystem::path& dir);
 
-// The process's peak resident set size so far, in bytes (getrusage).
-int64_t PeakRssBytes();
-
 }  // namespace soffit
