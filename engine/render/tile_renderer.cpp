@@ -54,17 +54,17 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   if (!s->tile_images.empty()) {
     footprints_->Query(region, &s->region_images);
     if (s->layers.size() < s->region_images.size()) s->layers.resize(s->region_images.size());
+    // The seams need only where each image is valid; the pixels come after (step 5).
     size_t used = 0;
     for (int image : s->region_images) {
       WarpedLayer& layer = s->layers[used];
-      SOFFIT_RETURN_IF_ERROR(warper_->Warp(image, region, &s->warp, &layer));
+      warper_->Validity(image, region, &s->warp, &layer);
       if (layer.valid_count == 0) continue;
       s->images.push_back(image);
       ++used;
     }
   }
   const size_t layers = s->images.size();
-  st.layers = static_cast<int>(layers);
   const int64_t n = region.pixel_count();
   s->rgb.assign(static_cast<size_t>(tile.pixel_count()) * 3, 0.0f);
   s->alpha.assign(static_cast<size_t>(tile.pixel_count()), 0.0f);
@@ -79,15 +79,31 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   seams_.Assign(region, s->images, valid, &s->seams, s->owner.data());
   if (labels_ != nullptr) labels_->Apply(region, s->images, valid, s->owner.data());
 
-  // The owners (layer positions here) are every layer's seam weight: 1 where it owns.
-  std::vector<BlendLayer> blend(layers);
-  for (size_t l = 0; l < layers; ++l) {
-    BlendLayer& b = blend[l];
-    b.rgb = s->layers[l].rgb.data();
-    b.valid = s->layers[l].valid.data();
-    b.owner = s->owner.data();
-    b.owner_id = static_cast<int32_t>(l);
+  // Only the images that own a pixel of the region are resampled and blended. The owners are
+  // every layer's seam weight (1 where it owns), so one that owns nothing has weight 0 at
+  // every level of the pyramid and adds nothing (MultiBandBlender drops it unread); and every
+  // valid pixel has an owner, so the owners' validity covers what all the images' did. On a
+  // survey whose frames overlap several times most images touching a region own nothing in
+  // it: skipping them saves their source reads and resampling, not a bit of the output.
+  s->owns.assign(layers, 0);
+  for (int64_t k = 0; k < n; ++k) {
+    const int32_t o = s->owner[static_cast<size_t>(k)];
+    if (o >= 0) s->owns[static_cast<size_t>(o)] = 1;
   }
+  std::vector<BlendLayer> blend;
+  blend.reserve(layers);
+  for (size_t l = 0; l < layers; ++l) {
+    if (s->owns[l] == 0) continue;
+    WarpedLayer& layer = s->layers[l];
+    SOFFIT_RETURN_IF_ERROR(warper_->Warp(s->images[l], region, &s->warp, &layer));
+    BlendLayer b;
+    b.rgb = layer.rgb.data();
+    b.valid = layer.valid.data();
+    b.owner = s->owner.data();
+    b.owner_id = static_cast<int32_t>(l);  // the owners name positions in s->images
+    blend.push_back(b);
+  }
+  st.layers = static_cast<int>(blend.size());
   SOFFIT_CHECK(region.width <= (int64_t{1} << 30) && region.height <= (int64_t{1} << 30),
                "blend region too large");
   const BlendRect out{static_cast<int>(tile.x - region.x), static_cast<int>(tile.y - region.y),

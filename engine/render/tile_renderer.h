@@ -4,12 +4,14 @@
 //      means the tile is empty (alpha 0 everywhere) and nothing is read;
 //   2. the blend region: the tile grown by the blender's halo, its origin moved down to a
 //      multiple of the blender's origin_multiple() (engine/render/region_blender.h);
-//   3. warp every image touching the region (engine/render/tile_warper.h: resampling and the
-//      photometric correction), dropping those with no valid sample;
+//   3. where every image touching the region is valid (engine/render/tile_warper.h,
+//      TileWarper::Validity), dropping those with no valid sample;
 //   4. seam owners by the nearest-feature rule (engine/render/seam_owner.h), or, given a
 //      label layer (engine/render/seam_labels.h, e.g. graph-cut seams), by its labels where
 //      they name a valid image: weight 1 for the owner, 0 for the others;
-//   5. blend (RegionBlender) and keep the tile's pixels: linear RGB and coverage, or 8-bit
+//   5. warp the images that own a pixel of the region (resampling and the photometric
+//      correction); the others have weight 0 everywhere and would add nothing to the blend;
+//   6. blend (RegionBlender) and keep the tile's pixels: linear RGB and coverage, or 8-bit
 //      sRGB RGBA with alpha 255 where covered and 0 (no data, colour 0) elsewhere.
 // Every step reads only absolute canvas coordinates and global inputs (alignment,
 // photometric model), so neighbouring tiles agree on shared context and the output is the
@@ -35,7 +37,7 @@
 namespace soffit {
 
 struct TileRenderStats {
-  int layers = 0;  // images blended into the tile (0: the tile is empty)
+  int layers = 0;  // images blended into the tile, those owning a pixel of its region (0: empty)
   int64_t region_pixels = 0;
 };
 
@@ -47,6 +49,7 @@ class TileRenderer {
     TileWarper::Scratch warp;
     SeamOwner::Scratch seams;
     std::vector<int32_t> owner;
+    std::vector<uint8_t> owns;  // per image in `images`: owns a pixel of the region
     std::vector<float> rgb, alpha;
   };
 
@@ -76,7 +79,7 @@ class TileRenderer {
                               int64_t tile_size, int layers, int64_t source_pixels);
 
  private:
-  // Steps 1-4 over the blend region, then the blend; results in scratch->rgb / alpha.
+  // Steps 1-5 over the blend region, then the blend; results in scratch->rgb / alpha.
   Status BlendTile(const PixelRect& tile, Scratch* scratch, PixelRect* region,
                    TileRenderStats* stats) const;
 

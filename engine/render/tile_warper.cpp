@@ -181,12 +181,53 @@ Result<std::unique_ptr<TileWarper>> TileWarper::Create(
   return w;
 }
 
-Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
-                        WarpedLayer* out) const {
+template <typename RowFn>
+void TileWarper::MapRows(const Source& s, const PixelRect& rect, Scratch* scratch,
+                         RowFn&& row) const {
+  const int64_t i0 = std::clamp<int64_t>(s.x0 - rect.x, 0, rect.width);
+  const int64_t i1 = std::clamp<int64_t>(s.x1 - rect.x, 0, rect.width);
+  const int64_t j0 = std::clamp<int64_t>(s.y0 - rect.y, 0, rect.height);
+  const int64_t j1 = std::clamp<int64_t>(s.y1 - rect.y, 0, rect.height);
+  const int64_t row_n = std::max<int64_t>(0, i1 - i0);
+  scratch->px.resize(static_cast<size_t>(row_n));
+  scratch->py.resize(static_cast<size_t>(row_n));
+  scratch->ok.resize(static_cast<size_t>(row_n));
+  for (int64_t j = j0; j < j1; ++j) {
+    s.mapping.ToImageRow(static_cast<double>(rect.x + i0), static_cast<double>(rect.y + j), row_n,
+                         scratch->px.data(), scratch->py.data(), scratch->ok.data());
+    row(j, i0, i1);
+  }
+}
+
+const TileWarper::Source& TileWarper::PlacedSource(int image) const {
   SOFFIT_CHECK(image >= 0 && image < static_cast<int>(sources_.size()) &&
                    sources_[static_cast<size_t>(image)].placed,
                "image " << image << " is not placed");
-  const Source& s = sources_[static_cast<size_t>(image)];
+  return sources_[static_cast<size_t>(image)];
+}
+
+void TileWarper::Validity(int image, const PixelRect& rect, Scratch* scratch,
+                          WarpedLayer* out) const {
+  const Source& s = PlacedSource(image);
+  out->image = image;
+  out->valid_count = 0;
+  out->rgb.clear();
+  out->valid.assign(static_cast<size_t>(rect.pixel_count()), 0);
+  MapRows(s, rect, scratch, [&](int64_t j, int64_t i0, int64_t i1) {
+    uint8_t* valid = out->valid.data() + j * rect.width;
+    const uint8_t* ok = scratch->ok.data();
+    int64_t count = 0;
+    for (int64_t i = i0; i < i1; ++i) {
+      valid[i] = ok[i - i0];
+      count += ok[i - i0];
+    }
+    out->valid_count += count;
+  });
+}
+
+Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
+                        WarpedLayer* out) const {
+  const Source& s = PlacedSource(image);
   const Camera& cam = s.mapping.camera();
   const int64_t n = rect.pixel_count();
   out->image = image;
@@ -204,17 +245,7 @@ Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
       photometric_ != nullptr ? &falloff_[static_cast<size_t>(s.camera)] : nullptr;
   double min_x = std::numeric_limits<double>::max(), min_y = min_x;
   double max_x = std::numeric_limits<double>::lowest(), max_y = max_x;
-  const int64_t i0 = std::clamp<int64_t>(s.x0 - rect.x, 0, rect.width);
-  const int64_t i1 = std::clamp<int64_t>(s.x1 - rect.x, 0, rect.width);
-  const int64_t j0 = std::clamp<int64_t>(s.y0 - rect.y, 0, rect.height);
-  const int64_t j1 = std::clamp<int64_t>(s.y1 - rect.y, 0, rect.height);
-  const int64_t row_n = std::max<int64_t>(0, i1 - i0);
-  scratch->px.resize(static_cast<size_t>(row_n));
-  scratch->py.resize(static_cast<size_t>(row_n));
-  scratch->ok.resize(static_cast<size_t>(row_n));
-  for (int64_t j = j0; j < j1; ++j) {
-    s.mapping.ToImageRow(static_cast<double>(rect.x + i0), static_cast<double>(rect.y + j), row_n,
-                         scratch->px.data(), scratch->py.data(), scratch->ok.data());
+  MapRows(s, rect, scratch, [&](int64_t j, int64_t i0, int64_t i1) {
     for (int64_t i = i0; i < i1; ++i) {
       const size_t k = static_cast<size_t>(j * rect.width + i);
       const size_t r = static_cast<size_t>(i - i0);
@@ -233,7 +264,7 @@ Status TileWarper::Warp(int image, const PixelRect& rect, Scratch* scratch,
       min_y = std::min(min_y, static_cast<double>(scratch->ly[k]));
       max_y = std::max(max_y, static_cast<double>(scratch->ly[k]));
     }
-  }
+  });
   if (out->valid_count == 0) return Status::Ok();
 
   const int radius = InterpolationRadius(options_.interpolation);

@@ -24,10 +24,11 @@
 // per tile, so tiles agree. Without automip and without stored levels the warper falls back
 // to level 0 (and says so: prefilter_fallbacks()).
 //
-// Thread safety: immutable after Create; Warp is const and may run on any number of threads,
-// each with its own Scratch. Memory: per call, the Scratch (about 12 bytes per rectangle pixel
-// plus 3 bytes, 6 for 16-bit files, per source pixel read) and the output layer (13 bytes per
-// pixel); nothing is kept between calls but the Scratch's capacity.
+// Thread safety: immutable after Create; Warp and Validity are const and may run on any
+// number of threads, each with its own Scratch. Memory: per call, the Scratch (about 12 bytes
+// per rectangle pixel plus 3 bytes, 6 for 16-bit files, per source pixel read) and the output
+// layer (13 bytes per pixel, 1 from Validity); nothing is kept between calls but the
+// Scratch's capacity.
 #pragma once
 
 #include <cstdint>
@@ -92,6 +93,9 @@ class TileWarper {
   // Resamples image `image` (placed) over `rect` into `out` (resized; out->valid_count 0 when
   // the image has no sample there). A source that cannot be read gives its Status.
   Status Warp(int image, const PixelRect& rect, Scratch* scratch, WarpedLayer* out) const;
+  // Warp's first pass alone: out->valid and out->valid_count, the very mask Warp gives, with
+  // out->rgb emptied and nothing read. What the seams need of the images that own nothing.
+  void Validity(int image, const PixelRect& rect, Scratch* scratch, WarpedLayer* out) const;
 
   // The MIP level image `image` is sampled from.
   int level(int image) const { return sources_[static_cast<size_t>(image)].level; }
@@ -101,6 +105,11 @@ class TileWarper {
 
  private:
   struct Source;
+  const Source& PlacedSource(int image) const;  // checked: the image is placed
+  // Pass 1's rows: for each canvas row of `rect` that can see the frame, the recorded pixels
+  // of its columns [i0, i1) into scratch->px, py, ok, then row(j, i0, i1).
+  template <typename RowFn>
+  void MapRows(const Source& s, const PixelRect& rect, Scratch* scratch, RowFn&& row) const;
   // Pass 2 of Warp for codes of type T.
   template <typename T>
   void Interpolate(const Source& s, int64_t n, int64_t rx0, int64_t ry0, int64_t rw,

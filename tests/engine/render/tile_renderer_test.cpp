@@ -13,11 +13,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <set>
 #include <vector>
 
 #include "engine/render/graph_cut_seams.h"
 #include "engine/render/multiband_region_blender.h"
 #include "engine/render/reference_blend.h"
+#include "engine/render/seam_owner.h"
 #include "engine/render/srgb_transfer.h"
 #include "io/survey_json.h"
 #include "tests/support/cli.h"
@@ -447,6 +449,81 @@ TEST_F(TileRendererTest, ACoarserCanvasIsRenderedFromMipLevels) {
       psnr[0], psnr[1]);
   EXPECT_GT(psnr[0], 30.0);
   EXPECT_GT(psnr[0], psnr[1]);
+}
+
+// The renderer resamples only the images that own a pixel of a tile's blend region. Against
+// the whole computation (every image touching the region warped, owned or not, and all of
+// them given to the blender), the tiles must come out the same to the bit, and on this survey
+// some tiles must have left images out, or the test would not test the skipping.
+TEST_F(TileRendererTest, ImagesOwningNothingInTheRegionAreLeftOutWithoutChangingABit) {
+  const auto warper = Warper(true);
+  const MultiBandRegionBlender blender(4);
+  const TileRenderer renderer(index_, warper.get(), &blender);
+  const SeamOwner seams(index_);
+  const int64_t w = alignment_->canvas.width, h = alignment_->canvas.height;
+  const int64_t ts = 128;
+  TileRenderer::Scratch scratch;
+  TileWarper::Scratch warp_scratch;
+  SeamOwner::Scratch seam_scratch;
+  int tiles_with_images_left_out = 0;
+  for (int64_t y0 = 0; y0 < h; y0 += ts) {
+    for (int64_t x0 = 0; x0 < w; x0 += ts) {
+      const PixelRect tile{x0, y0, std::min(ts, w - x0), std::min(ts, h - y0)};
+      std::vector<float> rgb(static_cast<size_t>(tile.pixel_count()) * 3);
+      std::vector<float> alpha(static_cast<size_t>(tile.pixel_count()));
+      TileRenderStats stats;
+      ASSERT_TRUE(
+          renderer.RenderLinear(tile, &scratch, rgb.data(), alpha.data(), nullptr, &stats).ok());
+
+      // The whole computation.
+      const PixelRect region = renderer.BlendRegion(tile);
+      std::vector<int> touching, images;
+      index_->Query(region, &touching);
+      std::vector<WarpedLayer> layers;
+      for (int image : touching) {
+        WarpedLayer layer;
+        ASSERT_TRUE(warper->Warp(image, region, &warp_scratch, &layer).ok());
+        if (layer.valid_count == 0) continue;
+        images.push_back(image);
+        layers.push_back(std::move(layer));
+      }
+      std::vector<float> want_rgb(rgb.size(), 0.0f), want_alpha(alpha.size(), 0.0f);
+      std::set<int32_t> owners;
+      if (!layers.empty()) {
+        std::vector<const uint8_t*> valid;
+        for (const WarpedLayer& l : layers) valid.push_back(l.valid.data());
+        std::vector<int32_t> owner(static_cast<size_t>(region.pixel_count()));
+        seams.Assign(region, images, valid, &seam_scratch, owner.data());
+        owners.insert(owner.begin(), owner.end());
+        owners.erase(-1);
+        std::vector<BlendLayer> blend;
+        for (size_t l = 0; l < layers.size(); ++l) {
+          BlendLayer b;
+          b.rgb = layers[l].rgb.data();
+          b.valid = layers[l].valid.data();
+          b.owner = owner.data();
+          b.owner_id = static_cast<int32_t>(l);
+          blend.push_back(b);
+        }
+        const BlendRect out{static_cast<int>(tile.x - region.x),
+                            static_cast<int>(tile.y - region.y), static_cast<int>(tile.width),
+                            static_cast<int>(tile.height)};
+        blender.Blend(region.x, region.y, static_cast<int>(region.width),
+                      static_cast<int>(region.height), out, blend, want_rgb.data(),
+                      want_alpha.data());
+      }
+      EXPECT_EQ(stats.layers, static_cast<int>(owners.size()))
+          << "tile " << tile.x << "," << tile.y;
+      if (stats.layers < static_cast<int>(images.size())) ++tiles_with_images_left_out;
+      for (size_t k = 0; k < rgb.size(); ++k) {
+        ASSERT_EQ(rgb[k], want_rgb[k]) << "tile " << tile.x << "," << tile.y << " sample " << k;
+      }
+      for (size_t k = 0; k < alpha.size(); ++k) {
+        ASSERT_EQ(alpha[k], want_alpha[k]) << "tile " << tile.x << "," << tile.y << " pixel " << k;
+      }
+    }
+  }
+  EXPECT_GT(tiles_with_images_left_out, 0);
 }
 
 TEST_F(TileRendererTest, TilesNoImageTouchesAreEmptyAndReadNothing) {

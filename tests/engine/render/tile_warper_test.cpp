@@ -118,6 +118,35 @@ TEST_F(TileWarperTest, AnIntegerShiftReproducesEveryPixelWithEveryKernel) {
   }
 }
 
+// Validity is Warp's first pass alone: the same mask and count, nothing resampled. A frame
+// with lens distortion, rotated, over a rectangle it only partly covers, so the mask has a
+// curved border.
+TEST_F(TileWarperTest, ValidityGivesWarpsMaskWithoutThePixels) {
+  const int w = 60, h = 40;
+  const fs::path file = WritePng("validity.png", w, h, Pattern);
+  Camera cam = PlainCamera(w, h);
+  cam.k1 = -0.2;
+  const double a = 0.3;
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  rotation << std::cos(a), -std::sin(a), 30, std::sin(a), std::cos(a), 10, 0, 0, 1;
+  const Alignment al = OneImage(rotation, 200, 200);
+  ImageReader reader;
+  auto warper = TileWarper::Create(al, {cam}, {file}, &reader, nullptr, {}).value();
+  int64_t total = 0;
+  for (const PixelRect& r : {PixelRect{0, 0, 50, 50}, PixelRect{20, 20, 37, 64},
+                             PixelRect{-10, 30, 100, 9}, PixelRect{150, 150, 20, 20}}) {
+    TileWarper::Scratch scratch;
+    WarpedLayer full, mask;
+    ASSERT_TRUE(warper->Warp(0, r, &scratch, &full).ok());
+    warper->Validity(0, r, &scratch, &mask);
+    EXPECT_EQ(mask.valid_count, full.valid_count);
+    EXPECT_EQ(mask.valid, full.valid);
+    EXPECT_TRUE(mask.rgb.empty());
+    total += mask.valid_count;
+  }
+  EXPECT_GT(total, 0);
+}
+
 TEST_F(TileWarperTest, BilinearAveragesInLinearLight) {
   const int w = 20, h = 10;
   // Alternating black and white columns: their mean in linear light is 0.5, i.e. code 188,
