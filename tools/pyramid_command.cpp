@@ -1,6 +1,5 @@
 // soffit pyramid IN -o OUT: any image OpenImageIO reads to a pyramidal TIFF and/or Deep Zoom,
 // streaming through the ImageCache and the tile cache in bounded memory.
-#include <malloc.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -67,12 +66,6 @@ void RunPyramid(const PyramidArgs& a) {
   const int64_t budget = ValueOrThrow(ParseByteSize(a.memory, "--memory"));
   const int threads = a.threads > 0 ? a.threads : tbb::info::default_concurrency();
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
-  // glibc gives each thread that allocates a heap of its own (up to 8 per core); a tile
-  // buffer freed on another thread than the one that allocated it then sits in that heap's
-  // free lists, and the heaps together keep more than the caches hold. One heap per four
-  // threads (set before the TBB workers first allocate): -4 MiB of peak RSS at 2 threads on
-  // the 1-gigapixel bench, with no measurable CPU time (docs/tile-cache.md, "Measured").
-  mallopt(M_ARENA_MAX, std::max(1, threads / 4));
 
   const std::filesystem::path base = OutputBase(a.output);
   std::error_code ec;
