@@ -19,6 +19,26 @@ inline double SquaredDistanceToSegment(double px, double py, const SeamOwner::Ed
   return dx * dx + dy * dy;
 }
 
+// d[i] = min(d[i], squared distance from (px0 + i, py) to e) for i < n: SquaredDistanceToSegment
+// with the edge's constants hoisted and no branch in the loop, so it vectorises; the values
+// are the same to the bit.
+inline void RowSquaredDistanceToSegment(double px0, double py, int64_t n, const SeamOwner::Edge& e,
+                                        double* __restrict d) {
+  const double ex = e.b.x() - e.a.x(), ey = e.b.y() - e.a.y();
+  const double qy = py - e.a.y();
+  const double len2 = ex * ex + ey * ey;
+  // len2 == 0 gives t = 0 for every pixel, as SquaredDistanceToSegment's test does.
+  const double num_scale = len2 > 0 ? 1.0 : 0.0;
+  const double den = len2 > 0 ? len2 : 1.0;
+  for (int64_t i = 0; i < n; ++i) {
+    const double qx = (px0 + static_cast<double>(i)) - e.a.x();
+    double t = (qx * ex + qy * ey) * num_scale / den;
+    t = std::min(std::max(t, 0.0), 1.0);
+    const double dx = qx - t * ex, dy = qy - t * ey;
+    d[i] = std::min(d[i], dx * dx + dy * dy);
+  }
+}
+
 // Squared distance from a point to the closed box [x0, x1] x [y0, y1].
 inline double SquaredDistanceToBox(const Eigen::Vector2d& p, double x0, double y0, double x1,
                                    double y1) {
@@ -164,11 +184,22 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
     }
   }
 
+  // Per row: the pixels that need distances (contested, and not settled by the dominant
+  // layer), then, if any, every present layer's border distance along the whole row at once
+  // (the same operations per pixel in the same order as one at a time, so the same bits, but
+  // in vector registers: one at a time it was half of this function's time), then each such
+  // pixel's owner from them.
+  std::vector<double>& dist = scratch->row_distance;
+  dist.resize(layers * static_cast<size_t>(block.width));
+  std::vector<uint8_t>& need = scratch->row_need;
+  need.resize(static_cast<size_t>(block.width));
   for (int64_t j = 0; j < block.height; ++j) {
     const double py = static_cast<double>(block.y + j);
     const int64_t row = (block.y - rect.y + j) * rect.width + (block.x - rect.x);
+    bool any = false;
     for (int64_t i = 0; i < block.width; ++i) {
       const size_t k = static_cast<size_t>(row + i);
+      need[static_cast<size_t>(i)] = 0;
       const int first = owner[k];
       if (first < 0) continue;
       int count = 0;
@@ -179,14 +210,26 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
         owner[k] = dominant;
         continue;
       }
-      const double px = static_cast<double>(block.x + i);
+      need[static_cast<size_t>(i)] = 1;
+      any = true;
+    }
+    if (!any) continue;
+    const double px0 = static_cast<double>(block.x);
+    for (size_t l = 0; l < layers; ++l) {
+      if (!present[l]) continue;
+      double* __restrict d = dist.data() + l * static_cast<size_t>(block.width);
+      std::fill_n(d, block.width, std::numeric_limits<double>::max());
+      for (const Edge& e : scratch->edges[l]) RowSquaredDistanceToSegment(px0, py, block.width, e, d);
+    }
+    for (int64_t i = 0; i < block.width; ++i) {
+      if (need[static_cast<size_t>(i)] == 0) continue;
+      const size_t k = static_cast<size_t>(row + i);
+      const int first = owner[k];
       double best = -1;
       int best_layer = first;
       for (size_t l = static_cast<size_t>(first); l < layers; ++l) {
         if (valid[l][k] == 0) continue;
-        double d = std::numeric_limits<double>::max();
-        for (const Edge& e : scratch->edges[l])
-          d = std::min(d, SquaredDistanceToSegment(px, py, e));
+        const double d = dist[l * static_cast<size_t>(block.width) + static_cast<size_t>(i)];
         // Strictly greater: on a tie the earlier layer, i.e. the lower image index, keeps it.
         if (d > best) {
           best = d;

@@ -43,6 +43,8 @@ class SeamOwner {
     std::vector<std::vector<Edge>> edges;  // kept border edges, per layer
     std::vector<char> present;             // layers valid somewhere in the block
     std::vector<double> lower, upper;      // per layer, bounds of its border distance there
+    std::vector<double> row_distance;      // per layer, its border distance along a block row
+    std::vector<uint8_t> row_need;         // the row's pixels that need distances
   };
 
   // `index` must outlive the owner.
