@@ -46,9 +46,9 @@ MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
   // writer: about 16 tiles a thread, counted here so the caches leave room for them.
   p.scratch = int64_t{16} * std::max(threads, 1) * tile_bytes;
   // A sixth of what is left is allocator slack: tile-sized buffers freed on one thread and
-  // allocated on another leave glibc's per-thread heaps holding more than the caches count
-  // (measured at 20 MiB over the caches at --memory 256MiB; a fixed mmap threshold avoids it
-  // but costs a third of the throughput in page faults).
+  // allocated on another leave glibc's heaps holding more than the caches count (measured at
+  // 20 MiB over the caches at --memory 256MiB with a heap per thread; not measured again since
+  // tools/main.cpp allows one heap per four cores).
   const int64_t free_bytes = budget - kFixedOverheadBytes - p.scratch;
   const int64_t rest = std::max<int64_t>(free_bytes - free_bytes / 6, 16 << 20);
   p.image_cache = std::max<int64_t>(rest / 5, 8 << 20);
