@@ -219,7 +219,9 @@ void SeamOwner::AssignBlock(const PixelRect& rect, const PixelRect& block,
       if (!present[l]) continue;
       double* __restrict d = dist.data() + l * static_cast<size_t>(block.width);
       std::fill_n(d, block.width, std::numeric_limits<double>::max());
-      for (const Edge& e : scratch->edges[l]) RowSquaredDistanceToSegment(px0, py, block.width, e, d);
+      for (const Edge& e : scratch->edges[l]) {
+        RowSquaredDistanceToSegment(px0, py, block.width, e, d);
+      }
     }
     for (int64_t i = 0; i < block.width; ++i) {
       if (need[static_cast<size_t>(i)] == 0) continue;
