@@ -8,11 +8,15 @@
 // or an owner array shared by the layers, BlendLayer::owner) and a validity mask per pixel; it
 // writes, for the rectangle `out` of the region only (the tile: computing the halo's pixels
 // too would be work thrown away), 3 floats per pixel and the coverage (1 where some layer is
-// valid), packed rows of out.width. The region's origin must be a multiple of
-// origin_multiple(), and a result pixel may depend on inputs up to halo() pixels away
-// (aligned_halo() for an `out` whose four edges lie on multiples of origin_multiple()); the
-// renderer therefore blends each tile grown by that halo with its origin moved down to a
-// multiple of origin_multiple().
+// valid), packed rows of out.width. A layer whose weight is 0 over the whole region adds
+// nothing but its validity to the coverage: where the weights partition the valid pixels (an
+// owner per pixel, as the renderer gives them) such a layer can be left out without changing a
+// bit, and the renderer does so (engine/render/tile_renderer.h).
+//
+// The region's origin must be a multiple of origin_multiple(), and a result pixel may depend
+// on inputs up to halo() pixels away (aligned_halo() for an `out` whose four edges lie on
+// multiples of origin_multiple()); the renderer therefore blends each tile grown by that halo
+// with its origin moved down to a multiple of origin_multiple().
 //
 // MakeRegionBlender(bands, overlap_px) is the one place that picks the implementation.
 //

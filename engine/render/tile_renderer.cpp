@@ -80,11 +80,13 @@ Status TileRenderer::BlendTile(const PixelRect& tile, Scratch* s, PixelRect* reg
   if (labels_ != nullptr) labels_->Apply(region, s->images, valid, s->owner.data());
 
   // Only the images that own a pixel of the region are resampled and blended. The owners are
-  // every layer's seam weight (1 where it owns), so one that owns nothing has weight 0 at
-  // every level of the pyramid and adds nothing (MultiBandBlender drops it unread); and every
-  // valid pixel has an owner, so the owners' validity covers what all the images' did. On a
-  // survey whose frames overlap several times most images touching a region own nothing in
-  // it: skipping them saves their source reads and resampling, not a bit of the output.
+  // every layer's seam weight (1 where it owns), so one that owns nothing has weight 0 over
+  // the region and adds nothing (the RegionBlender contract); and every valid pixel has an
+  // owner, so the owners' validity covers what all the images' did. On a survey whose frames
+  // overlap several times most images touching a region own nothing in it: skipping them
+  // saves their source reads and resampling, not a bit of the output. The owners are mapped
+  // twice (Validity above, Warp here): keeping every image's sample positions from the first
+  // pass instead would hold 12 bytes per pixel per image touching the region.
   s->owns.assign(layers, 0);
   for (int64_t k = 0; k < n; ++k) {
     const int32_t o = s->owner[static_cast<size_t>(k)];
