@@ -1,5 +1,6 @@
 #include "io/fd_io.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -32,6 +33,15 @@ Status PwriteAll(int fd, const void* data, size_t size, uint64_t offset) {
     offset += static_cast<uint64_t>(n);
   }
   return Status::Ok();
+}
+
+void WriteBehind::Wrote(int fd, int64_t bytes) {
+  pending_ += bytes;
+  if (pending_ < every_) return;
+  pending_ = 0;
+  // Offset 0, length 0: every dirty page of the file not already being written. Pages in
+  // flight are skipped, so asking again costs little; the result is ignored (advisory).
+  (void)::sync_file_range(fd, 0, 0, SYNC_FILE_RANGE_WRITE);
 }
 
 }  // namespace soffit

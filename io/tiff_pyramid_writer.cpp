@@ -233,6 +233,9 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   // tiles complete in: the next index due, and tiles that came early wait in the spool.
   int64_t next_level0_ = 0;
   std::vector<uint8_t> early_;  // read-back buffer for those, WriteTile only
+  // The output's pages start for the disk as they are written, so Commit's fsync waits for
+  // the last few megabytes only (WriteTile, then Finish: one thread at a time).
+  WriteBehind write_behind_;
   std::mutex tiff_error_mu_;
   std::string tiff_error_;
 
@@ -473,6 +476,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
                          size) != size) {
       return TiffFailure("cannot write a level-0 tile");
     }
+    write_behind_.Wrote(TIFFFileno(tif_), size);
     // Then the tiles that came early and waited for this one.
     for (++next_level0_; next_level0_ < static_cast<int64_t>(l.spool.size()); ++next_level0_) {
       const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
@@ -486,6 +490,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
                            static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
         return TiffFailure("cannot write a level-0 tile");
       }
+      write_behind_.Wrote(TIFFFileno(tif_), e.size);
     }
     return Status::Ok();
   }
@@ -510,6 +515,7 @@ Status TiffPyramidWriter::Impl::CopySpooledLevel(int level) {
                          static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
       return TiffFailure("cannot write a tile of level " + std::to_string(level));
     }
+    write_behind_.Wrote(TIFFFileno(tif_), e.size);
   }
   if (!TIFFWriteDirectory(tif_)) {
     return TiffFailure("cannot write the directory of level " + std::to_string(level));

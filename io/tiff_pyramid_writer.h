@@ -28,6 +28,8 @@
 // each reduced level's compressed tiles into its own directory (TIFFWriteRawTile), so no
 // tile is ever encoded or decoded twice. Everything is written under a temporary name
 // (AtomicFile) and renamed at the end of Finish(); a failed or abandoned writer removes it.
+// The file's pages are handed to the disk as they are written (io/fd_io.h, WriteBehind), so
+// the fsync before the rename waits for the last few megabytes, not the whole file.
 //
 // Contract: the PyramidSink call order (io/pyramid_sink.h). Calls come from one thread at a
 // time; the writer runs threads of its own, and reads the LevelReader from them (until
