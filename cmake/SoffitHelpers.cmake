@@ -7,13 +7,17 @@ if(SOFFIT_CLANG_TIDY)
   find_program(SOFFIT_CLANG_TIDY_EXE NAMES clang-tidy clang-tidy-14 REQUIRED)
 endif()
 
-# soffit_library(NAME folder DEPS ...): one static library made of every .cpp in the folder
-# (recursively). Sources are globbed so that adding a file to a layer needs no CMake edit;
+# soffit_library(NAME folder DEPS ... [EXCLUDE_DIRS sub ...]): one static library made of every
+# .cpp in the folder (recursively, but for the subfolders EXCLUDE_DIRS names). Sources are globbed so that adding a file to a layer needs no CMake edit;
 # CONFIGURE_DEPENDS makes the build notice new files.
 function(soffit_library name)
-  cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS;EXCLUDE_DIRS" ${ARGN})
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
   list(FILTER srcs EXCLUDE REGEX "/main\\.cpp$")
+  # Subfolders built as something else (io/codecs: a module of its own).
+  foreach(dir ${ARG_EXCLUDE_DIRS})
+    list(FILTER srcs EXCLUDE REGEX "^${CMAKE_CURRENT_SOURCE_DIR}/${dir}/")
+  endforeach()
   add_library(${name} STATIC ${srcs} ${PROJECT_SOURCE_DIR}/cmake/layer_anchor.cpp)
   target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
   target_compile_options(${name} PRIVATE ${SOFFIT_WARNINGS})
@@ -31,7 +35,11 @@ function(soffit_test file)
   string(REPLACE "/" "_" target ${test_name})
   add_executable(${target} ${file})
   target_compile_options(${target} PRIVATE ${SOFFIT_WARNINGS})
-  target_link_libraries(${target} PRIVATE soffit_tools GTest::gtest GTest::gtest_main GTest::gmock)
+  # OpenImageIO too: tests read outputs back with it directly (the code under test reaches it
+  # only through the codec module, io/codecs.h).
+  target_link_libraries(${target} PRIVATE soffit_tools GTest::gtest GTest::gtest_main GTest::gmock
+                                          OpenImageIO::OpenImageIO)
+  add_dependencies(${target} soffit_codecs)
   target_compile_definitions(${target} PRIVATE
     SOFFIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SOFFIT_BINARY_DIR="${PROJECT_BINARY_DIR}"

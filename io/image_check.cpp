@@ -4,8 +4,9 @@
 #include <fstream>
 #include <optional>
 
-#include <OpenImageIO/imageio.h>
 #include <tbb/parallel_for.h>
+
+#include "io/codecs.h"
 
 namespace soffit {
 
@@ -49,21 +50,12 @@ Result<std::pair<int, int>> ReadImageSize(const std::filesystem::path& file) {
   if (!std::filesystem::is_regular_file(file, ec)) {
     return Status::Invalid(file.string() + ": not a regular file");
   }
-  auto in = OIIO::ImageInput::open(file.string());
-  if (!in) {
-    std::string why = OIIO::geterror();
-    if (why.empty()) why = "unknown format";
-    // OIIO prefixes its own messages with the file name; keep only the reason.
-    const auto pos = why.rfind(": ");
-    if (pos != std::string::npos && why.find(file.string()) != std::string::npos) {
-      why = why.substr(pos + 2);
-    }
-    return Status::Invalid(file.string() + ": cannot read image: " + why);
-  }
-  const OIIO::ImageSpec& spec = in->spec();
-  const std::pair<int, int> size{spec.width, spec.height};
-  const bool jpeg = std::string(in->format_name()) == "jpeg";
-  in->close();
+  Result<const CodecTable*> codecs = Codecs();
+  if (!codecs.ok()) return codecs.status();
+  Result<ImageHeader> header = (*codecs)->read_header(file);
+  if (!header.ok()) return header.status();
+  const std::pair<int, int> size{header->width, header->height};
+  const bool jpeg = header->format == "jpeg";
   if (jpeg && !EndsWithJpegEoi(file)) {
     return Status::Invalid(file.string() +
                            ": truncated JPEG (no end-of-image marker; the file was cut short)");

@@ -1,5 +1,8 @@
 // ImageReader: reads rectangles of source images through one OpenImageIO ImageCache, so an
 // input is never loaded whole and every stage shares one bounded pool of decoded pixels.
+// The cache lives in the codec module (io/codecs.h), loaded and opened at the reader's first
+// call, so a reader that is never asked costs nothing; a module that cannot be loaded is the
+// error of every call (cache_bytes_used() then says 0).
 //
 // Memory: the ImageCache holds at most `cache_bytes` of decoded tiles (OpenImageIO's
 // max_memory_MB; it may briefly exceed that by the tiles being read). Untiled inputs (JPEG,
@@ -17,11 +20,14 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 
 #include "io/pyramid_sink.h"
 #include "io/status.h"
 
 namespace soffit {
+
+class ImageCacheCodec;  // io/codecs.h
 
 struct ImageInfo {
   int64_t width = 0;
@@ -77,8 +83,12 @@ class ImageReader {
   void ReleaseCache() const;
 
  private:
-  class Impl;
-  std::unique_ptr<Impl> impl_;
+  Result<ImageCacheCodec*> Cache() const;
+
+  ImageReaderOptions options_;
+  mutable std::once_flag open_;
+  mutable std::unique_ptr<ImageCacheCodec> cache_;
+  mutable Status open_error_;
 };
 
 }  // namespace soffit

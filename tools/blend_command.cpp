@@ -993,18 +993,8 @@ void RunBlend(const BlendArgs& a) {
         " (or fewer threads, bands or a smaller --blend-tile)"));
   }
 
+  // Only layers libtiff cannot read by rows go through it (LayerRowSource).
   ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
-  for (Layer& l : layers) {
-    // OpenImageIO must see the same image libtiff did (it reads the pixels).
-    const ImageInfo ii = ValueOrThrow(reader.Info(l.path));
-    if (ii.width != l.place.width || ii.height != l.place.height ||
-        ii.channels != l.place.channels) {
-      throw StatusError(Status::Invalid(l.path.string() +
-                                        ": OpenImageIO reads a different image than its TIFF "
-                                        "tags describe"));
-    }
-  }
-
   const auto start = std::chrono::steady_clock::now();
   // The seams' distance fields and the coarse stage's box means, in one read of each layer.
   std::vector<CoarseLayer> coarse_layers;  // the single-owner blocks subtract their box means

@@ -23,6 +23,17 @@ Status LayerRowSource::Read(int64_t y, int64_t rows, uint8_t* out) {
     }
   }
   if (direct_ != nullptr) return direct_->Read(y, rows, out);
+  if (!checked_) {
+    // OpenImageIO must see the image libtiff's tags described (the placement, the canvas).
+    checked_ = true;
+    Result<ImageInfo> info = reader_.Info(spec_.file);
+    if (!info.ok()) return info.status();
+    if (info->width != spec_.width || info->height != spec_.height ||
+        info->channels < spec_.channels) {
+      return Status::Invalid(spec_.file.string() +
+                             ": OpenImageIO reads a different image than its TIFF tags describe");
+    }
+  }
   return reader_.Read(spec_.file, 0, y, spec_.width, rows, 0, spec_.channels,
                       spec_.sixteen ? SampleType::kUint16 : SampleType::kUint8, out);
 }

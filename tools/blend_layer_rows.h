@@ -3,7 +3,8 @@
 //
 // LayerRowSource reads one layer's rows in order: straight from its TIFF with libtiff
 // (io/tiff_row_reader.h: one copy into the caller's buffer), or through the ImageReader
-// (the ImageCache) where libtiff cannot read the file by rows (tiled, separate planes).
+// (the ImageCache) where libtiff cannot read the file by rows (tiled, separate planes); the
+// ImageCache, and so the codec module (io/codecs.h), is opened only for such a file.
 // LayerWindows holds, for every layer, a window of its rows that slides down as the blend
 // moves down the canvas one row of tiles at a time: rows kept from the band above are moved,
 // not read again, and a layer's buffer goes back to a pool once the bands have passed it.
@@ -47,6 +48,7 @@ class LayerRowSource {
   const ImageReader& reader_;
   std::unique_ptr<TiffRowReader> direct_;
   bool opened_ = false;
+  bool checked_ = false;  // the ImageCache's view of the file, before its first read
 };
 
 class LayerWindows {

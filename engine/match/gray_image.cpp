@@ -3,9 +3,8 @@
 #include <cstring>
 #include <system_error>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "engine/check.h"
+#include "io/codecs.h"
 
 namespace soffit {
 
@@ -27,18 +26,15 @@ Result<GrayImage> GrayImage::Read(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path, ec)) {
     return Status::NotFound(path.string() + ": no such file");
   }
-  cv::Mat mat;
-  try {
-    // Pixels as the sensor recorded them: an EXIF rotation would no longer fit the camera's
-    // calibration, and the rest of soffit (OpenImageIO) does not apply it either.
-    mat = cv::imread(path.string(), cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION);
-  } catch (const cv::Exception& e) {
-    return Status::Invalid(path.string() + ": cannot read image (" + e.err + ")");
-  }
-  if (mat.empty() || mat.type() != CV_8UC1) {
-    return Status::Invalid(path.string() + ": cannot read image (not an image file, or corrupt)");
-  }
-  return CopyOf({mat.cols, mat.rows, static_cast<int64_t>(mat.step[0]), mat.ptr<uint8_t>(0)});
+  Result<const CodecTable*> codecs = Codecs();
+  if (!codecs.ok()) return codecs.status();
+  Result<Pixels8> grey = (*codecs)->read_grey(path);
+  if (!grey.ok()) return grey.status();
+  GrayImage image;
+  image.width_ = grey->width;
+  image.height_ = grey->height;
+  image.pixels_ = std::move(grey->data);
+  return image;
 }
 
 }  // namespace soffit

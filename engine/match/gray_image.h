@@ -34,7 +34,8 @@ class GrayImage {
   GrayImage(int width, int height);  // zero-filled, stride == width
   static GrayImage CopyOf(const GrayImageView& view);
 
-  // Reads any format OpenCV decodes (JPEG, PNG, TIFF, PGM, ...) and converts it to 8-bit grey.
+  // Reads any format OpenCV decodes (JPEG, PNG, TIFF, PGM, ...) and converts it to 8-bit grey
+  // (cv::imread, in the codec module: io/codecs.h).
   // NotFound when the file is missing; Invalid when it cannot be decoded. Messages start with
   // the path.
   static Result<GrayImage> Read(const std::filesystem::path& path);

@@ -1,6 +1,5 @@
 #include "tools/crack/crack_job.h"
 
-#include <OpenImageIO/imageio.h>
 #include <malloc.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
@@ -12,6 +11,7 @@
 
 #include "engine/crack/crack_classifier.h"
 #include "io/byte_size.h"
+#include "io/codecs.h"
 #include "io/dzi_writer.h"
 #include "io/image_reader.h"
 #include "io/progress.h"
@@ -122,12 +122,12 @@ class MaskOverlaySink final : public PyramidSink {
 
 // mm per pixel from TIFF-style resolution tags, 0 when absent.
 double ResolutionMmPerPixel(const fs::path& path) {
-  auto in = OIIO::ImageInput::open(path.string());
-  if (!in) return 0;
-  const OIIO::ImageSpec& spec = in->spec();
-  const float xres = spec.get_float_attribute("XResolution", 0.f);
-  const std::string unit = spec.get_string_attribute("ResolutionUnit", "");
-  in->close();
+  Result<const CodecTable*> codecs = Codecs();
+  if (!codecs.ok()) return 0;
+  Result<ImageHeader> header = (*codecs)->read_header(path);
+  if (!header.ok()) return 0;
+  const float xres = header->x_resolution;
+  const std::string& unit = header->resolution_unit;
   if (xres <= 0) return 0;
   if (unit == "cm") return 10.0 / xres;
   if (unit == "in" || unit == "inch") return 25.4 / xres;
