@@ -1,12 +1,53 @@
 #include <malloc.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <string>
 #include <thread>
 
 #include "tools/cli.h"
 
+namespace {
+
+// Transparent huge pages for malloc's large blocks (docs/mosaic.md, "Memory"). Where the
+// kernel gives them only to memory that asks (THP "madvise", Debian's default), glibc's
+// malloc asks only when the glibc.malloc.hugetlb tunable says so, and the dynamic loader
+// reads tunables from the environment before main(). So soffit runs itself again, once, with
+// the tunable added. Each 2 MiB page then costs one fault instead of 512: the demo render's
+// minor faults fall from 2.6 to 1.4 million (63 s instead of 68, 7 MiB more resident), the
+// blend's from 35,000 to 10,000. Not done when the user set the tunable (hugetlb=0 turns this
+// off), under an LD_PRELOAD interposer (valgrind, heaptrack: the second image would lose
+// them), or when the kernel gives huge pages to every mapping or none.
+void RerunWithHugePages(char** argv) {
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  if (tunables != nullptr && std::strstr(tunables, "glibc.malloc.hugetlb") != nullptr) return;
+  if (std::getenv("SOFFIT_RERUN") != nullptr) return;  // the loader dropped it: run as we are
+  if (std::getenv("LD_PRELOAD") != nullptr) return;
+  std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string modes;
+  if (!std::getline(thp, modes) || modes.find("[madvise]") == std::string::npos) return;
+  std::string value = tunables != nullptr && *tunables != '\0' ? std::string(tunables) + ":" : "";
+  value += "glibc.malloc.hugetlb=1";
+  if (::setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
+  if (::setenv("SOFFIT_RERUN", "1", 1) != 0) return;
+  ::execv("/proc/self/exe", argv);
+  // Not run again (no /proc?): go on as we are, the environment as it was.
+  if (tunables != nullptr) {
+    ::setenv("GLIBC_TUNABLES", tunables, 1);
+  } else {
+    ::unsetenv("GLIBC_TUNABLES");
+  }
+  ::unsetenv("SOFFIT_RERUN");
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  RerunWithHugePages(argv);
+  ::unsetenv("SOFFIT_RERUN");  // not for the processes soffit starts
   // glibc's malloc, set before any thread allocates (docs/mosaic.md, "Memory"). glibc's own
   // tunables, when the user sets them, win (it is how these were measured).
   //
