@@ -37,11 +37,13 @@ std::unique_ptr<TiffTileReader> TiffTileReader::Open(const std::filesystem::path
   if (sample == SampleType::kFloat32 || (channels != 1 && channels != 3)) return nullptr;
   TIFF* tif = OpenQuietly(file);
   if (tif == nullptr) return nullptr;
-  uint32_t tw = 0, th = 0;
+  uint32_t tw = 0, th = 0, width = 0, height = 0;
   uint16_t spp = 0, bits = 0, planar = 0, photometric = 0, compression = 0, format = 0;
   uint16_t orientation = 0;
   float xpos = 0, ypos = 0;
   bool ok = TIFFIsTiled(tif) && TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw) == 1 &&
+            TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) == 1 &&
+            TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height) == 1 &&
             TIFFGetField(tif, TIFFTAG_TILELENGTH, &th) == 1 &&
             TIFFGetFieldDefaulted(tif, TIFFTAG_SAMPLESPERPIXEL, &spp) == 1 &&
             TIFFGetFieldDefaulted(tif, TIFFTAG_BITSPERSAMPLE, &bits) == 1 &&
@@ -67,17 +69,25 @@ std::unique_ptr<TiffTileReader> TiffTileReader::Open(const std::filesystem::path
     TIFFClose(tif);
     return nullptr;
   }
-  std::unique_ptr<TiffTileReader> reader(new TiffTileReader(file, tile_size, tile_bytes, jpeg_rgb));
+  ImageInfo info;
+  info.width = width;
+  info.height = height;
+  info.channels = channels;
+  info.sample = sample;
+  info.tiled = true;
+  std::unique_ptr<TiffTileReader> reader(
+      new TiffTileReader(file, tile_size, tile_bytes, jpeg_rgb, info));
   reader->handles_->Local() = tif;  // this thread's handle
   return reader;
 }
 
 TiffTileReader::TiffTileReader(std::filesystem::path file, int tile_size, int64_t tile_bytes,
-                               bool jpeg_rgb)
+                               bool jpeg_rgb, ImageInfo info)
     : file_(std::move(file)),
       tile_size_(tile_size),
       tile_bytes_(tile_bytes),
       jpeg_rgb_(jpeg_rgb),
+      info_(info),
       handles_(std::make_unique<Handles>()) {}
 
 TiffTileReader::~TiffTileReader() = default;

@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <memory>
 
+#include "io/image_reader.h"
 #include "io/pyramid_sink.h"
 #include "io/status.h"
 
@@ -39,15 +40,20 @@ class TiffTileReader {
   // Decodes tile (tx, ty) into `out`: tile_size rows of tile_size pixels, packed.
   Status ReadTile(int64_t tx, int64_t ty, void* out) const;
   int64_t tile_bytes() const { return tile_bytes_; }
+  // The image as ImageReader::Info describes it (tiled, no alpha), so a caller that reads
+  // through this reader alone needs no ImageReader, and so no codec module (io/codecs.h).
+  const ImageInfo& info() const { return info_; }
 
  private:
   class Handles;
-  TiffTileReader(std::filesystem::path file, int tile_size, int64_t tile_bytes, bool jpeg_rgb);
+  TiffTileReader(std::filesystem::path file, int tile_size, int64_t tile_bytes, bool jpeg_rgb,
+                 ImageInfo info);
 
   std::filesystem::path file_;
   int tile_size_;
   int64_t tile_bytes_;
   bool jpeg_rgb_;  // JPEG with YCbCr: ask libjpeg for RGB
+  ImageInfo info_;
   std::unique_ptr<Handles> handles_;
 };
 

@@ -79,7 +79,16 @@ void RunPyramid(const PyramidArgs& a) {
   // tile gives it, and the final plan (below) sizes the tile cache.
   MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads);
   ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
-  const ImageInfo in = ValueOrThrow(reader.Info(a.input));
+  // A tiled TIFF of 256-pixel tiles that libtiff decodes straight into the cache (the fast
+  // path below) is described by libtiff too, so OpenImageIO, and the codec module with its
+  // libraries (docs/building.md), are never loaded for it; anything else asks OpenImageIO.
+  std::unique_ptr<TiffTileReader> probe;
+  for (const SampleType sample : {SampleType::kUint8, SampleType::kUint16}) {
+    for (const int channels : {3, 1}) {
+      if (probe == nullptr) probe = TiffTileReader::Open(a.input, 256, channels, sample);
+    }
+  }
+  const ImageInfo in = probe != nullptr ? probe->info() : ValueOrThrow(reader.Info(a.input));
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
   info.mm_per_pixel = a.mm_per_pixel;

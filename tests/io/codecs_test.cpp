@@ -148,6 +148,47 @@ TEST_F(CodecsTest, BlendingTiffLayersNeverLoadsTheCodecModule) {
   EXPECT_THAT(blend.err, Not(HasSubstr("libopencv_imgcodecs")));
 }
 
+TEST_F(CodecsTest, APyramidOfATiledTiffNeverLoadsTheCodecModule) {
+  // 600 x 400 RGB in 256-pixel tiles: what soffit pyramid decodes with libtiff alone.
+  const fs::path in = dir_ / "tiled.tif", out = dir_ / "tiled_pyramid";
+  {
+    TIFF* tif = TIFFOpen(in.c_str(), "w");
+    ASSERT_NE(tif, nullptr);
+    TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, 600);
+    TIFFSetField(tif, TIFFTAG_IMAGELENGTH, 400);
+    TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 3);
+    TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 8);
+    TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+    TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+    TIFFSetField(tif, TIFFTAG_TILEWIDTH, 256);
+    TIFFSetField(tif, TIFFTAG_TILELENGTH, 256);
+    std::vector<uint8_t> tile(256 * 256 * 3);
+    for (uint32_t ty = 0; ty < 400; ty += 256) {
+      for (uint32_t tx = 0; tx < 600; tx += 256) {
+        for (size_t i = 0; i < tile.size(); ++i) tile[i] = static_cast<uint8_t>(i + tx + ty);
+        ASSERT_GE(TIFFWriteTile(tif, tile.data(), tx, ty, 0, 0), 0);
+      }
+    }
+    TIFFClose(tif);
+  }
+  const auto r = RunListingLibraries("pyramid " + in.string() + " -o " + out.string() +
+                                     " --format tiff --compression none");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  ASSERT_THAT(r.err, HasSubstr("libtiff.so"));
+  EXPECT_THAT(r.err, Not(HasSubstr("libsoffit_codecs")));
+  EXPECT_THAT(r.err, Not(HasSubstr("libOpenImageIO")));
+  // The pixels are the input's (OpenImageIO, in this test's own process, reads both).
+  auto a = OIIO::ImageInput::open(in.string());
+  auto b = OIIO::ImageInput::open(out.string() + ".tif");
+  ASSERT_TRUE(a && b);
+  ASSERT_EQ(b->spec().width, 600);
+  ASSERT_EQ(b->spec().height, 400);
+  std::vector<uint8_t> pa(600 * 400 * 3), pb(600 * 400 * 3);
+  ASSERT_TRUE(a->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, pa.data()));
+  ASSERT_TRUE(b->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, pb.data()));
+  EXPECT_EQ(pa, pb);
+}
+
 TEST_F(CodecsTest, APngInputLoadsItAndIsRead) {
   // A format only OpenImageIO reads here: the module comes in, and does the reading.
   const fs::path in = dir_ / "g.png", out = dir_ / "g_pyramid";
