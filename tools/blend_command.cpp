@@ -31,6 +31,7 @@
 #include "io/byte_size.h"
 #include "io/image_reader.h"
 #include "io/layer_placement.h"
+#include "io/process_memory.h"
 #include "io/progress.h"
 #include "tiles/pyramid_builder.h"
 #include "tiles/tile_cache.h"
@@ -962,6 +963,11 @@ void RunBlend(const BlendArgs& a) {
                                                    bands - tile_bands);
   }
   const int64_t fixed = grid_bytes(scale) + window_bytes + work_bytes + coarse_bytes;
+  // The libraries' fixed cost: the codec module's only where a layer needs OpenImageIO
+  // (tools/memory_plan.h).
+  bool direct = true;
+  for (const LayerRowsSpec& s : specs) direct = direct && LayerRowSource::ReadsDirectly(s);
+  const int64_t overhead = direct ? kCoreOverheadBytes : kFixedOverheadBytes;
   int cache_tile = 256;
   while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
   const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
@@ -970,13 +976,14 @@ void RunBlend(const BlendArgs& a) {
     // A blend tile row spans tile / cache_tile cache rows; keep those, the pair being reduced
     // and the writers' backlog.
     const int64_t rows = 4 + 2 * (tile / cache_tile);
-    if (rows * row <= PlanMemory(budget - fixed, tile_bytes_of(cache_tile), threads).tile_cache) {
+    if (rows * row <=
+        PlanMemory(budget - fixed, tile_bytes_of(cache_tile), threads, overhead).tile_cache) {
       break;
     }
     cache_tile /= 2;
   }
   const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
-  const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads);
+  const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads, overhead);
   const int64_t smallest =
       fixed +
       MinimumBudget(
@@ -984,7 +991,7 @@ void RunBlend(const BlendArgs& a) {
                                 2 * (tile / cache_tile) *
                                     ((info.width + cache_tile - 1) / cache_tile) * cache_tile_bytes,
                             8 << 20),
-          cache_tile_bytes, threads);
+          cache_tile_bytes, threads, overhead);
   if (budget < smallest) {
     throw StatusError(Status::Invalid(
         "--memory: " + a.memory + " is too small for " + std::to_string(threads) + " threads, " +
@@ -1086,8 +1093,10 @@ void RunBlend(const BlendArgs& a) {
       static_cast<long long>(blender.blocks_empty_));
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
   std::printf(
-      "memory   tile cache peak %s of %s, spilled %s, image cache %s, layer windows %s, "
-      "blend scratch %s, seam grids %s (cells of %d px)\n",
+      "memory   peak RSS %s of --memory %s; tile cache peak %s of %s, spilled %s, image cache "
+      "%s, layer windows %s, blend scratch %s, seam grids %s (cells of %d px)\n",
+      FormatBytes(static_cast<double>(PeakRssBytes())).c_str(),
+      FormatBytes(static_cast<double>(budget)).c_str(),
       FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
       FormatBytes(static_cast<double>(plan.tile_cache)).c_str(),
       FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),

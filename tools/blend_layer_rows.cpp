@@ -12,15 +12,28 @@ namespace soffit {
 LayerRowSource::LayerRowSource(const LayerRowsSpec& spec, const ImageReader& reader)
     : spec_(spec), reader_(reader) {}
 
+namespace {
+
+// libtiff's reader of the layer's rows, or null where it cannot read them as the spec says.
+std::unique_ptr<TiffRowReader> DirectReader(const LayerRowsSpec& spec) {
+  Result<std::unique_ptr<TiffRowReader>> r = TiffRowReader::Open(spec.file);
+  if (r.ok() && r.value()->row_bytes() == spec.row_bytes() && r.value()->height() == spec.height) {
+    return std::move(r).value();
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+bool LayerRowSource::ReadsDirectly(const LayerRowsSpec& spec) {
+  return DirectReader(spec) != nullptr;
+}
+
 Status LayerRowSource::Read(int64_t y, int64_t rows, uint8_t* out) {
   if (!opened_) {
     opened_ = true;
     // Anything libtiff cannot read by rows goes through the ImageCache instead.
-    Result<std::unique_ptr<TiffRowReader>> r = TiffRowReader::Open(spec_.file);
-    if (r.ok() && r.value()->row_bytes() == spec_.row_bytes() &&
-        r.value()->height() == spec_.height) {
-      direct_ = std::move(r).value();
-    }
+    direct_ = DirectReader(spec_);
   }
   if (direct_ != nullptr) return direct_->Read(y, rows, out);
   if (!checked_) {

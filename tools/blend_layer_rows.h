@@ -39,6 +39,9 @@ struct LayerRowsSpec {
 class LayerRowSource {
  public:
   LayerRowSource(const LayerRowsSpec& spec, const ImageReader& reader);
+  // Whether libtiff reads the layer by rows (so its source never needs the ImageCache, nor the
+  // codec module): for memory plans, before any source is made.
+  static bool ReadsDirectly(const LayerRowsSpec& spec);
   // Layer rows [y, y + rows), packed (row_bytes() each), into `out`. Forward reading is the
   // fast case; going back restarts the file.
   Status Read(int64_t y, int64_t rows, uint8_t* out);

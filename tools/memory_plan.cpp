@@ -39,7 +39,7 @@ int64_t HandBackIdleMemory() {
   return advised;
 }
 
-MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
+MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads, int64_t overhead) {
   MemoryPlan p;
   p.total = budget;
   // Each thread holds a read buffer, a reduction's five pinned tiles and an encode buffer per
@@ -49,19 +49,21 @@ MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads) {
   // allocated on another leave glibc's heaps holding more than the caches count (measured at
   // 20 MiB over the caches at --memory 256MiB with a heap per thread; not measured again since
   // tools/main.cpp allows one heap per four cores).
-  const int64_t free_bytes = budget - kFixedOverheadBytes - p.scratch;
+  const int64_t free_bytes = budget - overhead - p.scratch;
   const int64_t rest = std::max<int64_t>(free_bytes - free_bytes / 6, 16 << 20);
   p.image_cache = std::max<int64_t>(rest / 5, 8 << 20);
   p.tile_cache = std::max<int64_t>(rest - p.image_cache, 8 << 20);
   return p;
 }
 
-int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads) {
+int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads, int64_t overhead) {
   // PlanMemory gives the tile cache 4/5 of 5/6 of what is free, i.e. 2/3 of it.
-  const int64_t scratch = PlanMemory(0, tile_bytes, threads).scratch;
-  int64_t budget = kFixedOverheadBytes + scratch + (tile_cache_bytes * 3 + 1) / 2;
+  const int64_t scratch = PlanMemory(0, tile_bytes, threads, overhead).scratch;
+  int64_t budget = overhead + scratch + (tile_cache_bytes * 3 + 1) / 2;
   // Integer rounding in the plan can leave a few bytes short: step up until it holds.
-  while (PlanMemory(budget, tile_bytes, threads).tile_cache < tile_cache_bytes) budget += 1024;
+  while (PlanMemory(budget, tile_bytes, threads, overhead).tile_cache < tile_cache_bytes) {
+    budget += 1024;
+  }
   return budget;
 }
 

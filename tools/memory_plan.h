@@ -1,10 +1,14 @@
 // How a run's one `--memory` budget is divided between the stages' caches.
 //
-// Peak RSS = fixed overhead + the parts below, each bounded by its own cache. The fixed overhead
-// is dominated by Debian's OpenImageIO, which loads about 260 shared libraries (ffmpeg, GDAL,
-// OpenVDB, ...): `soffit --version` already has a peak RSS of about 137 MiB, 42 MiB of it
-// private (static initialisers, relocations) and the rest clean file-backed pages. With thread
-// stacks and allocator slack, kFixedOverheadBytes is what the plan sets aside for it.
+// Peak RSS = fixed overhead + the parts below, each bounded by its own cache. Where the codec
+// module (io/codecs.h) is loaded, the fixed overhead is dominated by Debian's OpenImageIO, which
+// loads about 260 shared libraries (ffmpeg, GDAL, OpenVDB, ...): linked into soffit, `soffit
+// --version` had a peak RSS of about 137 MiB, 42 MiB of it private (static initialisers,
+// relocations) and the rest clean file-backed pages. With thread stacks and allocator slack,
+// kFixedOverheadBytes is what the plan sets aside for it. A command that knows before it plans
+// that it will not load the module (`soffit blend` on layers libtiff reads by rows, `soffit
+// pyramid` on a tiled TIFF it decodes itself) sets aside kCoreOverheadBytes instead: soffit's
+// own 50 libraries (`soffit --version` now peaks at 15 MiB), stacks and slack.
 //   - source images: OpenImageIO's ImageCache (io/image_reader.h), a fifth of the rest;
 //   - pixels between stages: the TileCache (tiles/tile_cache.h), what remains after
 //   - per-thread scratch and the writers' encode buffers (a few tiles per thread).
@@ -17,6 +21,7 @@
 namespace soffit {
 
 constexpr int64_t kFixedOverheadBytes = int64_t{144} << 20;
+constexpr int64_t kCoreOverheadBytes = int64_t{40} << 20;
 
 struct MemoryPlan {
   int64_t total = 0;
@@ -43,10 +48,13 @@ int64_t ResidentBeyondOverhead();
 // best called between stages, when little runs.
 int64_t HandBackIdleMemory();
 
-// `tile_bytes` is one working tile; `threads` the worker count.
-MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads);
+// `tile_bytes` is one working tile; `threads` the worker count; `overhead` the fixed overhead
+// set aside (above).
+MemoryPlan PlanMemory(int64_t budget, int64_t tile_bytes, int threads,
+                      int64_t overhead = kFixedOverheadBytes);
 // The smallest budget whose plan gives the tile cache at least `tile_cache_bytes` from the
 // budget itself (PlanMemory's floors, which go over a budget too small, are not counted on).
-int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads);
+int64_t MinimumBudget(int64_t tile_cache_bytes, int64_t tile_bytes, int threads,
+                      int64_t overhead = kFixedOverheadBytes);
 
 }  // namespace soffit

@@ -75,10 +75,6 @@ void RunPyramid(const PyramidArgs& a) {
                                       ": cannot create output folder: " + ec.message()));
   }
 
-  // The image cache is sized before the pixel layout is known; a first plan with a typical
-  // tile gives it, and the final plan (below) sizes the tile cache.
-  MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads);
-  ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
   // A tiled TIFF of 256-pixel tiles that libtiff decodes straight into the cache (the fast
   // path below) is described by libtiff too, so OpenImageIO, and the codec module with its
   // libraries (docs/building.md), are never loaded for it; anything else asks OpenImageIO.
@@ -88,6 +84,20 @@ void RunPyramid(const PyramidArgs& a) {
       if (probe == nullptr) probe = TiffTileReader::Open(a.input, 256, channels, sample);
     }
   }
+  // The image cache is sized before the pixel layout is known; a first plan with a typical
+  // tile gives it, and the final plan (below) sizes the tile cache.
+  // The libraries' fixed cost (tools/memory_plan.h): the codec module's unless the input is
+  // read through that fast path alone (below: the layout keeps its channels and samples).
+  int64_t overhead = kFixedOverheadBytes;
+  if (probe != nullptr) {
+    int ends = 0;
+    const PyramidInfo layout = ChooseLayout(probe->info(), a.out, &ends);
+    if (layout.channels == probe->info().channels && layout.sample == probe->info().sample) {
+      overhead = kCoreOverheadBytes;
+    }
+  }
+  MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads, overhead);
+  ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
   const ImageInfo in = probe != nullptr ? probe->info() : ValueOrThrow(reader.Info(a.input));
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
@@ -104,11 +114,13 @@ void RunPyramid(const PyramidArgs& a) {
   int cache_tile = 256;
   while (!z_order && cache_tile > 64) {
     const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
-    if (6 * row <= PlanMemory(budget, tile_bytes_of(cache_tile), threads).tile_cache) break;
+    if (6 * row <= PlanMemory(budget, tile_bytes_of(cache_tile), threads, overhead).tile_cache) {
+      break;
+    }
     cache_tile /= 2;
   }
   const int64_t tile_bytes = tile_bytes_of(cache_tile);
-  plan = PlanMemory(budget, tile_bytes, threads);
+  plan = PlanMemory(budget, tile_bytes, threads, overhead);
   // A tiled TIFF whose tiles are the cache's is decoded by libtiff straight into the cache
   // (io/tiff_tile_reader.h); anything else goes through OpenImageIO's ImageCache.
   std::unique_ptr<TiffTileReader> tiff_tiles =
@@ -117,13 +129,12 @@ void RunPyramid(const PyramidArgs& a) {
           : nullptr;
   const int64_t smallest = MinimumBudget(
       std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20),
-      tile_bytes, threads);
+      tile_bytes, threads, overhead);
   if (budget < smallest) {
-    throw StatusError(Status::Invalid("--memory: " + a.memory + " is too small for " +
-                                      std::to_string(threads) + " threads; give at least " +
-                                      FormatBytes(static_cast<double>(smallest)) +
-                                      " (of which about " + FormatBytes(kFixedOverheadBytes) +
-                                      " is the fixed cost of the libraries)"));
+    throw StatusError(Status::Invalid(
+        "--memory: " + a.memory + " is too small for " + std::to_string(threads) +
+        " threads; give at least " + FormatBytes(static_cast<double>(smallest)) +
+        " (of which about " + FormatBytes(overhead) + " is the fixed cost of the libraries)"));
   }
 
   // The Deep Zoom writer's seam copies (io/dzi_writer.h) replace grid tiles the cache would

@@ -326,6 +326,32 @@ TEST_F(BlendCommandTest, SixteenBitLayersGiveSixteenBitOutput) {
   EXPECT_FALSE(in->seek_subimage(1, 0)) << "--flat wrote more than one level";
 }
 
+// TIFF layers never load the codec module, so the plan sets aside soffit's own fixed cost,
+// not OpenImageIO's (tools/memory_plan.h): the smallest budget the blend accepts is far below
+// what it was (about 280 MiB on the bench sets), and the run stays under it.
+TEST_F(BlendCommandTest, AtTheSmallestBudgetItTakesThePeakStaysUnderIt) {
+  const float gains[3] = {1, 1, 1};
+  const std::string layers = ThreeLayers(true, 8, gains);
+  const std::string out = " -o " + (dir_ / "out.tif").string() + " --threads 2 --bands 8";
+  const auto refused = RunSoffit("blend" + layers + out + " --memory 16MiB");
+  ASSERT_EQ(refused.exit_code, 2) << refused.err;
+  const size_t at = refused.err.find("give at least ");
+  ASSERT_NE(at, std::string::npos) << refused.err;
+  const double least_mib = std::stod(refused.err.substr(at + 14));
+  ASSERT_THAT(refused.err.substr(at + 14), ::testing::MatchesRegex("[0-9.]+ MiB .*\n"));
+  EXPECT_LT(least_mib, 160) << refused.err;
+  const int budget_mib = static_cast<int>(std::ceil(least_mib));
+  const auto r =
+      RunSoffit("blend" + layers + out + " --memory " + std::to_string(budget_mib) + "MiB");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const size_t peak = r.out.find("peak RSS ");
+  ASSERT_NE(peak, std::string::npos) << r.out;
+  const double peak_mib = std::stod(r.out.substr(peak + 9));
+  ASSERT_THAT(r.out.substr(peak + 9, 12), ::testing::MatchesRegex("[0-9.]+ MiB.*"));
+  std::printf("blend: least budget %.1f MiB, peak RSS there %.1f MiB\n", least_mib, peak_mib);
+  EXPECT_LT(peak_mib, budget_mib);
+}
+
 TEST_F(BlendCommandTest, ALayerWithoutAlphaIsAClearError) {
   LayerSpec s;
   s.w = 64, s.h = 64, s.alpha = false;
