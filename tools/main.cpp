@@ -16,27 +16,31 @@ namespace {
 // kernel gives them only to memory that asks (THP "madvise", Debian's default), glibc's
 // malloc asks only when the glibc.malloc.hugetlb tunable says so, and the dynamic loader
 // reads tunables from the environment before main(). So soffit runs itself again, once, with
-// the tunable added. Each 2 MiB page then costs one fault instead of 512: the demo render's
-// minor faults fall from 2.6 to 1.4 million (63 s instead of 68, 7 MiB more resident), the
-// blend's from 35,000 to 10,000. Not done when the user set the tunable (hugetlb=0 turns this
-// off), under an LD_PRELOAD interposer (valgrind, heaptrack: the second image would lose
-// them), or when the kernel gives huge pages to every mapping or none.
+// the tunable added. Each 2 MiB page then costs one fault instead of 512: on the demo preset
+// the alignment's minor faults fall from 4.1 to 1.2 million (79.5 s instead of 101.8), the
+// render's from 2.5 to 1.65 million (65.9 s instead of 68.0, 8 MiB more resident), and the
+// blend's on bench/blend's sets from 35,000 to 6,000. Not done when the user set the tunable
+// (hugetlb=0 turns this off), under an LD_PRELOAD interposer (valgrind, heaptrack: the second
+// image would lose them), or when the kernel gives huge pages to every mapping or none.
 void RerunWithHugePages(char** argv) {
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   if (tunables != nullptr && std::strstr(tunables, "glibc.malloc.hugetlb") != nullptr) return;
+  // A copy: setenv may invalidate what getenv returned.
+  const bool had_tunables = tunables != nullptr;
+  const std::string old_tunables = had_tunables ? tunables : "";
   if (std::getenv("SOFFIT_RERUN") != nullptr) return;  // the loader dropped it: run as we are
   if (std::getenv("LD_PRELOAD") != nullptr) return;
   std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
   std::string modes;
   if (!std::getline(thp, modes) || modes.find("[madvise]") == std::string::npos) return;
-  std::string value = tunables != nullptr && *tunables != '\0' ? std::string(tunables) + ":" : "";
+  std::string value = old_tunables.empty() ? "" : old_tunables + ":";
   value += "glibc.malloc.hugetlb=1";
   if (::setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
   if (::setenv("SOFFIT_RERUN", "1", 1) != 0) return;
   ::execv("/proc/self/exe", argv);
   // Not run again (no /proc?): go on as we are, the environment as it was.
-  if (tunables != nullptr) {
-    ::setenv("GLIBC_TUNABLES", tunables, 1);
+  if (had_tunables) {
+    ::setenv("GLIBC_TUNABLES", old_tunables.c_str(), 1);
   } else {
     ::unsetenv("GLIBC_TUNABLES");
   }
