@@ -37,7 +37,14 @@ void RerunWithHugePages(char** argv) {
   value += "glibc.malloc.hugetlb=1";
   if (::setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
   if (::setenv("SOFFIT_RERUN", "1", 1) != 0) return;
-  ::execv("/proc/self/exe", argv);
+  // The file itself, not /proc/self/exe: the new image's name (ps, top, pgrep -x) comes from
+  // the path it is run by, and would otherwise read "exe".
+  char self[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
+  if (n > 0) {
+    self[n] = '\0';
+    ::execv(self, argv);
+  }
   // Not run again (no /proc?): go on as we are, the environment as it was.
   if (had_tunables) {
     ::setenv("GLIBC_TUNABLES", old_tunables.c_str(), 1);
