@@ -33,25 +33,23 @@ void RerunWithHugePages(char** argv) {
   std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
   std::string modes;
   if (!std::getline(thp, modes) || modes.find("[madvise]") == std::string::npos) return;
-  std::string value = old_tunables.empty() ? "" : old_tunables + ":";
-  value += "glibc.malloc.hugetlb=1";
-  if (::setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
-  if (::setenv("SOFFIT_RERUN", "1", 1) != 0) return;
   // The file itself, not /proc/self/exe: the new image's name (ps, top, pgrep -x) comes from
   // the path it is run by, and would otherwise read "exe".
   char self[4096];
   const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
-  if (n > 0) {
-    self[n] = '\0';
-    ::execv(self, argv);
-  }
-  // Not run again (no /proc?): go on as we are, the environment as it was.
+  if (n <= 0) return;
+  self[n] = '\0';
+  std::string value = old_tunables.empty() ? "" : old_tunables + ":";
+  value += "glibc.malloc.hugetlb=1";
+  if (::setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
+  ::setenv("SOFFIT_RERUN", "1", 1);  // main() takes it out again, in either image
+  ::execv(self, argv);
+  // Not run again: go on as we are, the tunables as they were.
   if (had_tunables) {
     ::setenv("GLIBC_TUNABLES", old_tunables.c_str(), 1);
   } else {
     ::unsetenv("GLIBC_TUNABLES");
   }
-  ::unsetenv("SOFFIT_RERUN");
 }
 
 }  // namespace

@@ -85,22 +85,22 @@ void RunPyramid(const PyramidArgs& a) {
     }
   }
   // The image cache is sized before the pixel layout is known; a first plan with a typical
-  // tile gives it, and the final plan (below) sizes the tile cache.
-  // The libraries' fixed cost (tools/memory_plan.h): the codec module's unless the input is
-  // read through that fast path alone (below: the layout keeps its channels and samples).
-  int64_t overhead = kFixedOverheadBytes;
-  if (probe != nullptr) {
-    int ends = 0;
-    const PyramidInfo layout = ChooseLayout(probe->info(), a.out, &ends);
-    if (layout.channels == probe->info().channels && layout.sample == probe->info().sample) {
-      overhead = kCoreOverheadBytes;
-    }
-  }
-  MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads, overhead);
-  ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
+  // tile gives it (beside the codec module's fixed cost: the cache is used only once the
+  // module is loaded), and the final plan (below) sizes the tile cache.
+  MemoryPlan plan = PlanMemory(budget, int64_t{256} * 256 * 4, threads);
+  const int64_t image_cache = plan.image_cache;
+  ImageReader reader(ImageReaderOptions{image_cache, 256});
   const ImageInfo in = probe != nullptr ? probe->info() : ValueOrThrow(reader.Info(a.input));
   int channel_end = 0;
   PyramidInfo info = ChooseLayout(in, a.out, &channel_end);
+  // The probe decodes the tiles straight into the cache (io/tiff_tile_reader.h) when the layout
+  // keeps the file's channels and samples; anything else goes through OpenImageIO's ImageCache.
+  // The libraries' fixed cost follows (tools/memory_plan.h).
+  std::unique_ptr<TiffTileReader> tiff_tiles =
+      probe != nullptr && in.channels == info.channels && in.sample == info.sample
+          ? std::move(probe)
+          : nullptr;
+  const int64_t overhead = tiff_tiles != nullptr ? kCoreOverheadBytes : kFixedOverheadBytes;
   info.mm_per_pixel = a.mm_per_pixel;
   // A tiled input is produced in Z order (ZOrder below): with the writers taking tiles, the
   // working set is a few tiles per level whatever the canvas size, so the cache tile stays at
@@ -121,12 +121,6 @@ void RunPyramid(const PyramidArgs& a) {
   }
   const int64_t tile_bytes = tile_bytes_of(cache_tile);
   plan = PlanMemory(budget, tile_bytes, threads, overhead);
-  // A tiled TIFF whose tiles are the cache's is decoded by libtiff straight into the cache
-  // (io/tiff_tile_reader.h); anything else goes through OpenImageIO's ImageCache.
-  std::unique_ptr<TiffTileReader> tiff_tiles =
-      z_order && in.channels == info.channels && in.sample == info.sample
-          ? TiffTileReader::Open(a.input, cache_tile, info.channels, info.sample)
-          : nullptr;
   const int64_t smallest = MinimumBudget(
       std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads), 8 << 20),
       tile_bytes, threads, overhead);
@@ -316,11 +310,12 @@ void RunPyramid(const PyramidArgs& a) {
               static_cast<long long>(info.width), static_cast<long long>(info.height),
               info.channels, info.level_count(), info.width * info.height / 1e6 / seconds);
   for (const auto& s : sinks) std::printf("wrote    %s\n", s->name().c_str());
-  std::printf("memory   tile cache peak %s of %s, spilled %s, image cache %s",
-              FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
-              FormatBytes(static_cast<double>(cache_options.budget_bytes)).c_str(),
-              FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
-              FormatBytes(static_cast<double>(plan.image_cache)).c_str());
+  std::printf(
+      "memory   tile cache peak %s of %s, spilled %s, image cache %s",
+      FormatBytes(static_cast<double>(stats.peak_bytes)).c_str(),
+      FormatBytes(static_cast<double>(cache_options.budget_bytes)).c_str(),
+      FormatBytes(static_cast<double>(stats.bytes_spilled)).c_str(),
+      tiff_tiles != nullptr ? "not used" : FormatBytes(static_cast<double>(image_cache)).c_str());
   for (const auto& s : sinks) {
     if (const auto* dzi = dynamic_cast<const DziWriter*>(s.get()); dzi != nullptr) {
       std::printf(", Deep Zoom seams peak %s of %s",

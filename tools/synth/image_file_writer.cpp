@@ -13,7 +13,6 @@ struct ImageFileWriter::Impl {
   std::filesystem::path path;
   AtomicFile file;
   std::unique_ptr<ScanlineEncoder> out;
-  int height = 0;
 
   explicit Impl(const std::filesystem::path& p) : path(p), file(p) {}
 };
@@ -39,7 +38,6 @@ Result<std::unique_ptr<ImageFileWriter>> ImageFileWriter::Open(const std::filesy
       impl->file.temp_path(), jpeg ? "jpeg" : "png", width, height, channels, jpeg_quality);
   if (!out.ok()) return Status(out.status().code(), path.string() + ": " + out.status().message());
   impl->out = std::move(out).value();
-  impl->height = height;
   return std::unique_ptr<ImageFileWriter>(new ImageFileWriter(std::move(impl)));
 }
 
