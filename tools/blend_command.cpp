@@ -801,7 +801,7 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, 
       }
     }
   }
-  return BlendCoarseBands(nodes_x, nodes_y, level, bands, coarse);
+  return BlendCoarseBands(nodes_x, nodes_y, level, bands, coarse, CoarseExtensionNodes(bands));
 }
 
 // The typical overlap between layers: the median, over pairs whose rectangles meet, of the
@@ -866,7 +866,7 @@ void RunBlend(const BlendArgs& a) {
                         : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
   // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
   // the coarse canvas (level tile_bands) the rest, once.
-  // The coarse stage holds its node canvas whole (about 100 bytes a node with the blender's
+  // The coarse stage holds its node canvas whole (about 130 bytes a node with the blender's
   // scratch), so on a very large canvas the tiles take more bands: at most 2^22 nodes.
   int tile_bands = a.tile_bands;
   while (tile_bands < 8 && CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
@@ -957,7 +957,7 @@ void RunBlend(const BlendArgs& a) {
       coarse_bytes +=
           ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
     }
-    coarse_bytes += nx * ny * (12 + 17) +
+    coarse_bytes += nx * ny * (12 + kCoarseStageBytesPerNode) +
                     MultiBandBlender::ScratchBytes(static_cast<int>(nx), static_cast<int>(ny),
                                                    static_cast<int>(nx), static_cast<int>(ny),
                                                    bands - tile_bands);

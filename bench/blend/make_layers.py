@@ -129,6 +129,10 @@ def main():
     ap.add_argument('--layer-h', type=int, default=1500)
     ap.add_argument('--overlap', type=float, default=0.17)
     ap.add_argument('--seed', type=int, default=1)
+    # The layers' exposure differences: gain in 1 +- G, tint per channel in 1 +- T (0 and 0:
+    # identical crops, which a blend should give back as the truth).
+    ap.add_argument('--gain-spread', type=float, default=0.15)
+    ap.add_argument('--tint-spread', type=float, default=0.03)
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     os.makedirs(a.out, exist_ok=True)
@@ -145,8 +149,9 @@ def main():
             x = min(max(0, c * step_x + int(rng.integers(-jitter, jitter + 1))), cw - a.layer_w)
             y = min(max(0, r * step_y + int(rng.integers(-jitter, jitter + 1))), ch - a.layer_h)
             crop = truth[y:y + a.layer_h, x:x + a.layer_w].astype(np.float32)
-            gain = rng.uniform(0.85, 1.15)
-            tint = 1.0 + rng.uniform(-0.03, 0.03, 3)
+            # Drawn whatever the spreads, so the layers' placement does not depend on them.
+            gain = rng.uniform(1 - a.gain_spread, 1 + a.gain_spread)
+            tint = 1.0 + rng.uniform(-a.tint_spread, a.tint_spread, 3)
             rgb = np.clip(crop * gain * tint[None, None, :] + 0.5, 0, 255).astype(np.uint8)
             # A footprint rotated by up to 1.5 degrees and inset so it fits its box.
             ang = math.radians(rng.uniform(-1.5, 1.5))

@@ -10,6 +10,8 @@
 #
 #   small: 16 layers of 2000 x 1500 on a 6980 x 5235 canvas (36.5 MP)
 #   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
+#   small-same, large-same: the same layers at one exposure (no gain or tint), which a
+#                       blend should give back as the truth
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
 #   --soffit-bands N    soffit's bands (above its 3 tile bands they are blended in a second,
@@ -67,6 +69,8 @@ for set in ${SETS//,/ }; do
   case "$set" in
     small) geometry="--cols 4 --rows 4 --layer-w 2000 --layer-h 1500 --overlap 0.17" ;;
     large) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2" ;;
+    small-same) geometry="--cols 4 --rows 4 --layer-w 2000 --layer-h 1500 --overlap 0.17 --gain-spread 0 --tint-spread 0" ;;
+    large-same) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2 --gain-spread 0 --tint-spread 0" ;;
     *) echo "unknown set $set" >&2; exit 2 ;;
   esac
   dir="$WORK/$set"
@@ -106,7 +110,7 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" '
   { key = $1 "\t" $2; px[key] = $3; wall[key] = $4; cpu[key] = $5; rss[key] = $6; st[key] = $7
     if (!($1 in seen)) { seen[$1] = 1; sets[++ns] = $1 } }
   END {
-    printf "\n%-6s %-8s %10s %9s %9s %10s %9s %12s %12s  %s\n", "set", "peer", "megapixels", "wall s", "cpu s", "peak MiB", "MP/s", "soffit x wall", "soffit x cpu", "status"
+    printf "\n%-10s %-8s %10s %9s %9s %10s %9s %12s %12s  %s\n", "set", "peer", "megapixels", "wall s", "cpu s", "peak MiB", "MP/s", "soffit x wall", "soffit x cpu", "status"
     for (i = 1; i <= ns; i++) {
       s = sets[i]; base = s "\tsoffit"
       for (j = 1; j <= 3; j++) {
@@ -114,7 +118,7 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" '
         if (!(k in px)) continue
         rw = (base in wall && wall[base] > 0) ? sprintf("%12.1f", wall[k] / wall[base]) : sprintf("%12s", "-")
         rc = (base in cpu && cpu[base] > 0) ? sprintf("%12.1f", cpu[k] / cpu[base]) : sprintf("%12s", "-")
-        printf "%-6s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
+        printf "%-10s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
       }
     }
     printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", sbands, threads, bands

@@ -51,11 +51,149 @@ CoarseLayer CoarseLayerMeans::Finish() const {
   return out;
 }
 
+namespace {
+
+// The layers' composite at the nodes: the mean of the box means of the layers with weight
+// there, by weight (the owner's means where the weights are a partition); `has` marks the
+// nodes that have one.
+void Composite(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers,
+               std::vector<float>* rgb, std::vector<uint8_t>* has) {
+  const int64_t n = nodes_x * nodes_y;
+  rgb->assign(static_cast<size_t>(n * 3), 0.0f);
+  std::vector<float> total(static_cast<size_t>(n), 0.0f);
+  for (const CoarseLayer& l : layers) {
+    for (int64_t j = std::max<int64_t>(0, -l.node_y);
+         j < std::min(l.nodes_h, nodes_y - l.node_y); ++j) {
+      for (int64_t i = std::max<int64_t>(0, -l.node_x);
+           i < std::min(l.nodes_w, nodes_x - l.node_x); ++i) {
+        const size_t src = static_cast<size_t>(j * l.nodes_w + i);
+        if (l.coverage[src] <= 0) continue;
+        const size_t k = static_cast<size_t>((l.node_y + j) * nodes_x + l.node_x + i);
+        const float w = l.weight[src];
+        if (w <= 0) continue;
+        for (int c = 0; c < 3; ++c) (*rgb)[k * 3 + c] += w * l.rgb[src * 3 + c];
+        total[k] += w;
+      }
+    }
+  }
+  has->assign(static_cast<size_t>(n), 0);
+  for (size_t k = 0; k < static_cast<size_t>(n); ++k) {
+    if (total[k] <= 0) continue;
+    (*has)[k] = 1;
+    for (int c = 0; c < 3; ++c) (*rgb)[k * 3 + c] /= total[k];
+  }
+}
+
+// Nodes [x0, x1) x [y0, y1) of the node canvas.
+struct Box {
+  int64_t x0, y0, x1, y1;
+  bool contains(int64_t x, int64_t y) const { return x >= x0 && y >= y0 && x < x1 && y < y1; }
+};
+
+// A layer's extension past its data (coarse_bands.h): the composite times the layer's ratio
+// to it, the ratio carried outwards ring by ring from the data's edge, each node of a ring
+// the mean of its 4-neighbours in the rings before it. Full-canvas arrays, reused layer
+// after layer (kCoarseStageBytesPerNode).
+class Extension {
+ public:
+  void Prepare(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers) {
+    nodes_x_ = nodes_x;
+    Composite(nodes_x, nodes_y, layers, &composite_, &has_);
+    ratio_.assign(static_cast<size_t>(nodes_x * nodes_y * 3), 1.0f);
+    state_.assign(static_cast<size_t>(nodes_x * nodes_y), kOpen);
+  }
+
+  // Extends layer `l` (its colour in `rgb`, its data in `valid`, full-canvas arrays) over
+  // `box` by `reach` rings, wherever the composite has a colour.
+  void Apply(const CoarseLayer& l, const Box& box, int reach, std::vector<float>* rgb,
+             std::vector<uint8_t>* valid) {
+    std::vector<float>& colour = *rgb;
+    // Ratios of colours in [0, 1] with this added to both sides: dark nodes, whose ratio
+    // would be noise, continue the layer's offset instead.
+    constexpr float kFloor = 1.0f / 255.0f;
+    ring_.clear();
+    for (int64_t y = box.y0; y < box.y1; ++y) {
+      for (int64_t x = box.x0; x < box.x1; ++x) {
+        const size_t k = Index(x, y);
+        if (!(*valid)[k]) continue;
+        state_[k] = kDone;
+        if (!has_[k]) {
+          // No composite to compare with (the caller's weights leave the node out).
+          for (int c = 0; c < 3; ++c) ratio_[k * 3 + c] = 1.0f;
+          continue;
+        }
+        for (int c = 0; c < 3; ++c) {
+          ratio_[k * 3 + c] = (colour[k * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
+        }
+        // Only the nodes at the data's edge start rings.
+        bool edge = false;
+        for (int d = 0; d < 4 && !edge; ++d) {
+          const int64_t xx = x + kDx[d], yy = y + kDy[d];
+          edge = box.contains(xx, yy) && l.coverage_at(xx, yy) <= 0;
+        }
+        if (edge) ring_.push_back(static_cast<int64_t>(k));
+      }
+    }
+    for (int r = 0; r < reach && !ring_.empty(); ++r) {
+      next_.clear();
+      for (const int64_t k : ring_) {
+        for (int d = 0; d < 4; ++d) {
+          const int64_t xx = k % nodes_x_ + kDx[d], yy = k / nodes_x_ + kDy[d];
+          if (!box.contains(xx, yy) || state_[Index(xx, yy)] != kOpen) continue;
+          state_[Index(xx, yy)] = kNext;
+          next_.push_back(yy * nodes_x_ + xx);
+        }
+      }
+      // The new ring's ratios from the rings before it only.
+      for (const int64_t k : next_) {
+        float sum[3] = {0, 0, 0};
+        int count = 0;
+        for (int d = 0; d < 4; ++d) {
+          const int64_t xx = k % nodes_x_ + kDx[d], yy = k / nodes_x_ + kDy[d];
+          if (!box.contains(xx, yy) || state_[Index(xx, yy)] != kDone) continue;
+          for (int c = 0; c < 3; ++c) sum[c] += ratio_[Index(xx, yy) * 3 + c];
+          ++count;
+        }
+        for (int c = 0; c < 3; ++c) ratio_[static_cast<size_t>(k) * 3 + c] = sum[c] / count;
+      }
+      for (const int64_t k : next_) {
+        const size_t i = static_cast<size_t>(k);
+        state_[i] = kDone;
+        if (!has_[i]) continue;
+        (*valid)[i] = 1;
+        for (int c = 0; c < 3; ++c) {
+          colour[i * 3 + c] =
+              std::max(0.0f, (composite_[i * 3 + c] + kFloor) * ratio_[i * 3 + c] - kFloor);
+        }
+      }
+      ring_.swap(next_);
+    }
+    for (int64_t y = box.y0; y < box.y1; ++y) {
+      std::fill_n(state_.data() + y * nodes_x_ + box.x0, box.x1 - box.x0, kOpen);
+    }
+  }
+
+ private:
+  static constexpr uint8_t kOpen = 0, kNext = 1, kDone = 2;
+  static constexpr int64_t kDx[4] = {-1, 1, 0, 0}, kDy[4] = {0, 0, -1, 1};
+  size_t Index(int64_t x, int64_t y) const { return static_cast<size_t>(y * nodes_x_ + x); }
+
+  int64_t nodes_x_ = 0;
+  std::vector<float> composite_, ratio_;
+  std::vector<uint8_t> has_, state_;
+  std::vector<int64_t> ring_, next_;
+};
+
+}  // namespace
+
+int CoarseExtensionNodes(int bands) { return bands <= 0 ? 0 : 1 << std::min(bands, 6); }
+
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
-                             const std::vector<CoarseLayer>& layers) {
+                             const std::vector<CoarseLayer>& layers, int extension) {
   SOFFIT_CHECK(
       nodes_x > 0 && nodes_y > 0 && nodes_x < (int64_t{1} << 30) && nodes_y < (int64_t{1} << 30),
       "coarse canvas " << nodes_x << " x " << nodes_y);
+  SOFFIT_CHECK(extension >= 0, "coarse extension " << extension);
   CoarseLevel out;
   out.level = level;
   out.nodes_x = nodes_x;
@@ -68,36 +206,43 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   MultiBandBlender::Session session(blender, 0, 0, w, h, BlendRect{0, 0, w, h}, &scratch);
   std::vector<float> rgb(static_cast<size_t>(n * 3), 0.0f), weight(static_cast<size_t>(n), 0.0f);
   std::vector<uint8_t> valid(static_cast<size_t>(n), 0);
-  std::vector<float> row;
+  Extension extend;
+  if (extension > 0) extend.Prepare(nodes_x, nodes_y, layers);
   static constexpr float kTaps[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
   for (const CoarseLayer& l : layers) {
-    // The layer's nodes inside the canvas, grown by the blur's reach.
-    const int64_t gx0 = std::max<int64_t>(0, l.node_x - 2),
-                  gy0 = std::max<int64_t>(0, l.node_y - 2);
-    const int64_t gx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
-    const int64_t gy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
+    // The layer's nodes inside the canvas, grown by the blur's reach or the extension.
+    const int64_t grow = std::max(2, extension);
+    const int64_t gx0 = std::max<int64_t>(0, l.node_x - grow),
+                  gy0 = std::max<int64_t>(0, l.node_y - grow);
+    const int64_t gx1 = std::min(nodes_x, l.node_x + l.nodes_w + grow);
+    const int64_t gy1 = std::min(nodes_y, l.node_y + l.nodes_h + grow);
     if (gx0 >= gx1 || gy0 >= gy1) continue;
+    const int64_t bw = gx1 - gx0;
     const auto indicator = [&](int64_t x, int64_t y) -> float {
       if (x < l.node_x || y < l.node_y || x >= l.node_x + l.nodes_w || y >= l.node_y + l.nodes_h) {
         return 0.0f;
       }
       return l.weight[static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x)];
     };
-    // Horizontal then vertical binomial pass of the indicator, into `weight`.
-    const int64_t bw = gx1 - gx0;
-    std::vector<float> horizontal(static_cast<size_t>(bw * (gy1 - gy0 + 4)), 0.0f);
-    for (int64_t y = gy0 - 2; y < gy1 + 2; ++y) {
-      for (int64_t x = gx0; x < gx1; ++x) {
+    // Horizontal then vertical binomial pass of the indicator, into `weight`, over the
+    // layer's nodes grown by the blur's reach.
+    const int64_t wx0 = std::max<int64_t>(0, l.node_x - 2), wy0 = std::max<int64_t>(0, l.node_y - 2);
+    const int64_t wx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
+    const int64_t wy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
+    const int64_t ww = wx1 - wx0;
+    std::vector<float> horizontal(static_cast<size_t>(ww * (wy1 - wy0 + 4)), 0.0f);
+    for (int64_t y = wy0 - 2; y < wy1 + 2; ++y) {
+      for (int64_t x = wx0; x < wx1; ++x) {
         float s = 0;
         for (int t = 0; t < 5; ++t) s += kTaps[t] * indicator(x + t - 2, y);
-        horizontal[static_cast<size_t>((y - gy0 + 2) * bw + x - gx0)] = s;
+        horizontal[static_cast<size_t>((y - wy0 + 2) * ww + x - wx0)] = s;
       }
     }
-    for (int64_t y = gy0; y < gy1; ++y) {
-      for (int64_t x = gx0; x < gx1; ++x) {
+    for (int64_t y = wy0; y < wy1; ++y) {
+      for (int64_t x = wx0; x < wx1; ++x) {
         float s = 0;
         for (int t = 0; t < 5; ++t) {
-          s += kTaps[t] * horizontal[static_cast<size_t>((y - gy0 + t) * bw + x - gx0)];
+          s += kTaps[t] * horizontal[static_cast<size_t>((y - wy0 + t) * ww + x - wx0)];
         }
         const size_t k = static_cast<size_t>(y * nodes_x + x);
         const float c = l.coverage_at(x, y);
@@ -109,6 +254,7 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
         }
       }
     }
+    if (extension > 0) extend.Apply(l, Box{gx0, gy0, gx1, gy1}, extension, &rgb, &valid);
     session.Add(BlendLayer{rgb.data(), weight.data(), valid.data()});
     // Clear what this layer set, so the next one starts from nothing.
     for (int64_t y = gy0; y < gy1; ++y) {

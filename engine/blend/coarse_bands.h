@@ -20,9 +20,22 @@
 // stage are thus the owners at the nodes, the tiles' those of the pixels: the same rule at
 // two resolutions.
 //
+// The extension. The coarse bands' weights reach far past a layer's seams (about 2^(k+1)
+// nodes at coarse band k), often past its footprint; where the layer has no data its
+// normalised pyramid extrapolates its own content, a different patch of the surface from
+// what its neighbours show there, and the blend mixes the two: identical layers would not
+// give the surface back. So each layer is first extended `extension` nodes past its data
+// with the mosaic's content at its own exposure: the composite (the owners' box means) times
+// the layer's ratio to it, the ratio taken where it has data and carried outwards ring by
+// ring (each node the mean of its 4-neighbours in the rings before). Identical layers then
+// agree wherever the extension reaches, and layers of different exposure differ by their
+// exposure alone, which the coarse bands blend smoothly. A layer's own nodes are unchanged,
+// so where it alone has weight the result is still its box means.
+//
 // Memory: per layer its nodes (20 bytes each: 1/256 of its pixels at F = 4), the node
 // canvas's result (12 bytes per node) and, while blending, the blender's scratch over the
-// node canvas (MultiBandBlender::ScratchBytes) plus one layer's full-canvas arrays.
+// node canvas (MultiBandBlender::ScratchBytes) plus one layer's full-canvas arrays and, with
+// the extension, the composite and one layer's ratios (kCoarseStageBytesPerNode).
 // Thread safety: a CoarseLayerMeans is filled by one thread; different layers' in parallel.
 // BlendCoarseBands runs on the calling thread.
 #pragma once
@@ -77,9 +90,20 @@ struct CoarseLevel {
   CoarseTop top() const { return CoarseTop{rgb.data(), nodes_x, nodes_y}; }
 };
 
-// Blends `layers` (level `level` of a canvas of nodes_x x nodes_y nodes) with `bands` bands.
+// Blends `layers` (level `level` of a canvas of nodes_x x nodes_y nodes) with `bands` bands,
+// each layer extended `extension` nodes past its data (0: not at all; see the top).
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
-                             const std::vector<CoarseLayer>& layers);
+                             const std::vector<CoarseLayer>& layers, int extension);
+
+// The extension soffit blend uses for `bands` coarse bands: 2^bands nodes, at most 64. That
+// covers the weights of all but the top coarse band or two; beyond it a layer's pyramid
+// extrapolates the extension's edge. The cap bounds the work: each layer is blended over its
+// nodes grown by the extension on every side (about 0.05 s for 100 layers of 100 x 75 nodes).
+int CoarseExtensionNodes(int bands);
+
+// Bytes BlendCoarseBands holds besides its result and the blender's scratch, per node of the
+// node canvas.
+constexpr int64_t kCoarseStageBytesPerNode = 17 + 26;
 
 // Where one layer owns every pixel within BlendHaloAligned(level) of an output rectangle, a
 // two-stage blend gives there that layer's pixels plus EXPAND^level(coarse result - the

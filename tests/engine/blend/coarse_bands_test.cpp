@@ -1,7 +1,8 @@
 // Two-stage blending: the coarse bands blended once at level F (coarse_bands.h), the fine
 // ones per tile onto them (MultiBandBlender::Session with a CoarseTop). A single layer comes
 // back unchanged; tiles agree whatever their size; more bands in the coarse stage spread an
-// exposure step further than the tiles' bands alone; AddAlone gives what Add gives.
+// exposure step further than the tiles' bands alone; identical layers give the surface back;
+// AddAlone gives what Add gives.
 #include "engine/blend/coarse_bands.h"
 
 #include <gtest/gtest.h>
@@ -47,7 +48,7 @@ Layer MakeLayer(int x0, int x1, int own0, int own1, float gain) {
 // The coarse stage over the whole canvas: box means, owners at the nodes from the layers'
 // weights at the node's pixel.
 CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands,
-                   std::vector<CoarseLayer>* means = nullptr) {
+                   std::vector<CoarseLayer>* means = nullptr, int extension = -1) {
   std::vector<CoarseLayer> coarse;
   for (const Layer& l : layers) {
     CoarseLayerMeans means(0, 0, kW, kH, level);
@@ -65,7 +66,8 @@ CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands,
     coarse.push_back(std::move(c));
   }
   CoarseLevel out =
-      BlendCoarseBands(CoarseNodes(kW, level), CoarseNodes(kH, level), level, bands, coarse);
+      BlendCoarseBands(CoarseNodes(kW, level), CoarseNodes(kH, level), level, bands, coarse,
+                       extension >= 0 ? extension : CoarseExtensionNodes(bands));
   if (means != nullptr) *means = std::move(coarse);
   return out;
 }
@@ -174,6 +176,28 @@ TEST(CoarseBandsTest, CoarseBandsSpreadAnExposureStepFurther) {
   std::printf("sharpest exposure step per column: 3 bands %.5f, 3 + 5 coarse bands %.5f\n",
               sharpest(three), sharpest(eight));
   EXPECT_LT(sharpest(eight), 0.25 * sharpest(three));
+}
+
+TEST(CoarseBandsTest, IdenticalLayersGiveTheSurfaceBack) {
+  // Three crops of one surface at one exposure, each meeting the next over 100 columns. The
+  // coarse bands' weights reach past the crops' edges; extended by the composite, every layer
+  // shows the surface there, so the blend gives it back. Without the extension each layer's
+  // pyramid extrapolates its own edge instead, and the mix differs from the surface.
+  const std::vector<Layer> layers = {MakeLayer(0, 330, 0, 280, 1.0f),
+                                     MakeLayer(230, 560, 280, 500, 1.0f),
+                                     MakeLayer(450, kW, 500, kW, 1.0f)};
+  std::vector<float> surface(size_t(kW) * kH * 3);
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      for (int c = 0; c < 3; ++c) surface[(size_t(y) * kW + x) * 3 + c] = Texture(x, y, c, 1.0f);
+    }
+  }
+  const float extended = MaxDifference(Tiles(layers, 3, Coarse(layers, 3, 5), 256), surface);
+  const float own = MaxDifference(Tiles(layers, 3, Coarse(layers, 3, 5, nullptr, 0), 256), surface);
+  std::printf("largest difference from the surface: extended %.5f, not extended %.5f\n", extended,
+              own);
+  EXPECT_LT(extended, 0.2f * own);
+  EXPECT_LT(extended, 2e-3f);  // half a grey level of 8 bits
 }
 
 TEST(CoarseBandsTest, AddAloneGivesWhatAddGives) {
