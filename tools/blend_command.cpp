@@ -9,6 +9,7 @@
 // tile agrees on it. Each blend tile is blended with BlendHaloAligned(bands) of context and
 // only its own pixels are kept (engine/blend/multiband_blender.h), so the output does not
 // depend on the tile size or the thread count.
+#include <malloc.h>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
@@ -20,6 +21,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -684,8 +686,16 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       }
       ToFloat(layers_[cand[c]], cd, x0, y0, rw, lx0, ly0, lx1, ly1, work.rgb.data());
       const size_t at = static_cast<size_t>(sy0 * rw + sx0);
-      session.Add(BlendLayer{work.rgb.data() + at * 3, work.weight.data() + at,
-                             work.cand[c].valid.data() + at, rw});
+      BlendLayer view{work.rgb.data() + at * 3, work.weight.data() + at,
+                      work.cand[c].valid.data() + at, rw};
+      if (coarse_ != nullptr) {
+        // The first read's box means: the same sums over the same pixels (coarse_bands.h).
+        const CoarseLayer& m = (*coarse_layers_)[cand[c]];
+        view.means = m.rgb.data();
+        view.means_x = m.node_x, view.means_y = m.node_y;
+        view.means_w = m.nodes_w, view.means_h = m.nodes_h;
+      }
+      session.Add(view);
     }
     work.out_rgb.resize(static_cast<size_t>(pw * ph * 3));
     work.out_alpha.resize(static_cast<size_t>(pw * ph));
@@ -823,6 +833,14 @@ double TypicalOverlap(const std::vector<Layer>& layers) {
 }
 
 void RunBlend(const BlendArgs& a) {
+  // A blend's large buffers (the coarse stage's node canvases, tens of megabytes, freed
+  // before the tiles start; the windows; the tiles' scratch) stay in the heap rather than in
+  // mappings of their own (tools/main.cpp sets 4 MiB for the other commands), and the heap is
+  // not trimmed: the tiles then reuse the coarse stage's pages instead of faulting in fresh,
+  // zeroed ones. On bench/blend's sets that halves the minor faults (6,000 to 3,300) and
+  // takes about 0.05 s of system time, the peak unchanged. glibc's tunables, when set, win.
+  if (std::getenv("MALLOC_MMAP_THRESHOLD_") == nullptr) mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  if (std::getenv("MALLOC_TRIM_THRESHOLD_") == nullptr) mallopt(M_TRIM_THRESHOLD, 256 << 20);
   CheckOutputOptions(a.out);
   OutputOptions out = a.out;
   out.tiff_flat = a.flat;

@@ -87,101 +87,103 @@ void Composite(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>&
 // Nodes [x0, x1) x [y0, y1) of the node canvas.
 struct Box {
   int64_t x0, y0, x1, y1;
-  bool contains(int64_t x, int64_t y) const { return x >= x0 && y >= y0 && x < x1 && y < y1; }
 };
 
 // A layer's extension past its data (coarse_bands.h): the composite times the layer's ratio
 // to it, the ratio carried outwards ring by ring from the data's edge, each node of a ring
-// the mean of its 4-neighbours in the rings before it. Full-canvas arrays, reused layer
-// after layer (kCoarseStageBytesPerNode).
+// the mean of its 4-neighbours in the rings before it. The composite is held for the whole
+// canvas; the ratios and ring states over one layer's box at a time, with a border of walls
+// so the rings need no bounds checks (kCoarseStageBytesPerNode).
 class Extension {
  public:
   void Prepare(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers) {
     nodes_x_ = nodes_x;
     Composite(nodes_x, nodes_y, layers, &composite_, &has_);
-    ratio_.assign(static_cast<size_t>(nodes_x * nodes_y * 3), 1.0f);
-    state_.assign(static_cast<size_t>(nodes_x * nodes_y), kOpen);
   }
 
-  // Extends layer `l` (its colour in `rgb`, its data in `valid`, full-canvas arrays) over
-  // `box` by `reach` rings, wherever the composite has a colour.
-  void Apply(const CoarseLayer& l, const Box& box, int reach, std::vector<float>* rgb,
-             std::vector<uint8_t>* valid) {
-    std::vector<float>& colour = *rgb;
+  // Extends the layer whose colour and data are in `rgb` and `valid` (full-canvas arrays)
+  // over `box` by `reach` rings, wherever the composite has a colour.
+  void Apply(const Box& box, int reach, std::vector<float>* rgb, std::vector<uint8_t>* valid) {
+    float* colour = rgb->data();
+    uint8_t* data = valid->data();
+    // Box-local nodes, row-major with a wall all round: local (i + 1, j + 1) is node
+    // (box.x0 + i, box.y0 + j).
+    const int64_t bw = box.x1 - box.x0, bh = box.y1 - box.y0, stride = bw + 2;
+    state_.assign(static_cast<size_t>(stride * (bh + 2)), kWall);
+    ratio_.resize(state_.size() * 3);
+    const int64_t local_step[4] = {-1, 1, -stride, stride};
+    const int64_t global_step[4] = {-1, 1, -nodes_x_, nodes_x_};
     // Ratios of colours in [0, 1] with this added to both sides: dark nodes, whose ratio
     // would be noise, continue the layer's offset instead.
     constexpr float kFloor = 1.0f / 255.0f;
     ring_.clear();
-    for (int64_t y = box.y0; y < box.y1; ++y) {
-      for (int64_t x = box.x0; x < box.x1; ++x) {
-        const size_t k = Index(x, y);
-        if (!(*valid)[k]) continue;
-        state_[k] = kDone;
-        if (!has_[k]) {
-          // No composite to compare with (the caller's weights leave the node out).
-          for (int c = 0; c < 3; ++c) ratio_[k * 3 + c] = 1.0f;
+    for (int64_t j = 0; j < bh; ++j) {
+      uint8_t* st = state_.data() + (j + 1) * stride + 1;
+      const int64_t row = (box.y0 + j) * nodes_x_ + box.x0;
+      for (int64_t i = 0; i < bw; ++i) {
+        const int64_t k = row + i;
+        if (!data[k]) {
+          st[i] = kOpen;
           continue;
         }
-        for (int c = 0; c < 3; ++c) {
-          ratio_[k * 3 + c] = (colour[k * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
+        st[i] = kDone;
+        float* r = ratio_.data() + ((j + 1) * stride + i + 1) * 3;
+        if (!has_[static_cast<size_t>(k)]) {
+          // No composite to compare with (the caller's weights leave the node out).
+          r[0] = r[1] = r[2] = 1.0f;
+          continue;
         }
-        // Only the nodes at the data's edge start rings.
-        bool edge = false;
-        for (int d = 0; d < 4 && !edge; ++d) {
-          const int64_t xx = x + kDx[d], yy = y + kDy[d];
-          edge = box.contains(xx, yy) && l.coverage_at(xx, yy) <= 0;
-        }
-        if (edge) ring_.push_back(static_cast<int64_t>(k));
+        for (int c = 0; c < 3; ++c) r[c] = (colour[k * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
+        ring_.push_back({(j + 1) * stride + i + 1, k});
       }
     }
-    for (int r = 0; r < reach && !ring_.empty(); ++r) {
+    for (int step = 0; step < reach && !ring_.empty(); ++step) {
       next_.clear();
-      for (const int64_t k : ring_) {
+      for (const Node& n : ring_) {
         for (int d = 0; d < 4; ++d) {
-          const int64_t xx = k % nodes_x_ + kDx[d], yy = k / nodes_x_ + kDy[d];
-          if (!box.contains(xx, yy) || state_[Index(xx, yy)] != kOpen) continue;
-          state_[Index(xx, yy)] = kNext;
-          next_.push_back(yy * nodes_x_ + xx);
+          uint8_t& st = state_[static_cast<size_t>(n.local + local_step[d])];
+          if (st != kOpen) continue;
+          st = kNext;
+          next_.push_back({n.local + local_step[d], n.global + global_step[d]});
         }
       }
       // The new ring's ratios from the rings before it only.
-      for (const int64_t k : next_) {
+      for (const Node& n : next_) {
         float sum[3] = {0, 0, 0};
         int count = 0;
         for (int d = 0; d < 4; ++d) {
-          const int64_t xx = k % nodes_x_ + kDx[d], yy = k / nodes_x_ + kDy[d];
-          if (!box.contains(xx, yy) || state_[Index(xx, yy)] != kDone) continue;
-          for (int c = 0; c < 3; ++c) sum[c] += ratio_[Index(xx, yy) * 3 + c];
+          const int64_t m = n.local + local_step[d];
+          if (state_[static_cast<size_t>(m)] != kDone) continue;
+          for (int c = 0; c < 3; ++c) sum[c] += ratio_[static_cast<size_t>(m * 3 + c)];
           ++count;
         }
-        for (int c = 0; c < 3; ++c) ratio_[static_cast<size_t>(k) * 3 + c] = sum[c] / count;
+        for (int c = 0; c < 3; ++c) ratio_[static_cast<size_t>(n.local * 3 + c)] = sum[c] / count;
       }
-      for (const int64_t k : next_) {
-        const size_t i = static_cast<size_t>(k);
-        state_[i] = kDone;
-        if (!has_[i]) continue;
-        (*valid)[i] = 1;
+      for (const Node& n : next_) {
+        state_[static_cast<size_t>(n.local)] = kDone;
+        const size_t k = static_cast<size_t>(n.global);
+        if (!has_[k]) continue;
+        data[k] = 1;
         for (int c = 0; c < 3; ++c) {
-          colour[i * 3 + c] =
-              std::max(0.0f, (composite_[i * 3 + c] + kFloor) * ratio_[i * 3 + c] - kFloor);
+          colour[k * 3 + c] = std::max(
+              0.0f, (composite_[k * 3 + c] + kFloor) * ratio_[static_cast<size_t>(n.local * 3 + c)] -
+                        kFloor);
         }
       }
       ring_.swap(next_);
     }
-    for (int64_t y = box.y0; y < box.y1; ++y) {
-      std::fill_n(state_.data() + y * nodes_x_ + box.x0, box.x1 - box.x0, kOpen);
-    }
   }
 
  private:
-  static constexpr uint8_t kOpen = 0, kNext = 1, kDone = 2;
-  static constexpr int64_t kDx[4] = {-1, 1, 0, 0}, kDy[4] = {0, 0, -1, 1};
-  size_t Index(int64_t x, int64_t y) const { return static_cast<size_t>(y * nodes_x_ + x); }
+  static constexpr uint8_t kOpen = 0, kNext = 1, kDone = 2, kWall = 3;
+  struct Node {
+    int64_t local, global;
+  };
 
   int64_t nodes_x_ = 0;
   std::vector<float> composite_, ratio_;
   std::vector<uint8_t> has_, state_;
-  std::vector<int64_t> ring_, next_;
+  std::vector<Node> ring_, next_;
 };
 
 }  // namespace
@@ -254,7 +256,7 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
         }
       }
     }
-    if (extension > 0) extend.Apply(l, Box{gx0, gy0, gx1, gy1}, extension, &rgb, &valid);
+    if (extension > 0) extend.Apply(Box{gx0, gy0, gx1, gy1}, extension, &rgb, &valid);
     session.Add(BlendLayer{rgb.data(), weight.data(), valid.data()});
     // Clear what this layer set, so the next one starts from nothing.
     for (int64_t y = gy0; y < gy1; ++y) {

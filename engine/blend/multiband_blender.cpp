@@ -275,6 +275,7 @@ struct MultiBandBlender::Session::State {
 
   void Reduce(int l, const Rect& src_active, const Rect& dst_active);
   void BoxTop(const Rect& box);
+  void CopyTop(const BlendLayer& in);
   void Normalise(int l, const Rect& active);
   void Accumulate(int l, const Rect& weight_active, const Rect& next_active);
   void SmoothedWeightRow(const Rect& box, int y, Span cols, float* out) const;
@@ -404,6 +405,26 @@ void MultiBandBlender::Session::State::BoxTop(const Rect& box) {
       }
       for (int c = 0; c < 3; ++c) {
         *gauss[L][c].at(nx, ny) = sum[3] > 0 ? static_cast<float>(sum[c] / sum[3]) : 0.0f;
+      }
+    }
+  }
+}
+
+// BoxTop's result from the caller's means (BlendLayer::means): the same values, read.
+void MultiBandBlender::Session::State::CopyTop(const BlendLayer& in) {
+  const int L = bands;
+  const Rect& q = geo.q[L];
+  const int64_t gx0 = (origin_x >> L) - in.means_x, gy0 = (origin_y >> L) - in.means_y;
+  for (int ny = q.y.lo; ny < q.y.hi; ++ny) {
+    const int64_t my = gy0 + ny;
+    const bool row_in = my >= 0 && my < in.means_h;
+    for (int c = 0; c < 3; ++c) {
+      float* __restrict out = gauss[L][c].at(q.x.lo, ny);
+      for (int nx = q.x.lo; nx < q.x.hi; ++nx) {
+        const int64_t mx = gx0 + nx;
+        out[nx - q.x.lo] = row_in && mx >= 0 && mx < in.means_w
+                               ? in.means[static_cast<size_t>((my * in.means_w + mx) * 3 + c)]
+                               : 0.0f;
       }
     }
   }
@@ -618,7 +639,13 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
   }
   for (int l = 1; l < g.levels; ++l) s.Normalise(l, active[l]);
   // Two-stage: the top level is the box means, and its blend is the coarse stage's.
-  if (s.top != nullptr) s.BoxTop(box);
+  if (s.top != nullptr) {
+    if (in.means != nullptr) {
+      s.CopyTop(in);
+    } else {
+      s.BoxTop(box);
+    }
+  }
   const int accumulated = s.top != nullptr ? g.levels - 1 : g.levels;
   for (int l = 0; l < accumulated; ++l) {
     s.Accumulate(l, weighted[l], l + 1 < g.levels ? active[l + 1] : Rect{});
@@ -635,7 +662,11 @@ void MultiBandBlender::Session::AddAlone(const BlendLayer& in) {
   s.alone = in.rgb;
   s.alone_stride = in.stride > 0 ? in.stride : s.width;
   if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return;  // no data: Finish gives 0
-  s.BoxTop(box);
+  if (in.means != nullptr) {
+    s.CopyTop(in);
+  } else {
+    s.BoxTop(box);
+  }
 }
 
 void MultiBandBlender::Session::Finish(float* out_rgb, float* out_alpha, int64_t rgb_stride,

@@ -50,6 +50,14 @@ struct BlendLayer {
   // a partition so holds 4 bytes per pixel, not 4 per pixel and layer.
   const int32_t* owner = nullptr;
   int32_t owner_id = -1;
+  // Two-stage sessions (CoarseTop): the layer's box means at the top level, when the caller
+  // has them (soffit blend's first read: CoarseLayerMeans), so the session does not sum them
+  // again. 3 floats per node over nodes [means_x, + means_w) x [means_y, + means_h) of the
+  // canvas's grid, 0 where the layer has no valid pixel; null: computed from the pixels.
+  // They must be the means of the very pixels given here (the same bits), which holds where
+  // every node box the output needs lies inside the region (BlendHaloAligned).
+  const float* means = nullptr;
+  int64_t means_x = 0, means_y = 0, means_w = 0, means_h = 0;
   // The layer's weight at pixel k (k counted with the stride).
   float WeightAt(int64_t k) const {
     return weight != nullptr ? weight[k] : owner[k] == owner_id ? 1.0f : 0.0f;

@@ -74,7 +74,8 @@ CoarseLevel Coarse(const std::vector<Layer>& layers, int level, int bands,
 
 // The canvas in tiles of `tile` (a multiple of 2^fine) with the aligned halo, two stages.
 std::vector<float> Tiles(const std::vector<Layer>& layers, int fine, const CoarseLevel& coarse,
-                         int tile, bool alone = false) {
+                         int tile, bool alone = false,
+                         const std::vector<CoarseLayer>* means = nullptr) {
   const MultiBandBlender blender(MultiBandOptions{fine});
   const CoarseTop top = coarse.top();
   const int halo = BlendHaloAligned(fine);
@@ -101,7 +102,13 @@ std::vector<float> Tiles(const std::vector<Layer>& layers, int fine, const Coars
           valid[k].insert(valid[k].end(), layers[k].valid.begin() + row + x0,
                           layers[k].valid.begin() + row + x1);
         }
-        const BlendLayer view{rgb[k].data(), weight[k].data(), valid[k].data()};
+        BlendLayer view{rgb[k].data(), weight[k].data(), valid[k].data()};
+        if (means != nullptr) {
+          const CoarseLayer& m = (*means)[k];
+          view.means = m.rgb.data();
+          view.means_x = m.node_x, view.means_y = m.node_y;
+          view.means_w = m.nodes_w, view.means_h = m.nodes_h;
+        }
         if (alone) {
           session.AddAlone(view);
         } else {
@@ -222,6 +229,30 @@ TEST(CoarseBandsTest, AddAloneGivesWhatAddGives) {
   EXPECT_LT(differs, 1e-5f);
   // And the coarse stage did change something there: layer 1's exposure pulls it.
   EXPECT_GT(corrected, 1e-3f);
+}
+
+TEST(CoarseBandsTest, TheCallersBoxMeansGiveTheSessionsOwnBits) {
+  // soffit blend hands each session the first read's box means (BlendLayer::means) instead
+  // of letting it sum the pixels again: the same bits, for Add and AddAlone, whatever the
+  // tile size (a ragged footprint, so node boxes at the edges are partial).
+  std::vector<Layer> layers = {MakeLayer(0, 470, 0, 400, 1.0f), MakeLayer(330, 700, 400, 700, 0.8f)};
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      if (std::hypot(x - 600.0, y - 260.0) > 230) layers[1].valid[size_t(y) * kW + x] = 0;
+    }
+  }
+  std::vector<CoarseLayer> means;
+  const CoarseLevel coarse = Coarse(layers, 3, 5, &means);
+  for (int tile : {64, 256}) {
+    EXPECT_EQ(MaxDifference(Tiles(layers, 3, coarse, tile, false, &means),
+                            Tiles(layers, 3, coarse, tile, false)),
+              0.0f)
+        << tile;
+  }
+  const std::vector<CoarseLayer> first = {means[0]};
+  EXPECT_EQ(MaxDifference(Tiles({layers[0]}, 3, coarse, 256, true, &first),
+                          Tiles({layers[0]}, 3, coarse, 256, true)),
+            0.0f);
 }
 
 TEST(CoarseBandsTest, TopExpansionGivesAddAlonesBits) {
