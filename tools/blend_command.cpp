@@ -688,13 +688,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       const size_t at = static_cast<size_t>(sy0 * rw + sx0);
       BlendLayer view{work.rgb.data() + at * 3, work.weight.data() + at,
                       work.cand[c].valid.data() + at, rw};
-      if (coarse_ != nullptr) {
-        // The first read's box means: the same sums over the same pixels (coarse_bands.h).
-        const CoarseLayer& m = (*coarse_layers_)[cand[c]];
-        view.means = m.rgb.data();
-        view.means_x = m.node_x, view.means_y = m.node_y;
-        view.means_w = m.nodes_w, view.means_h = m.nodes_h;
-      }
+      // The first read's box means: the same sums over the same pixels (coarse_bands.h).
+      if (coarse_ != nullptr) UseBoxMeans((*coarse_layers_)[cand[c]], &view);
       session.Add(view);
     }
     work.out_rgb.resize(static_cast<size_t>(pw * ph * 3));

@@ -77,6 +77,17 @@ class CoarseLayerMeans {
   std::vector<double> sums_;  // 4 per node: colour and valid count (exact: integers / 2^k)
 };
 
+// Points `layer` (a two-stage session's input) at `means`' box means (BlendLayer::means), so
+// the session reads them instead of summing the layer's pixels again. `means` must outlive
+// the Add.
+inline void UseBoxMeans(const CoarseLayer& means, BlendLayer* layer) {
+  layer->means = means.rgb.data();
+  layer->means_x = means.node_x;
+  layer->means_y = means.node_y;
+  layer->means_w = means.nodes_w;
+  layer->means_h = means.nodes_h;
+}
+
 // The nodes of level `level` over a canvas: node j's box must meet [0, size).
 inline int64_t CoarseNodes(int64_t canvas_size, int level) {
   return BoxMeanNode(canvas_size - 1, level) + 1;

@@ -103,12 +103,7 @@ std::vector<float> Tiles(const std::vector<Layer>& layers, int fine, const Coars
                           layers[k].valid.begin() + row + x1);
         }
         BlendLayer view{rgb[k].data(), weight[k].data(), valid[k].data()};
-        if (means != nullptr) {
-          const CoarseLayer& m = (*means)[k];
-          view.means = m.rgb.data();
-          view.means_x = m.node_x, view.means_y = m.node_y;
-          view.means_w = m.nodes_w, view.means_h = m.nodes_h;
-        }
+        if (means != nullptr) UseBoxMeans((*means)[k], &view);
         if (alone) {
           session.AddAlone(view);
         } else {
