@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <string>
 
 namespace soffit {
 
@@ -35,13 +36,23 @@ Status PwriteAll(int fd, const void* data, size_t size, uint64_t offset) {
   return Status::Ok();
 }
 
-void WriteBehind::Wrote(int fd, int64_t bytes) {
-  pending_ += bytes;
-  if (pending_ < every_) return;
-  pending_ = 0;
+Status WriteBehind::Wrote(int fd, int64_t bytes) {
+  unstarted_ += bytes;
+  unsynced_ += bytes;
+  if (sync_every_ > 0 && unsynced_ >= sync_every_) {
+    unsynced_ = 0;
+    unstarted_ = 0;
+    if (::fdatasync(fd) != 0) {
+      return Status::IoError(std::string("fdatasync failed: ") + std::strerror(errno));
+    }
+    return Status::Ok();
+  }
+  if (unstarted_ < start_every_) return Status::Ok();
+  unstarted_ = 0;
   // Offset 0, length 0: every dirty page of the file not already being written. Pages in
   // flight are skipped, so asking again costs little; the result is ignored (advisory).
   (void)::sync_file_range(fd, 0, 0, SYNC_FILE_RANGE_WRITE);
+  return Status::Ok();
 }
 
 }  // namespace soffit

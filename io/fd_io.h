@@ -17,21 +17,31 @@ namespace soffit {
 Status PreadAll(int fd, void* data, size_t size, uint64_t offset);
 Status PwriteAll(int fd, const void* data, size_t size, uint64_t offset);
 
-// Asks the kernel to start writing a file's dirty pages to disk, without waiting, each time
-// another `every` bytes have been written to it. A large output published by AtomicFile
-// (fsync, then rename) would otherwise be flushed whole by that fsync, after the last byte,
-// with the disk idle until then: a tenth of a second per 150 MB here, longer on slow disks.
-// Advisory: where the file system cannot do it (sync_file_range fails), nothing changes.
+// Hands a file's pages to the disk while it is still being written, so that the fsync before
+// AtomicFile's rename waits for the last few megabytes, not the whole file.
+// - Every `start_every` bytes: sync_file_range, which starts writing the dirty pages without
+//   waiting. Advisory: where the file system cannot do it, nothing changes.
+// - Every `sync_every` bytes: fdatasync, which waits. sync_file_range sends no cache flush, and
+//   where the disk has a write cache of its own (a virtual disk whose host caches, a drive's
+//   cache) the final fsync's flush still had all of it to write: on this project's VMs 0.055 s
+//   per 150 MB after every page had been started, 0.014 s with an fdatasync every 32 MB (the
+//   syncs themselves overlap the producer's work, on the writing thread). 0 turns it off.
+// Errors: fdatasync's, returned by Wrote (callers add the file's name). Linux reports a
+// write-back error to one sync only, so it must not be dropped here for a later fsync to find.
 // Thread safety: one WriteBehind per file, used by the thread that writes it.
 class WriteBehind {
  public:
-  explicit WriteBehind(int64_t every = int64_t{8} << 20) : every_(every) {}
+  explicit WriteBehind(int64_t start_every = int64_t{8} << 20,
+                       int64_t sync_every = int64_t{32} << 20)
+      : start_every_(start_every), sync_every_(sync_every) {}
   // `bytes` more were written to `fd`.
-  void Wrote(int fd, int64_t bytes);
+  Status Wrote(int fd, int64_t bytes);
 
  private:
-  int64_t every_;
-  int64_t pending_ = 0;
+  int64_t start_every_;
+  int64_t sync_every_;
+  int64_t unstarted_ = 0;
+  int64_t unsynced_ = 0;
 };
 
 }  // namespace soffit

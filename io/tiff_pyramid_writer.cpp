@@ -197,6 +197,11 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
     std::vector<uint8_t> tile;
   };
 
+  // WriteBehind's status with the file's name.
+  Status Synced(const Status& status) const {
+    if (status.ok()) return status;
+    return Status::IoError(path_.string() + ": " + status.message());
+  }
   Status TiffFailure(const std::string& what) {
     std::lock_guard<std::mutex> lock(tiff_error_mu_);
     std::string message = path_.string() + ": " + what;
@@ -233,8 +238,8 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   // tiles complete in: the next index due, and tiles that came early wait in the spool.
   int64_t next_level0_ = 0;
   std::vector<uint8_t> early_;  // read-back buffer for those, WriteTile only
-  // The output's pages start for the disk as they are written, so Commit's fsync waits for
-  // the last few megabytes only (WriteTile, then Finish: one thread at a time).
+  // The output's pages go to the disk as they are written, so Commit's fsync waits for the
+  // last few megabytes only (WriteTile, then Finish: one thread at a time).
   WriteBehind write_behind_;
   std::mutex tiff_error_mu_;
   std::string tiff_error_;
@@ -476,7 +481,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
                          size) != size) {
       return TiffFailure("cannot write a level-0 tile");
     }
-    write_behind_.Wrote(TIFFFileno(tif_), size);
+    SOFFIT_RETURN_IF_ERROR(Synced(write_behind_.Wrote(TIFFFileno(tif_), size)));
     // Then the tiles that came early and waited for this one.
     for (++next_level0_; next_level0_ < static_cast<int64_t>(l.spool.size()); ++next_level0_) {
       const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
@@ -490,7 +495,7 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
                            static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
         return TiffFailure("cannot write a level-0 tile");
       }
-      write_behind_.Wrote(TIFFFileno(tif_), e.size);
+      SOFFIT_RETURN_IF_ERROR(Synced(write_behind_.Wrote(TIFFFileno(tif_), e.size)));
     }
     return Status::Ok();
   }
@@ -515,7 +520,7 @@ Status TiffPyramidWriter::Impl::CopySpooledLevel(int level) {
                          static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
       return TiffFailure("cannot write a tile of level " + std::to_string(level));
     }
-    write_behind_.Wrote(TIFFFileno(tif_), e.size);
+    SOFFIT_RETURN_IF_ERROR(Synced(write_behind_.Wrote(TIFFFileno(tif_), e.size)));
   }
   if (!TIFFWriteDirectory(tif_)) {
     return TiffFailure("cannot write the directory of level " + std::to_string(level));
