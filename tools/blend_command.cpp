@@ -106,8 +106,8 @@ struct TileWork {
   std::vector<float> best;      // one region row of distances
   std::vector<uint8_t> count;   // one region row: valid layers, capped at 2
   std::vector<float> dist_row;  // one layer's cells, interpolated vertically
-  std::vector<int> cell_x;      // per region column, for the current layer
-  std::vector<float> frac_x;
+  std::vector<int> cell_x;      // per candidate and region column: its distance cell
+  std::vector<float> frac_x;    // and the fraction between that cell and the next
   std::vector<float> weight;
   std::vector<float> rgb;
   std::vector<float> out_rgb;
@@ -185,7 +185,8 @@ class Blender {
                                           bands) +
            // Per candidate its validity (its samples are read in place in the windows);
            // owners, cells, weights, colour; the tile's output as floats and samples.
-           candidates * px + px * 2 + px / 4 + px * 4 + px * 12 + int64_t{tile} * tile * 16 +
+           candidates * px + candidates * r * 8 + px * 2 + px / 4 + px * 4 + px * 12 +
+           int64_t{tile} * tile * 16 +
            int64_t{tile} * tile * 4 * BytesPerSample(sample) + 64 * r +
            // The single-owner runs' correction: 3 floats per pixel and node of a block row.
            int64_t{tile} * BlockSize(bands) * 12 * 2 + int64_t{tile} * 4;
@@ -442,8 +443,24 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   }
   work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
   work.best.resize(static_cast<size_t>(rw));
-  work.cell_x.resize(static_cast<size_t>(rw));
-  work.frac_x.resize(static_cast<size_t>(rw));
+  // Each candidate's cell and fraction per region column, the same for every row: bilinear in
+  // the cell grid, cell centres at layer pixel (i + 0.5) * scale - 0.5, the grid's index i + 1
+  // (one border cell).
+  work.cell_x.resize(cand.size() * static_cast<size_t>(rw));
+  work.frac_x.resize(cand.size() * static_cast<size_t>(rw));
+  for (size_t c = 0; c < cand.size(); ++c) {
+    const Layer& l = layers_[cand[c]];
+    const DistanceField& df = l.dist;
+    const float inv = 1.0f / df.scale;
+    const int64_t lx0 = std::max<int64_t>(0, l.x0() - x0), lx1 = std::min(rw, l.x1() - x0);
+    int* cells = work.cell_x.data() + c * rw;
+    float* fracs = work.frac_x.data() + c * rw;
+    for (int64_t x = lx0; x < lx1; ++x) {
+      const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
+      cells[x] = std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
+      fracs[x] = std::clamp(gx - cells[x], 0.0f, 1.0f);
+    }
+  }
   std::vector<int64_t> owned(cand.size(), 0);
   work.count.resize(static_cast<size_t>(rw));
   for (int64_t y = 0; y < rh; ++y) {
@@ -482,37 +499,28 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       while ((valid[s1 - 1] & (count[s1 - 1] >> 1)) == 0) --s1;
       take_valid(lx0, s0);
       take_valid(s1, lx1);
-      // Bilinear in the cell grid: cell centres sit at layer pixel (i + 0.5) * scale - 0.5,
-      // the grid's index i + 1 (one border cell).
       const DistanceField& df = l.dist;
       const float inv = 1.0f / df.scale;
       const float gy = (v + 0.5f) * inv - 0.5f + 1.0f;
       const int cy = std::clamp(static_cast<int>(std::floor(gy)), 0, df.cells_y - 2);
       const float fy = std::clamp(gy - cy, 0.0f, 1.0f);
-      const auto cell_of = [&](int64_t x) {
-        const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
-        return std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
-      };
-      const int c0 = cell_of(s0), c1 = cell_of(s1 - 1) + 2;  // the cells the span reads
+      const int* __restrict cells = work.cell_x.data() + c * rw;
+      const float* __restrict fracs = work.frac_x.data() + c * rw;
+      const int c0 = cells[s0], c1 = cells[s1 - 1] + 2;  // the cells the span reads
       work.dist_row.resize(static_cast<size_t>(df.cells_x));
       for (int i = c0; i < c1; ++i) {
         work.dist_row[i] = df.at(i, cy) + fy * (df.at(i, cy + 1) - df.at(i, cy));
       }
-      const float* drow = work.dist_row.data();
+      const float* __restrict drow = work.dist_row.data();
+      float* __restrict best = work.best.data();
+      // Branch-free, so it vectorises: a pixel only this layer covers is taken whatever its
+      // distance (its `best` is then never compared: no other candidate is valid there).
       for (int64_t x = s0; x < s1; ++x) {
-        if (!valid[x]) continue;
-        if (count[x] == 1) {
-          own[x] = me;
-          continue;
-        }
-        const float gx = (x0 + x - l.x0() + 0.5f) * inv - 0.5f + 1.0f;
-        const int cx = std::clamp(static_cast<int>(gx), 0, df.cells_x - 2);
-        const float fx = std::clamp(gx - cx, 0.0f, 1.0f);
-        const float d = drow[cx] + fx * (drow[cx + 1] - drow[cx]);
-        if (d > work.best[x]) {
-          work.best[x] = d;
-          own[x] = me;
-        }
+        const int cx = cells[x];
+        const float d = drow[cx] + fracs[x] * (drow[cx + 1] - drow[cx]);
+        const bool take = valid[x] != 0 && (count[x] == 1 || d > best[x]);
+        best[x] = take ? d : best[x];
+        own[x] = take ? me : own[x];
       }
     }
     // Which candidates own something: runs of one owner are the rule, so test per run.
