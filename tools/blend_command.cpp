@@ -785,32 +785,34 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, 
   std::vector<CoarseLayer>& coarse = *means;
   // Node owners: strictly deeper wins, so ties go to the earlier layer.
   const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
-  std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
-  std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y), -1);
-  for (size_t i = 0; i < layers.size(); ++i) {
-    const CoarseLayer& c = coarse[i];
-    for (int64_t ny = std::max<int64_t>(0, c.node_y); ny < std::min(nodes_y, c.node_y + c.nodes_h);
-         ++ny) {
-      for (int64_t nx = std::max<int64_t>(0, c.node_x);
-           nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
-        if (c.coverage_at(nx, ny) <= 0) continue;
-        const float d = DistanceAt(layers[i], nx << level, ny << level);
-        const size_t k = static_cast<size_t>(ny * nodes_x + nx);
-        if (d > best[k]) {
-          best[k] = d;
-          owner[k] = static_cast<int32_t>(i);
+  {  // the owners freed before the blend allocates its own arrays
+    std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
+    std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y), -1);
+    for (size_t i = 0; i < layers.size(); ++i) {
+      const CoarseLayer& c = coarse[i];
+      for (int64_t ny = std::max<int64_t>(0, c.node_y); ny < std::min(nodes_y, c.node_y + c.nodes_h);
+           ++ny) {
+        for (int64_t nx = std::max<int64_t>(0, c.node_x);
+             nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
+          if (c.coverage_at(nx, ny) <= 0) continue;
+          const float d = DistanceAt(layers[i], nx << level, ny << level);
+          const size_t k = static_cast<size_t>(ny * nodes_x + nx);
+          if (d > best[k]) {
+            best[k] = d;
+            owner[k] = static_cast<int32_t>(i);
+          }
         }
       }
     }
-  }
-  for (size_t i = 0; i < layers.size(); ++i) {
-    CoarseLayer& c = coarse[i];
-    for (int64_t j = 0; j < c.nodes_h; ++j) {
-      for (int64_t n = 0; n < c.nodes_w; ++n) {
-        const int64_t nx = c.node_x + n, ny = c.node_y + j;
-        const bool mine = nx >= 0 && ny >= 0 && nx < nodes_x && ny < nodes_y &&
-                          owner[static_cast<size_t>(ny * nodes_x + nx)] == static_cast<int32_t>(i);
-        c.weight[static_cast<size_t>(j * c.nodes_w + n)] = mine ? 1.0f : 0.0f;
+    for (size_t i = 0; i < layers.size(); ++i) {
+      CoarseLayer& c = coarse[i];
+      for (int64_t j = 0; j < c.nodes_h; ++j) {
+        for (int64_t n = 0; n < c.nodes_w; ++n) {
+          const int64_t nx = c.node_x + n, ny = c.node_y + j;
+          const bool mine = nx >= 0 && ny >= 0 && nx < nodes_x && ny < nodes_y &&
+                            owner[static_cast<size_t>(ny * nodes_x + nx)] == static_cast<int32_t>(i);
+          c.weight[static_cast<size_t>(j * c.nodes_w + n)] = mine ? 1.0f : 0.0f;
+        }
       }
     }
   }

@@ -92,8 +92,8 @@ struct Box {
 // A layer's extension past its data (coarse_bands.h): the composite times the layer's ratio
 // to it, the ratio carried outwards ring by ring from the data's edge, each node of a ring
 // the mean of its 4-neighbours in the rings before it. The composite is held for the whole
-// canvas; the ratios and ring states over one layer's box at a time, with a border of walls
-// so the rings need no bounds checks (kCoarseStageBytesPerNode).
+// canvas; the layer's arrays, its ratios and ring states over its box only, with a border of
+// walls so the rings need no bounds checks (kCoarseStageBytesPerNode).
 class Extension {
  public:
   void Prepare(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers) {
@@ -101,11 +101,10 @@ class Extension {
     Composite(nodes_x, nodes_y, layers, &composite_, &has_);
   }
 
-  // Extends the layer whose colour and data are in `rgb` and `valid` (full-canvas arrays)
-  // over `box` by `reach` rings, wherever the composite has a colour.
-  void Apply(const Box& box, int reach, std::vector<float>* rgb, std::vector<uint8_t>* valid) {
-    float* colour = rgb->data();
-    uint8_t* data = valid->data();
+  // Extends the layer whose colour and data are in `colour` and `data` over `box` by `reach`
+  // rings, wherever the composite has a colour. Both arrays are box-local with a wall all
+  // round (Local): (bw + 2) x (bh + 2) nodes, colour 3 floats per node.
+  void Apply(const Box& box, int reach, float* colour, uint8_t* data) {
     // Box-local nodes, row-major with a wall all round: local (i + 1, j + 1) is node
     // (box.x0 + i, box.y0 + j).
     const int64_t bw = box.x1 - box.x0, bh = box.y1 - box.y0, stride = bw + 2;
@@ -118,23 +117,24 @@ class Extension {
     constexpr float kFloor = 1.0f / 255.0f;
     ring_.clear();
     for (int64_t j = 0; j < bh; ++j) {
-      uint8_t* st = state_.data() + (j + 1) * stride + 1;
       const int64_t row = (box.y0 + j) * nodes_x_ + box.x0;
       for (int64_t i = 0; i < bw; ++i) {
-        const int64_t k = row + i;
-        if (!data[k]) {
-          st[i] = kOpen;
+        const int64_t k = row + i, local = (j + 1) * stride + i + 1;
+        if (!data[local]) {
+          state_[static_cast<size_t>(local)] = kOpen;
           continue;
         }
-        st[i] = kDone;
-        float* r = ratio_.data() + ((j + 1) * stride + i + 1) * 3;
+        state_[static_cast<size_t>(local)] = kDone;
+        float* r = ratio_.data() + local * 3;
         if (!has_[static_cast<size_t>(k)]) {
           // No composite to compare with (the caller's weights leave the node out).
           r[0] = r[1] = r[2] = 1.0f;
           continue;
         }
-        for (int c = 0; c < 3; ++c) r[c] = (colour[k * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
-        ring_.push_back({(j + 1) * stride + i + 1, k});
+        for (int c = 0; c < 3; ++c) {
+          r[c] = (colour[local * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
+        }
+        ring_.push_back({local, k});
       }
     }
     for (int step = 0; step < reach && !ring_.empty(); ++step) {
@@ -163,9 +163,9 @@ class Extension {
         state_[static_cast<size_t>(n.local)] = kDone;
         const size_t k = static_cast<size_t>(n.global);
         if (!has_[k]) continue;
-        data[k] = 1;
+        data[n.local] = 1;
         for (int c = 0; c < 3; ++c) {
-          colour[k * 3 + c] = std::max(
+          colour[n.local * 3 + c] = std::max(
               0.0f, (composite_[k * 3 + c] + kFloor) * ratio_[static_cast<size_t>(n.local * 3 + c)] -
                         kFloor);
         }
@@ -206,8 +206,10 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   BlendScratch scratch;
   const int w = static_cast<int>(nodes_x), h = static_cast<int>(nodes_y);
   MultiBandBlender::Session session(blender, 0, 0, w, h, BlendRect{0, 0, w, h}, &scratch);
-  std::vector<float> rgb(static_cast<size_t>(n * 3), 0.0f), weight(static_cast<size_t>(n), 0.0f);
-  std::vector<uint8_t> valid(static_cast<size_t>(n), 0);
+  // One layer at a time, over its grown box only, with a wall of one node all round (the
+  // Extension's layout): colour (3 floats per node; read only where valid), weight, validity.
+  std::vector<float> rgb, weight;
+  std::vector<uint8_t> valid;
   Extension extend;
   if (extension > 0) extend.Prepare(nodes_x, nodes_y, layers);
   static constexpr float kTaps[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
@@ -219,7 +221,14 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
     const int64_t gx1 = std::min(nodes_x, l.node_x + l.nodes_w + grow);
     const int64_t gy1 = std::min(nodes_y, l.node_y + l.nodes_h + grow);
     if (gx0 >= gx1 || gy0 >= gy1) continue;
-    const int64_t bw = gx1 - gx0;
+    const int64_t bw = gx1 - gx0, bh = gy1 - gy0, stride = bw + 2;
+    const size_t cells = static_cast<size_t>(stride * (bh + 2));
+    rgb.resize(cells * 3);
+    weight.assign(cells, 0.0f);
+    valid.assign(cells, 0);
+    const auto local = [&](int64_t x, int64_t y) {
+      return static_cast<size_t>((y - gy0 + 1) * stride + x - gx0 + 1);
+    };
     const auto indicator = [&](int64_t x, int64_t y) -> float {
       if (x < l.node_x || y < l.node_y || x >= l.node_x + l.nodes_w || y >= l.node_y + l.nodes_h) {
         return 0.0f;
@@ -227,7 +236,7 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
       return l.weight[static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x)];
     };
     // Horizontal then vertical binomial pass of the indicator, into `weight`, over the
-    // layer's nodes grown by the blur's reach.
+    // layer's nodes grown by the blur's reach (inside the grown box: grow >= 2).
     const int64_t wx0 = std::max<int64_t>(0, l.node_x - 2), wy0 = std::max<int64_t>(0, l.node_y - 2);
     const int64_t wx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
     const int64_t wy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
@@ -246,7 +255,7 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
         for (int t = 0; t < 5; ++t) {
           s += kTaps[t] * horizontal[static_cast<size_t>((y - wy0 + t) * ww + x - wx0)];
         }
-        const size_t k = static_cast<size_t>(y * nodes_x + x);
+        const size_t k = local(x, y);
         const float c = l.coverage_at(x, y);
         valid[k] = c > 0 ? 1 : 0;
         weight[k] = s * c;
@@ -256,13 +265,15 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
         }
       }
     }
-    if (extension > 0) extend.Apply(Box{gx0, gy0, gx1, gy1}, extension, &rgb, &valid);
-    session.Add(BlendLayer{rgb.data(), weight.data(), valid.data()});
-    // Clear what this layer set, so the next one starts from nothing.
-    for (int64_t y = gy0; y < gy1; ++y) {
-      std::fill_n(valid.data() + y * nodes_x + gx0, bw, uint8_t{0});
-      std::fill_n(weight.data() + y * nodes_x + gx0, bw, 0.0f);
-    }
+    if (extension > 0) extend.Apply(Box{gx0, gy0, gx1, gy1}, extension, rgb.data(), valid.data());
+    BlendLayer in{rgb.data() + local(gx0, gy0) * 3, weight.data() + local(gx0, gy0),
+                  valid.data() + local(gx0, gy0)};
+    in.stride = stride;
+    in.rect_x = static_cast<int>(gx0);
+    in.rect_y = static_cast<int>(gy0);
+    in.rect_w = static_cast<int>(bw);
+    in.rect_h = static_cast<int>(bh);
+    session.Add(in);
   }
   session.Finish(out.rgb.data(), nullptr);
   return out;

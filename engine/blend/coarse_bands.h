@@ -34,8 +34,8 @@
 //
 // Memory: per layer its nodes (20 bytes each: 1/256 of its pixels at F = 4), the node
 // canvas's result (12 bytes per node) and, while blending, the blender's scratch over the
-// node canvas (MultiBandBlender::ScratchBytes) plus one layer's full-canvas arrays and, with
-// the extension, the composite and one layer's ratios (kCoarseStageBytesPerNode).
+// node canvas (MultiBandBlender::ScratchBytes) plus one layer's arrays over its nodes grown
+// by the extension and, with the extension, the composite (kCoarseStageBytesPerNode).
 // Thread safety: a CoarseLayerMeans is filled by one thread; different layers' in parallel.
 // BlendCoarseBands runs on the calling thread.
 #pragma once
@@ -113,8 +113,10 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
 int CoarseExtensionNodes(int bands);
 
 // Bytes BlendCoarseBands holds besides its result and the blender's scratch, per node of the
-// node canvas.
-constexpr int64_t kCoarseStageBytesPerNode = 17 + 26;
+// node canvas: the extension's composite (17, with its weight sums), and one layer's arrays
+// over its grown box (colour, weight, validity, the extension's ratios and states: 30 per
+// node of the box, counted here per node of the canvas, which bounds it).
+constexpr int64_t kCoarseStageBytesPerNode = 17 + 30;
 
 // Where one layer owns every pixel within BlendHaloAligned(level) of an output rectangle, a
 // two-stage blend gives there that layer's pixels plus EXPAND^level(coarse result - the

@@ -543,31 +543,39 @@ void MultiBandBlender::Session::State::Accumulate(int l, const Rect& weight_acti
 bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* box_out,
                                                   Rect* wbox_out) {
   const Geometry& g = geo;
-  const int64_t W = in.stride > 0 ? in.stride : width;
+  // The pixels the arrays cover (BlendLayer::rect_*), and offsets into them.
+  const Rect arrays =
+      in.rect_w > 0 ? Rect{{in.rect_x, in.rect_x + in.rect_w}, {in.rect_y, in.rect_y + in.rect_h}}
+                    : g.region;
+  const int64_t W = in.stride > 0 ? in.stride : arrays.x.size();
+  const auto at = [&](int x, int y) {
+    return int64_t{y - arrays.y.lo} * W + (x - arrays.x.lo);
+  };
   // Coverage over the output, whatever the weight.
-  const Rect& q0 = g.q[0];
+  const Rect q0 = Intersect(g.q[0], arrays);
   for (int y = q0.y.lo; y < q0.y.hi; ++y) {
-    const uint8_t* __restrict v = in.valid + y * W + q0.x.lo;
+    const uint8_t* __restrict v = in.valid + at(q0.x.lo, y);
     float* __restrict cov = coverage.at(q0.x.lo, y);
     for (int x = 0; x < q0.x.size(); ++x) cov[x] = v[x] ? 1.0f : cov[x];
   }
 
   // The layer's valid bounding box inside p[0]: nothing outside it is ever computed.
-  const Rect& p0 = g.p[0];
+  const Rect p0 = Intersect(g.p[0], arrays);
   Rect box{{p0.x.hi, p0.x.lo}, {p0.y.hi, p0.y.lo}};
   for (int y = p0.y.lo; y < p0.y.hi; ++y) {
-    const uint8_t* v = in.valid + y * W;
+    const uint8_t* v = in.valid + at(p0.x.lo, y);
+    const int n = p0.x.size();
     // Rows without data are common (a layer meeting part of the region): one vectorised
     // pass rejects them before the scans.
     uint8_t any = 0;
-    for (int x = p0.x.lo; x < p0.x.hi; ++x) any |= v[x];
+    for (int x = 0; x < n; ++x) any |= v[x];
     if (any == 0) continue;
-    int x0 = p0.x.lo;
+    int x0 = 0;
     while (!v[x0]) ++x0;
-    int x1 = p0.x.hi;
+    int x1 = n;
     while (!v[x1 - 1]) --x1;
-    box.x.lo = std::min(box.x.lo, x0);
-    box.x.hi = std::max(box.x.hi, x1);
+    box.x.lo = std::min(box.x.lo, p0.x.lo + x0);
+    box.x.hi = std::max(box.x.hi, p0.x.lo + x1);
     box.y.lo = std::min(box.y.lo, y);
     box.y.hi = y + 1;
   }
@@ -576,8 +584,8 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
   // Level 0 planes: premultiplied colour, validity, and the weight where valid.
   Rect wbox{{box.x.hi, box.x.lo}, {box.y.hi, box.y.lo}};
   for (int y = box.y.lo; y < box.y.hi; ++y) {
-    const float* __restrict rgb = in.rgb + (y * W + box.x.lo) * 3;
-    const uint8_t* __restrict v = in.valid + y * W + box.x.lo;
+    const float* __restrict rgb = in.rgb + at(box.x.lo, y) * 3;
+    const uint8_t* __restrict v = in.valid + at(box.x.lo, y);
     float* __restrict nr = layer[0][0].at(box.x.lo, y);
     float* __restrict ng = layer[0][1].at(box.x.lo, y);
     float* __restrict nb = layer[0][2].at(box.x.lo, y);
@@ -593,10 +601,10 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
       a[x] = ok ? 1.0f : 0.0f;
     }
     if (in.weight != nullptr) {
-      const float* __restrict wt = in.weight + y * W + box.x.lo;
+      const float* __restrict wt = in.weight + at(box.x.lo, y);
       for (int x = 0; x < n; ++x) w[x] = v[x] != 0 ? wt[x] : 0.0f;
     } else {
-      const int32_t* __restrict own = in.owner + y * W + box.x.lo;
+      const int32_t* __restrict own = in.owner + at(box.x.lo, y);
       const int32_t id = in.owner_id;
       for (int x = 0; x < n; ++x) w[x] = v[x] != 0 && own[x] == id ? 1.0f : 0.0f;
     }
@@ -621,6 +629,11 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
   SOFFIT_CHECK(!s.finished, "blend session: Add after Finish");
   SOFFIT_CHECK(in.complete(), "blend layer with a null array");
   const Geometry& g = s.geo;
+  SOFFIT_CHECK(in.rect_w == 0 || (in.rect_x >= 0 && in.rect_y >= 0 && in.rect_w > 0 &&
+                                  in.rect_h > 0 && in.rect_x + in.rect_w <= s.width &&
+                                  in.rect_y + in.rect_h <= s.height),
+               "blend layer arrays " << in.rect_x << "," << in.rect_y << " " << in.rect_w << "x"
+                                     << in.rect_h << " are not inside the region");
 
   Rect box, wbox;
   if (!s.FillLevel0(in, &box, &wbox)) return;
@@ -657,6 +670,7 @@ void MultiBandBlender::Session::AddAlone(const BlendLayer& in) {
   SOFFIT_CHECK(!s.finished && s.top != nullptr && s.alone == nullptr,
                "blend session: AddAlone needs a fresh two-stage session");
   SOFFIT_CHECK(in.complete(), "blend layer with a null array");
+  SOFFIT_CHECK(in.rect_w == 0, "blend session: AddAlone takes arrays over the whole region");
   Rect box, wbox;
   s.FillLevel0(in, &box, &wbox);
   s.alone = in.rgb;

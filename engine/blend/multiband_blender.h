@@ -42,9 +42,15 @@ struct BlendLayer {
   const float* rgb = nullptr;      // 3 floats per pixel, row-major, width x height
   const float* weight = nullptr;   // seam weight per pixel, in [0, 1]
   const uint8_t* valid = nullptr;  // 1 where the layer has data
-  // Pixels from one row to the next in all three arrays (0: the region's width), so a
+  // Pixels from one row to the next in all three arrays (0: the width they cover), so a
   // session over part of a larger buffer reads it in place.
   int64_t stride = 0;
+  // The part of the region the arrays cover, in region-local pixels: their first pixel is
+  // (rect_x, rect_y), and they hold rect_w x rect_h pixels; the layer counts as invalid
+  // everywhere else. rect_w = 0: the whole region. A layer that meets a small part of a large
+  // region (the coarse stage's node canvas) so needs arrays of its own size only, and the
+  // session reads nothing outside them. Add only: AddAlone takes the whole region.
+  int rect_x = 0, rect_y = 0, rect_w = 0, rect_h = 0;
   // Instead of `weight` (left null): an owner per pixel, shared by all the layers of a blend,
   // the weight being 1 where owner == owner_id and 0 elsewhere. A renderer whose weights are
   // a partition so holds 4 bytes per pixel, not 4 per pixel and layer.

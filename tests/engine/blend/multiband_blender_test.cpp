@@ -337,6 +337,57 @@ TEST(MultiBandBlenderTest, AnOwnerArrayBlendsAsTheWeightsItStandsFor) {
   EXPECT_THROW(blender.Blend(0, 0, n, n, by_owner, out.data(), alpha.data()), StatusError);
 }
 
+// A layer may come as arrays over its own rectangle of the region (BlendLayer::rect_*): the
+// coarse stage so holds one layer's box, not the node canvas. Invalid outside it, so the
+// blend is the one over whole-region arrays, bit for bit.
+TEST(MultiBandBlenderTest, ArraysOverTheLayersOwnRectangleBlendAsTheWholeRegionsArrays) {
+  const int n = 288;
+  const std::vector<TestLayer> layers = ThreeLayers(n, n);
+  // Each layer's valid box, grown by a few pixels (invalid margins are allowed) and cut to
+  // the region; layer 1's rows are also wider than its rectangle (stride).
+  std::vector<TestLayer> crops;
+  std::vector<BlendLayer> views;
+  for (int k = 0; k < 3; ++k) {
+    int x0 = n, y0 = n, x1 = 0, y1 = 0;
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        if (!layers[k].valid[size_t(y) * n + x]) continue;
+        x0 = std::min(x0, x), y0 = std::min(y0, y);
+        x1 = std::max(x1, x + 1), y1 = std::max(y1, y + 1);
+      }
+    }
+    x0 = std::max(0, x0 - 3), y0 = std::max(0, y0 - 5);
+    x1 = std::min(n, x1 + 2), y1 = std::min(n, y1 + 1);
+    ASSERT_TRUE(x1 - x0 < n || y1 - y0 < n) << "layer " << k << " fills the region";
+    const int pad = k == 1 ? 7 : 0;
+    crops.push_back(layers[k].Crop(x0, y0, x1 - x0 + pad, y1 - y0));
+    BlendLayer v;
+    v.stride = x1 - x0 + pad;
+    v.rect_x = x0, v.rect_y = y0, v.rect_w = x1 - x0, v.rect_h = y1 - y0;
+    views.push_back(v);
+  }
+  for (int k = 0; k < 3; ++k) {
+    views[k].rgb = crops[k].rgb.data();
+    views[k].weight = crops[k].weight.data();
+    views[k].valid = crops[k].valid.data();
+  }
+  for (int bands : {0, 3, 5}) {
+    MultiBandBlender blender({bands});
+    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
+    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
+    blender.Blend(0, 0, n, n, Views(layers), a.data(), a_alpha.data());
+    blender.Blend(0, 0, n, n, views, b.data(), b_alpha.data());
+    ASSERT_EQ(a, b) << bands << " bands";
+    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
+    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
+  }
+  // A rectangle reaching past the region is refused.
+  views[0].rect_w = n;
+  MultiBandBlender blender({3});
+  std::vector<float> out(size_t(n) * n * 3), alpha(size_t(n) * n);
+  EXPECT_THROW(blender.Blend(0, 0, n, n, views, out.data(), alpha.data()), std::exception);
+}
+
 TEST(MultiBandBlenderTest, BlendingHidesAGainStepAcrossTheSeam) {
   // Two exposures of one texture (gain 1 and 0.8): a hard cut shows the step, the blend
   // spreads it, so the largest column-to-column jump of the row means falls a lot.
