@@ -103,11 +103,13 @@ struct TileWork {
   };
   std::vector<Candidate> cand;  // per candidate layer
   std::vector<uint16_t> owner;  // candidate index per region pixel
-  std::vector<float> best;      // one region row of distances
+  std::vector<float> best;      // one region row: the deepest distance so far
+  std::vector<float> dist;      // one region row: the current candidate's distance
   std::vector<uint8_t> count;   // one region row: valid layers, capped at 2
   std::vector<float> dist_row;  // one layer's cells, interpolated vertically
   std::vector<int> cell_x;      // per candidate and region column: its distance cell
   std::vector<float> frac_x;    // and the fraction between that cell and the next
+  std::vector<int64_t> owned;   // per candidate: pixels it owns in a blended sub-region
   std::vector<float> weight;
   std::vector<float> rgb;
   std::vector<float> out_rgb;
@@ -443,6 +445,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   }
   work.owner.assign(static_cast<size_t>(rw * rh), kNoOwner);
   work.best.resize(static_cast<size_t>(rw));
+  work.dist.resize(static_cast<size_t>(rw));
   // Each candidate's cell and fraction per region column, the same for every row: bilinear in
   // the cell grid, cell centres at layer pixel (i + 0.5) * scale - 0.5, the grid's index i + 1
   // (one border cell).
@@ -461,7 +464,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       fracs[x] = std::clamp(gx - cells[x], 0.0f, 1.0f);
     }
   }
-  std::vector<int64_t> owned(cand.size(), 0);
+  bool any_owner = false;
   work.count.resize(static_cast<size_t>(rw));
   for (int64_t y = 0; y < rh; ++y) {
     std::fill(work.best.begin(), work.best.end(), -1.0f);
@@ -513,28 +516,28 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
       }
       const float* __restrict drow = work.dist_row.data();
       float* __restrict best = work.best.data();
-      // Branch-free, so it vectorises: a pixel only this layer covers is taken whatever its
-      // distance (its `best` is then never compared: no other candidate is valid there).
+      float* __restrict dist = work.dist.data();
+      // The distances first (a gather, which stays scalar), then the choice, branch-free so
+      // that it vectorises: a pixel only this layer covers is taken whatever its distance
+      // (its `best` is then never compared: no other candidate is valid there).
       for (int64_t x = s0; x < s1; ++x) {
         const int cx = cells[x];
-        const float d = drow[cx] + fracs[x] * (drow[cx + 1] - drow[cx]);
-        const bool take = valid[x] != 0 && (count[x] == 1 || d > best[x]);
-        best[x] = take ? d : best[x];
+        dist[x] = drow[cx] + fracs[x] * (drow[cx + 1] - drow[cx]);
+      }
+      for (int64_t x = s0; x < s1; ++x) {
+        // Bitwise, not short-circuit: every load unconditional.
+        const bool take = (valid[x] != 0) & ((count[x] == 1) | (dist[x] > best[x]));
+        best[x] = take ? dist[x] : best[x];
         own[x] = take ? me : own[x];
       }
     }
-    // Which candidates own something: runs of one owner are the rule, so test per run.
-    for (int64_t x = 0; x < rw;) {
-      const uint16_t o = own[x];
-      int64_t e = x + 1;
-      while (e < rw && own[e] == o) ++e;
-      if (o != kNoOwner) owned[o] += e - x;
-      x = e;
-    }
+    // Whether any pixel has an owner (kNoOwner is all ones, so the AND stays so only where
+    // none has).
+    uint16_t none = kNoOwner;
+    for (int64_t x = 0; x < rw; ++x) none &= own[x];
+    any_owner |= none != kNoOwner;
   }
-  int owners = 0;
-  for (size_t c = 0; c < cand.size(); ++c) owners += owned[c] > 0 ? 1 : 0;
-  if (owners == 0) return Status::Ok();
+  if (!any_owner) return Status::Ok();
 
   // Blocks of `block_` pixels on the canvas's grid. A block whose every pixel within the
   // aligned halo (all it depends on) belongs to one layer gets that layer's pixels plus the
@@ -551,7 +554,17 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
   for (int64_t y = 0; y < rh; ++y) {
     const uint16_t* __restrict own = &work.owner[static_cast<size_t>(y * rw)];
     uint16_t* __restrict cells = &work.cells[static_cast<size_t>(y * ncx)];
-    for (int64_t c = 0; c < ncx; ++c) {
+    int64_t c = 0;
+    if (cell == 8) {
+      // Whole cells of 8 with a fixed trip count, which the compiler turns into vectors.
+      for (; (c + 1) * 8 <= rw; ++c) {
+        const uint16_t* __restrict o = own + c * 8;
+        uint16_t differs = 0;
+        for (int x = 1; x < 8; ++x) differs |= static_cast<uint16_t>(o[x] ^ o[0]);
+        cells[c] = differs != 0 ? kMixed : o[0];
+      }
+    }
+    for (; c < ncx; ++c) {
       const int64_t a = c * cell, b = std::min<int64_t>(a + cell, rw);
       const uint16_t k = own[a];
       uint32_t differs = 0;
@@ -665,7 +678,8 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         &work.scratch, coarse_ != nullptr ? &coarse_top_ : nullptr);
     // Which candidates own something in the sub-region: a layer that owns nothing adds
     // nothing (where it is valid some owner is too, so even the coverage is complete).
-    std::fill(owned.begin(), owned.end(), 0);
+    std::vector<int64_t>& owned = work.owned;
+    owned.assign(cand.size(), 0);
     for (int64_t y = sy0; y < sy1; ++y) {
       const uint16_t* own = &work.owner[static_cast<size_t>(y * rw)];
       for (int64_t x = sx0; x < sx1;) {
