@@ -5,11 +5,20 @@ soffit_library(soffit_tools
   PUBLIC_DEPS soffit_engine
   PRIVATE_DEPS CLI11::CLI11 TBB::tbb zstd::libzstd_shared)
 
-add_executable(soffit main.cpp)
+# The command line proper, and `soffit`, which sets malloc's tunables before the command line
+# and its libraries are loaded and then runs it in the same process (tools/launcher.cpp).
+add_executable(soffit_cli main.cpp)
+set_target_properties(soffit_cli PROPERTIES OUTPUT_NAME soffit-cli)
+target_compile_options(soffit_cli PRIVATE ${SOFFIT_WARNINGS})
+target_compile_definitions(soffit_cli PRIVATE SOFFIT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(soffit_cli PRIVATE soffit_tools CLI11::CLI11)
+add_dependencies(soffit_cli soffit_codecs)
+
+add_executable(soffit launcher.cpp)
 target_compile_options(soffit PRIVATE ${SOFFIT_WARNINGS})
-target_compile_definitions(soffit PRIVATE SOFFIT_VERSION="${PROJECT_VERSION}")
-target_link_libraries(soffit PRIVATE soffit_tools CLI11::CLI11)
-add_dependencies(soffit soffit_codecs)
+# The C library only: no C++ runtime to load before the command line's own.
+target_link_options(soffit PRIVATE -Wl,--as-needed)
+add_dependencies(soffit soffit_cli)
 
 # The viewer copies OpenSeadragon from the npm package installed in the source tree.
 target_compile_definitions(soffit_tools PRIVATE SOFFIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
