@@ -445,8 +445,14 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
   if (s.encoder == nullptr) s.encoder = std::make_unique<TiffTileEncoder>(format_);
   s.tile.resize(static_cast<size_t>(format_.tile_bytes()));
   const bool whole = w == ts && h == ts && !flatten_alpha_;
+  // A whole tile stored as it is (no compression, no predictor) is its own encoding: read
+  // straight into it, one copy of the output fewer.
+  const bool stored = whole && format_.compression == TiffCompression::kNone && !format_.predictor;
   uint8_t* target = s.tile.data();
-  if (!whole) {
+  if (stored) {
+    encoded->resize(static_cast<size_t>(format_.tile_bytes()));
+    target = encoded->data();
+  } else if (!whole) {
     s.read.resize(static_cast<size_t>(int64_t{w} * h * info_.bytes_per_pixel()));
     target = s.read.data();
   }
@@ -459,6 +465,7 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
   tracker_->OutputTileRead(
       {job.level, job.col, job.row},
       [this](int level, int64_t gx, int64_t gy) { reader_->Release(level, gx, gy); });
+  if (stored) return Status::Ok();
   if (!whole) {
     if (flatten_alpha_) {
       FlattenAlpha(s.read.data(), int64_t{w} * h, info_.channels, options_.background,
