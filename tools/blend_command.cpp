@@ -17,6 +17,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -985,19 +986,18 @@ void RunBlend(const BlendArgs& a) {
   const int64_t work_bytes =
       threads *
       Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates), info.sample);
-  // The coarse stage: every layer's nodes (20 bytes each), the node canvas's result and the
-  // blender's scratch over it, and one layer's node arrays (kept until the tiles are done).
+  // The coarse stage: every layer's nodes (20 bytes each, kept until the tiles are done) and
+  // what the stage itself holds (CoarseStageBytes; the node owners before it are fewer bytes,
+  // freed before it starts).
   int64_t coarse_bytes = 0;
   if (two_stage) {
-    const int64_t nx = CoarseNodes(canvas_w, tile_bands), ny = CoarseNodes(canvas_h, tile_bands);
+    std::vector<std::array<int64_t, 4>> rects;
     for (const Layer& l : layers) {
       coarse_bytes +=
           ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
+      rects.push_back({l.x0(), l.y0(), l.place.width, l.place.height});
     }
-    coarse_bytes += nx * ny * (12 + kCoarseStageBytesPerNode) +
-                    MultiBandBlender::ScratchBytes(static_cast<int>(nx), static_cast<int>(ny),
-                                                   static_cast<int>(nx), static_cast<int>(ny),
-                                                   bands - tile_bands);
+    coarse_bytes += CoarseStageBytes(canvas_w, canvas_h, tile_bands, bands - tile_bands, rects);
   }
   const int64_t fixed = grid_bytes(scale) + window_bytes + work_bytes + coarse_bytes;
   // The libraries' fixed cost: the codec module's only where a layer needs OpenImageIO

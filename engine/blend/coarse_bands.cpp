@@ -93,9 +93,20 @@ struct Box {
 // to it, the ratio carried outwards ring by ring from the data's edge, each node of a ring
 // the mean of its 4-neighbours in the rings before it. The composite is held for the whole
 // canvas; the layer's arrays, its ratios and ring states over its box only, with a border of
-// walls so the rings need no bounds checks (kCoarseStageBytesPerNode).
+// walls so the rings need no bounds checks (CoarseStageBytes). Prepare once; then
+// Apply is const, the per-layer state in the caller's Rings.
 class Extension {
  public:
+  struct Node {
+    int64_t local, global;
+  };
+  // One layer's ratios, ring states and rings (reused from layer to layer).
+  struct Rings {
+    std::vector<float> ratio;
+    std::vector<uint8_t> state;
+    std::vector<Node> ring, next;
+  };
+
   void Prepare(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers) {
     nodes_x_ = nodes_x;
     Composite(nodes_x, nodes_y, layers, &composite_, &has_);
@@ -104,28 +115,32 @@ class Extension {
   // Extends the layer whose colour and data are in `colour` and `data` over `box` by `reach`
   // rings, wherever the composite has a colour. Both arrays are box-local with a wall all
   // round (Local): (bw + 2) x (bh + 2) nodes, colour 3 floats per node.
-  void Apply(const Box& box, int reach, float* colour, uint8_t* data) {
+  void Apply(const Box& box, int reach, float* colour, uint8_t* data, Rings* rings) const {
+    std::vector<float>& ratio = rings->ratio;
+    std::vector<uint8_t>& state = rings->state;
+    std::vector<Node>& ring = rings->ring;
+    std::vector<Node>& next = rings->next;
     // Box-local nodes, row-major with a wall all round: local (i + 1, j + 1) is node
     // (box.x0 + i, box.y0 + j).
     const int64_t bw = box.x1 - box.x0, bh = box.y1 - box.y0, stride = bw + 2;
-    state_.assign(static_cast<size_t>(stride * (bh + 2)), kWall);
-    ratio_.resize(state_.size() * 3);
+    state.assign(static_cast<size_t>(stride * (bh + 2)), kWall);
+    ratio.resize(state.size() * 3);
     const int64_t local_step[4] = {-1, 1, -stride, stride};
     const int64_t global_step[4] = {-1, 1, -nodes_x_, nodes_x_};
     // Ratios of colours in [0, 1] with this added to both sides: dark nodes, whose ratio
     // would be noise, continue the layer's offset instead.
     constexpr float kFloor = 1.0f / 255.0f;
-    ring_.clear();
+    ring.clear();
     for (int64_t j = 0; j < bh; ++j) {
       const int64_t row = (box.y0 + j) * nodes_x_ + box.x0;
       for (int64_t i = 0; i < bw; ++i) {
         const int64_t k = row + i, local = (j + 1) * stride + i + 1;
         if (!data[local]) {
-          state_[static_cast<size_t>(local)] = kOpen;
+          state[static_cast<size_t>(local)] = kOpen;
           continue;
         }
-        state_[static_cast<size_t>(local)] = kDone;
-        float* r = ratio_.data() + local * 3;
+        state[static_cast<size_t>(local)] = kDone;
+        float* r = ratio.data() + local * 3;
         if (!has_[static_cast<size_t>(k)]) {
           // No composite to compare with (the caller's weights leave the node out).
           r[0] = r[1] = r[2] = 1.0f;
@@ -134,61 +149,170 @@ class Extension {
         for (int c = 0; c < 3; ++c) {
           r[c] = (colour[local * 3 + c] + kFloor) / (composite_[k * 3 + c] + kFloor);
         }
-        ring_.push_back({local, k});
+        ring.push_back({local, k});
       }
     }
-    for (int step = 0; step < reach && !ring_.empty(); ++step) {
-      next_.clear();
-      for (const Node& n : ring_) {
+    for (int step = 0; step < reach && !ring.empty(); ++step) {
+      next.clear();
+      for (const Node& n : ring) {
         for (int d = 0; d < 4; ++d) {
-          uint8_t& st = state_[static_cast<size_t>(n.local + local_step[d])];
+          uint8_t& st = state[static_cast<size_t>(n.local + local_step[d])];
           if (st != kOpen) continue;
           st = kNext;
-          next_.push_back({n.local + local_step[d], n.global + global_step[d]});
+          next.push_back({n.local + local_step[d], n.global + global_step[d]});
         }
       }
       // The new ring's ratios from the rings before it only.
-      for (const Node& n : next_) {
+      for (const Node& n : next) {
         float sum[3] = {0, 0, 0};
         int count = 0;
         for (int d = 0; d < 4; ++d) {
           const int64_t m = n.local + local_step[d];
-          if (state_[static_cast<size_t>(m)] != kDone) continue;
-          for (int c = 0; c < 3; ++c) sum[c] += ratio_[static_cast<size_t>(m * 3 + c)];
+          if (state[static_cast<size_t>(m)] != kDone) continue;
+          for (int c = 0; c < 3; ++c) sum[c] += ratio[static_cast<size_t>(m * 3 + c)];
           ++count;
         }
-        for (int c = 0; c < 3; ++c) ratio_[static_cast<size_t>(n.local * 3 + c)] = sum[c] / count;
+        for (int c = 0; c < 3; ++c) ratio[static_cast<size_t>(n.local * 3 + c)] = sum[c] / count;
       }
-      for (const Node& n : next_) {
-        state_[static_cast<size_t>(n.local)] = kDone;
+      for (const Node& n : next) {
+        state[static_cast<size_t>(n.local)] = kDone;
         const size_t k = static_cast<size_t>(n.global);
         if (!has_[k]) continue;
         data[n.local] = 1;
         for (int c = 0; c < 3; ++c) {
           colour[n.local * 3 + c] = std::max(
-              0.0f, (composite_[k * 3 + c] + kFloor) * ratio_[static_cast<size_t>(n.local * 3 + c)] -
+              0.0f, (composite_[k * 3 + c] + kFloor) * ratio[static_cast<size_t>(n.local * 3 + c)] -
                         kFloor);
         }
       }
-      ring_.swap(next_);
+      ring.swap(next);
     }
   }
 
  private:
   static constexpr uint8_t kOpen = 0, kNext = 1, kDone = 2, kWall = 3;
-  struct Node {
-    int64_t local, global;
-  };
 
   int64_t nodes_x_ = 0;
-  std::vector<float> composite_, ratio_;
-  std::vector<uint8_t> has_, state_;
-  std::vector<Node> ring_, next_;
+  std::vector<float> composite_;
+  std::vector<uint8_t> has_;
 };
 
+// The layer's nodes inside the canvas, grown by the blur's reach or the extension: all a
+// layer's arrays and pyramid cover in the coarse stage.
+Box GrownBox(const CoarseLayer& l, int64_t nodes_x, int64_t nodes_y, int extension) {
+  const int64_t grow = std::max(2, extension);
+  return Box{std::max<int64_t>(0, l.node_x - grow), std::max<int64_t>(0, l.node_y - grow),
+             std::min(nodes_x, l.node_x + l.nodes_w + grow),
+             std::min(nodes_y, l.node_y + l.nodes_h + grow)};
+}
+
+// One layer's input to the coarse session, over its grown box with a wall of one node all
+// round (the Extension's layout): colour (3 floats per node; read only where valid), weight
+// and validity, and the view the session takes of them. Reused from layer to layer.
+struct CoarseSlot {
+  std::vector<float> rgb, weight, horizontal;
+  std::vector<uint8_t> valid;
+  Extension::Rings rings;
+  BlendLayer view;
+};
+
+// Fills `slot` for layer `l`: the caller's seam indicator smoothed by one binomial pass times
+// the valid fraction, the box means, and the extension. Reentrant (the slot is the caller's).
+void PrepareLayer(const CoarseLayer& l, int64_t nodes_x, int64_t nodes_y, int extension,
+                  const Extension& extend, CoarseSlot* slot) {
+  static constexpr float kTaps[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
+  const Box grown = GrownBox(l, nodes_x, nodes_y, extension);
+  const int64_t gx0 = grown.x0, gy0 = grown.y0, gx1 = grown.x1, gy1 = grown.y1;
+  const int64_t bw = gx1 - gx0, bh = gy1 - gy0, stride = bw + 2;
+  const size_t cells = static_cast<size_t>(stride * (bh + 2));
+  std::vector<float>& rgb = slot->rgb;
+  std::vector<float>& weight = slot->weight;
+  std::vector<uint8_t>& valid = slot->valid;
+  rgb.resize(cells * 3);
+  weight.assign(cells, 0.0f);
+  valid.assign(cells, 0);
+  const auto local = [&](int64_t x, int64_t y) {
+    return static_cast<size_t>((y - gy0 + 1) * stride + x - gx0 + 1);
+  };
+  const auto indicator = [&](int64_t x, int64_t y) -> float {
+    if (x < l.node_x || y < l.node_y || x >= l.node_x + l.nodes_w || y >= l.node_y + l.nodes_h) {
+      return 0.0f;
+    }
+    return l.weight[static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x)];
+  };
+  // Horizontal then vertical binomial pass of the indicator, into `weight`, over the layer's
+  // nodes grown by the blur's reach (inside the grown box: it grows by at least 2).
+  const int64_t wx0 = std::max<int64_t>(0, l.node_x - 2), wy0 = std::max<int64_t>(0, l.node_y - 2);
+  const int64_t wx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
+  const int64_t wy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
+  const int64_t ww = wx1 - wx0;
+  std::vector<float>& horizontal = slot->horizontal;
+  horizontal.assign(static_cast<size_t>(ww * (wy1 - wy0 + 4)), 0.0f);
+  for (int64_t y = wy0 - 2; y < wy1 + 2; ++y) {
+    for (int64_t x = wx0; x < wx1; ++x) {
+      float s = 0;
+      for (int t = 0; t < 5; ++t) s += kTaps[t] * indicator(x + t - 2, y);
+      horizontal[static_cast<size_t>((y - wy0 + 2) * ww + x - wx0)] = s;
+    }
+  }
+  for (int64_t y = wy0; y < wy1; ++y) {
+    for (int64_t x = wx0; x < wx1; ++x) {
+      float s = 0;
+      for (int t = 0; t < 5; ++t) {
+        s += kTaps[t] * horizontal[static_cast<size_t>((y - wy0 + t) * ww + x - wx0)];
+      }
+      const size_t k = local(x, y);
+      const float c = l.coverage_at(x, y);
+      valid[k] = c > 0 ? 1 : 0;
+      weight[k] = s * c;
+      if (c > 0) {
+        const size_t j = static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x);
+        for (int ch = 0; ch < 3; ++ch) rgb[k * 3 + ch] = l.rgb[j * 3 + ch];
+      }
+    }
+  }
+  if (extension > 0) extend.Apply(grown, extension, rgb.data(), valid.data(), &slot->rings);
+  BlendLayer& in = slot->view;
+  in = BlendLayer{rgb.data() + local(gx0, gy0) * 3, weight.data() + local(gx0, gy0),
+                  valid.data() + local(gx0, gy0)};
+  in.stride = stride;
+  in.rect_x = static_cast<int>(gx0);
+  in.rect_y = static_cast<int>(gy0);
+  in.rect_w = static_cast<int>(bw);
+  in.rect_h = static_cast<int>(bh);
+}
 }  // namespace
 
 int CoarseExtensionNodes(int bands) { return bands <= 0 ? 0 : 1 << std::min(bands, 6); }
+
+int64_t CoarseStageBytes(int64_t canvas_w, int64_t canvas_h, int level, int bands,
+                         const std::vector<std::array<int64_t, 4>>& rects) {
+  const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
+  const int extension = CoarseExtensionNodes(bands);
+  // The largest grown box, from the nodes each rectangle's box means cover (CoarseLayerMeans).
+  int64_t box_w = 1, box_h = 1;
+  for (const auto& r : rects) {
+    CoarseLayer shape;
+    shape.node_x = BoxMeanNode(r[0], level);
+    shape.node_y = BoxMeanNode(r[1], level);
+    shape.nodes_w = BoxMeanNode(r[0] + r[2] - 1, level) + 1 - shape.node_x;
+    shape.nodes_h = BoxMeanNode(r[1] + r[3] - 1, level) + 1 - shape.node_y;
+    const Box g = GrownBox(shape, nodes_x, nodes_y, extension);
+    box_w = std::max(box_w, g.x1 - g.x0);
+    box_h = std::max(box_h, g.y1 - g.y0);
+  }
+  const int64_t canvas = nodes_x * nodes_y, box = (box_w + 2) * (box_h + 2);
+  // The result (12 bytes per node); the composite (12), its flags (1) and, while it is made,
+  // the weight sums (4); one layer's colour, weight and validity over its walled box (17),
+  // the extension's ratios and states there (13), the blur's rows (4) and the rings (two
+  // lists of 16-byte nodes, at most the box's perimeter each); the session's scratch with one
+  // layer's pyramid over its box.
+  return canvas * (12 + (extension > 0 ? 17 : 0)) + box * (17 + 13 + 4) +
+         2 * 16 * 2 * (box_w + box_h + 4) +
+         MultiBandBlender::ScratchBytes(static_cast<int>(nodes_x), static_cast<int>(nodes_y),
+                                        static_cast<int>(nodes_x), static_cast<int>(nodes_y), bands,
+                                        static_cast<int>(box_w), static_cast<int>(box_h));
+}
 
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
                              const std::vector<CoarseLayer>& layers, int extension) {
@@ -205,75 +329,25 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   const MultiBandBlender blender(MultiBandOptions{bands});
   BlendScratch scratch;
   const int w = static_cast<int>(nodes_x), h = static_cast<int>(nodes_y);
-  MultiBandBlender::Session session(blender, 0, 0, w, h, BlendRect{0, 0, w, h}, &scratch);
-  // One layer at a time, over its grown box only, with a wall of one node all round (the
-  // Extension's layout): colour (3 floats per node; read only where valid), weight, validity.
-  std::vector<float> rgb, weight;
-  std::vector<uint8_t> valid;
+  // The session holds one layer's pyramid over that layer's grown box only.
+  int max_w = 1, max_h = 1;
+  for (const CoarseLayer& l : layers) {
+    const Box g = GrownBox(l, nodes_x, nodes_y, extension);
+    max_w = std::max<int>(max_w, static_cast<int>(g.x1 - g.x0));
+    max_h = std::max<int>(max_h, static_cast<int>(g.y1 - g.y0));
+  }
+  MultiBandBlender::Session session(blender, 0, 0, w, h, BlendRect{0, 0, w, h}, &scratch,
+                                    nullptr, max_w, max_h);
   Extension extend;
   if (extension > 0) extend.Prepare(nodes_x, nodes_y, layers);
-  static constexpr float kTaps[5] = {1 / 16.0f, 4 / 16.0f, 6 / 16.0f, 4 / 16.0f, 1 / 16.0f};
-  for (const CoarseLayer& l : layers) {
-    // The layer's nodes inside the canvas, grown by the blur's reach or the extension.
-    const int64_t grow = std::max(2, extension);
-    const int64_t gx0 = std::max<int64_t>(0, l.node_x - grow),
-                  gy0 = std::max<int64_t>(0, l.node_y - grow);
-    const int64_t gx1 = std::min(nodes_x, l.node_x + l.nodes_w + grow);
-    const int64_t gy1 = std::min(nodes_y, l.node_y + l.nodes_h + grow);
-    if (gx0 >= gx1 || gy0 >= gy1) continue;
-    const int64_t bw = gx1 - gx0, bh = gy1 - gy0, stride = bw + 2;
-    const size_t cells = static_cast<size_t>(stride * (bh + 2));
-    rgb.resize(cells * 3);
-    weight.assign(cells, 0.0f);
-    valid.assign(cells, 0);
-    const auto local = [&](int64_t x, int64_t y) {
-      return static_cast<size_t>((y - gy0 + 1) * stride + x - gx0 + 1);
-    };
-    const auto indicator = [&](int64_t x, int64_t y) -> float {
-      if (x < l.node_x || y < l.node_y || x >= l.node_x + l.nodes_w || y >= l.node_y + l.nodes_h) {
-        return 0.0f;
-      }
-      return l.weight[static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x)];
-    };
-    // Horizontal then vertical binomial pass of the indicator, into `weight`, over the
-    // layer's nodes grown by the blur's reach (inside the grown box: grow >= 2).
-    const int64_t wx0 = std::max<int64_t>(0, l.node_x - 2), wy0 = std::max<int64_t>(0, l.node_y - 2);
-    const int64_t wx1 = std::min(nodes_x, l.node_x + l.nodes_w + 2);
-    const int64_t wy1 = std::min(nodes_y, l.node_y + l.nodes_h + 2);
-    const int64_t ww = wx1 - wx0;
-    std::vector<float> horizontal(static_cast<size_t>(ww * (wy1 - wy0 + 4)), 0.0f);
-    for (int64_t y = wy0 - 2; y < wy1 + 2; ++y) {
-      for (int64_t x = wx0; x < wx1; ++x) {
-        float s = 0;
-        for (int t = 0; t < 5; ++t) s += kTaps[t] * indicator(x + t - 2, y);
-        horizontal[static_cast<size_t>((y - wy0 + 2) * ww + x - wx0)] = s;
-      }
-    }
-    for (int64_t y = wy0; y < wy1; ++y) {
-      for (int64_t x = wx0; x < wx1; ++x) {
-        float s = 0;
-        for (int t = 0; t < 5; ++t) {
-          s += kTaps[t] * horizontal[static_cast<size_t>((y - wy0 + t) * ww + x - wx0)];
-        }
-        const size_t k = local(x, y);
-        const float c = l.coverage_at(x, y);
-        valid[k] = c > 0 ? 1 : 0;
-        weight[k] = s * c;
-        if (c > 0) {
-          const size_t j = static_cast<size_t>((y - l.node_y) * l.nodes_w + x - l.node_x);
-          for (int ch = 0; ch < 3; ++ch) rgb[k * 3 + ch] = l.rgb[j * 3 + ch];
-        }
-      }
-    }
-    if (extension > 0) extend.Apply(Box{gx0, gy0, gx1, gy1}, extension, rgb.data(), valid.data());
-    BlendLayer in{rgb.data() + local(gx0, gy0) * 3, weight.data() + local(gx0, gy0),
-                  valid.data() + local(gx0, gy0)};
-    in.stride = stride;
-    in.rect_x = static_cast<int>(gx0);
-    in.rect_y = static_cast<int>(gy0);
-    in.rect_w = static_cast<int>(bw);
-    in.rect_h = static_cast<int>(bh);
-    session.Add(in);
+  // One layer at a time. (Preparing the next layers on other threads while the session adds
+  // one gained nothing on the bench sets: the session's adds ran 2.5 times slower alongside.)
+  CoarseSlot slot;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const Box g = GrownBox(layers[i], nodes_x, nodes_y, extension);
+    if (g.x0 >= g.x1 || g.y0 >= g.y1) continue;  // off the canvas: nothing to add
+    PrepareLayer(layers[i], nodes_x, nodes_y, extension, extend, &slot);
+    session.Add(slot.view);
   }
   session.Finish(out.rgb.data(), nullptr);
   return out;

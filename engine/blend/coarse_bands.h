@@ -35,11 +35,12 @@
 // Memory: per layer its nodes (20 bytes each: 1/256 of its pixels at F = 4), the node
 // canvas's result (12 bytes per node) and, while blending, the blender's scratch over the
 // node canvas (MultiBandBlender::ScratchBytes) plus one layer's arrays over its nodes grown
-// by the extension and, with the extension, the composite (kCoarseStageBytesPerNode).
+// by the extension and, with the extension, the composite (CoarseStageBytes).
 // Thread safety: a CoarseLayerMeans is filled by one thread; different layers' in parallel.
 // BlendCoarseBands runs on the calling thread.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -112,11 +113,12 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
 // nodes grown by the extension on every side (about 0.05 s for 100 layers of 100 x 75 nodes).
 int CoarseExtensionNodes(int bands);
 
-// Bytes BlendCoarseBands holds besides its result and the blender's scratch, per node of the
-// node canvas: the extension's composite (17, with its weight sums), and one layer's arrays
-// over its grown box (colour, weight, validity, the extension's ratios and states: 30 per
-// node of the box, counted here per node of the canvas, which bounds it).
-constexpr int64_t kCoarseStageBytesPerNode = 17 + 30;
+// The most BlendCoarseBands holds (its result included, the layers' box means not) for
+// layers covering the canvas rectangles `rects` ({x0, y0, width, height} in pixels) of a
+// canvas_w x canvas_h canvas, at level `level` with `bands` coarse bands and soffit blend's
+// extension (CoarseExtensionNodes): for memory plans, before the layers are read.
+int64_t CoarseStageBytes(int64_t canvas_w, int64_t canvas_h, int level, int bands,
+                         const std::vector<std::array<int64_t, 4>>& rects);
 
 // Where one layer owns every pixel within BlendHaloAligned(level) of an output rectangle, a
 // two-stage blend gives there that layer's pixels plus EXPAND^level(coarse result - the

@@ -73,6 +73,14 @@ struct Plane {
   float* data = nullptr;
   Rect store;
   int stride = 0;
+  int64_t capacity = 0;  // floats at `data`
+  // Stores the plane over `r` from now on (a bounded session's per-layer planes).
+  void Anchor(const Rect& r) {
+    SOFFIT_CHECK(r.area() <= capacity, "blend plane of " << r.area() << " nodes, room for "
+                                                         << capacity);
+    store = r;
+    stride = r.x.size();
+  }
   float* at(int x, int y) const {
     return data + static_cast<int64_t>(y - store.y.lo) * stride + (x - store.x.lo);
   }
@@ -87,7 +95,28 @@ struct Geometry {
   Rect q[kMaxBands + 1];
   Rect p[kMaxBands + 1];
   int max_row = 0;  // widest row any buffer needs, padding included
+  // Nodes of one layer's planes per level: N, a, w over p[l] and G over q[l], or in a session
+  // bounded by the layers' size (Session's max_layer_*) what their active boxes can reach.
+  int64_t layer_nodes[kMaxBands + 1] = {};
+  int64_t gauss_nodes[kMaxBands + 1] = {};
 };
+
+// The most nodes Coarser() gives for a span of `n` nodes, wherever it starts (it depends on
+// the start's parity only).
+int CoarserBound(int n) {
+  if (n <= 0) return 0;
+  return std::max(Coarser(Span{0, n}).size(), Coarser(Span{1, 1 + n}).size());
+}
+
+// Bounds the per-layer planes of `g` to layers whose valid pixels fit in `w` x `h`.
+void BoundLayers(Geometry* g, int w, int h) {
+  for (int l = 0; l < g->levels; ++l) {
+    if (l > 0) w = CoarserBound(w), h = CoarserBound(h);
+    const int64_t box = int64_t{w} * h;
+    g->layer_nodes[l] = std::min(g->layer_nodes[l], box);
+    g->gauss_nodes[l] = std::min(g->gauss_nodes[l], box);
+  }
+}
 
 Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
   Geometry g;
@@ -107,6 +136,8 @@ Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
   }
   for (int l = 0; l < g.levels; ++l) {
     g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
+    g.layer_nodes[l] = g.p[l].area();
+    g.gauss_nodes[l] = g.q[l].area();
   }
   g.max_row += 16;
   return g;
@@ -119,9 +150,9 @@ constexpr int64_t ArenaStep(int64_t floats) { return (floats + 15) & ~int64_t{15
 int64_t ArenaFloats(const Geometry& g) {
   int64_t n = 8 * ArenaStep(g.max_row);  // zero row and row buffers
   for (int l = 0; l < g.levels; ++l) {
-    n += 5 * ArenaStep(g.p[l].area());             // one layer's N (r, g, b), a and w
-    n += 4 * ArenaStep(g.q[l].area());             // accumulated numerator (r, g, b) and weight sum
-    if (l > 0) n += 3 * ArenaStep(g.q[l].area());  // one layer's normalised Gaussian G
+    n += 5 * ArenaStep(g.layer_nodes[l]);             // one layer's N (r, g, b), a and w
+    n += 4 * ArenaStep(g.q[l].area());                // accumulated numerator (r, g, b), weight sum
+    if (l > 0) n += 3 * ArenaStep(g.gauss_nodes[l]);  // one layer's normalised Gaussian G
   }
   return n + ArenaStep(g.q[0].area());  // coverage
 }
@@ -236,7 +267,7 @@ MultiBandBlender::MultiBandBlender(const MultiBandOptions& options) : options_(o
 }
 
 int64_t MultiBandBlender::ScratchBytes(int width, int height, int out_width, int out_height,
-                                       int bands) {
+                                       int bands, int max_layer_width, int max_layer_height) {
   // The most any placement of `out` inside the region needs: the reductions' spans unclipped
   // (as far from the region's edges as they reach), level 0 then clipped to the region's size.
   constexpr int kFar = 1 << 20;
@@ -251,8 +282,11 @@ int64_t MultiBandBlender::ScratchBytes(int width, int height, int out_width, int
   g.max_row = 0;
   for (int l = 0; l < g.levels; ++l) {
     g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
+    g.layer_nodes[l] = g.p[l].area();
+    g.gauss_nodes[l] = g.q[l].area();
   }
   g.max_row += 16;
+  if (max_layer_width > 0) BoundLayers(&g, max_layer_width, max_layer_height);
   return ArenaFloats(g) * static_cast<int64_t>(sizeof(float));
 }
 
@@ -284,12 +318,16 @@ struct MultiBandBlender::Session::State {
   int64_t alone_stride = 0;      // its pixels per row
   bool smooth_finest = false;
   Rect box0;  // the current layer's valid box at level 0
+  // Layers' valid pixels fit in max_w x max_h (0: unbounded): the per-layer planes are then
+  // anchored to each layer's active boxes (Plane::Anchor) rather than held over the region.
+  int max_w = 0, max_h = 0;
   void Expand(const Plane& coarse, const Rect& coarse_valid, int i, Span fine, float* out) const;
 };
 
 MultiBandBlender::Session::Session(const MultiBandBlender& blender, int64_t origin_x,
                                    int64_t origin_y, int width, int height, BlendRect out,
-                                   BlendScratch* scratch, const CoarseTop* top)
+                                   BlendScratch* scratch, const CoarseTop* top,
+                                   int max_layer_width, int max_layer_height)
     : state_(std::make_unique<State>()) {
   State& s = *state_;
   s.bands = blender.options().bands;
@@ -312,7 +350,15 @@ MultiBandBlender::Session::Session(const MultiBandBlender& blender, int64_t orig
                "blend output rectangle " << out.x << "," << out.y << " " << out.width << "x"
                                          << out.height << " is not inside the region");
   SOFFIT_CHECK(scratch != nullptr && scratch->arena_ != nullptr, "blend session needs scratch");
+  SOFFIT_CHECK(max_layer_width >= 0 && max_layer_height >= 0 &&
+                   (max_layer_width > 0) == (max_layer_height > 0),
+               "blend session layer bound " << max_layer_width << " x " << max_layer_height);
+  SOFFIT_CHECK(max_layer_width == 0 || top == nullptr,
+               "a two-stage blend session takes no layer bound");
   s.geo = MakeGeometry(width, height, out, s.bands);
+  s.max_w = max_layer_width;
+  s.max_h = max_layer_height;
+  if (s.max_w > 0) BoundLayers(&s.geo, s.max_w, s.max_h);
   const Geometry& g = s.geo;
 
   std::vector<float>& arena = scratch->arena_->floats;
@@ -329,27 +375,29 @@ MultiBandBlender::Session::Session(const MultiBandBlender& blender, int64_t orig
     SOFFIT_CHECK(cursor <= arena.data() + arena.size(), "blend arena overrun");
     return p;
   };
-  const auto plane = [&](const Rect& r) {
+  const auto plane = [&](const Rect& r, int64_t nodes) {
     Plane p;
     p.store = r;
     p.stride = r.x.size();
-    p.data = take(r.area());
+    p.capacity = nodes;
+    p.data = take(nodes);
     return p;
   };
   s.zero_row = take(g.max_row);
   std::fill_n(s.zero_row, g.max_row, 0.0f);
   for (float*& r : s.rows) r = take(g.max_row);
+  // Bounded, the per-layer planes get their stores with each layer (Add).
   for (int l = 0; l < g.levels; ++l) {
-    for (Plane& p : s.layer[l]) p = plane(g.p[l]);
+    for (Plane& p : s.layer[l]) p = plane(s.max_w > 0 ? Rect{} : g.p[l], g.layer_nodes[l]);
     for (Plane& p : s.acc[l]) {
-      p = plane(g.q[l]);
+      p = plane(g.q[l], g.q[l].area());
       std::fill_n(p.data, g.q[l].area(), 0.0f);
     }
     if (l > 0) {
-      for (Plane& p : s.gauss[l]) p = plane(g.q[l]);
+      for (Plane& p : s.gauss[l]) p = plane(s.max_w > 0 ? Rect{} : g.q[l], g.gauss_nodes[l]);
     }
   }
-  s.coverage = plane(g.q[0]);
+  s.coverage = plane(g.q[0], g.q[0].area());
   std::fill_n(s.coverage.data, g.q[0].area(), 0.0f);
 }
 
@@ -580,6 +628,13 @@ bool MultiBandBlender::Session::State::FillLevel0(const BlendLayer& in, Rect* bo
     box.y.hi = y + 1;
   }
   if (box.x.lo >= box.x.hi || box.y.lo >= box.y.hi) return false;  // no data near the output
+  if (max_w > 0) {
+    SOFFIT_CHECK(box.x.size() <= max_w && box.y.size() <= max_h,
+                 "blend layer's valid box " << box.x.size() << " x " << box.y.size()
+                                            << " is larger than the session's bound " << max_w
+                                            << " x " << max_h);
+    for (Plane& p : layer[0]) p.Anchor(box);
+  }
 
   // Level 0 planes: premultiplied colour, validity, and the weight where valid.
   Rect wbox{{box.x.hi, box.x.lo}, {box.y.hi, box.y.lo}};
@@ -646,6 +701,12 @@ void MultiBandBlender::Session::Add(const BlendLayer& in) {
   for (int l = 1; l < g.levels; ++l) {
     active[l] = Intersect(Coarser(active[l - 1]), g.p[l]);
     weighted[l] = Intersect(Coarser(weighted[l - 1]), active[l]);
+    // Bounded: this layer's planes over its own boxes, all that is ever read or written of
+    // them (Reduce, Normalise and Accumulate stay inside the active boxes).
+    if (s.max_w > 0) {
+      for (Plane& p : s.layer[l]) p.Anchor(active[l]);
+      for (Plane& p : s.gauss[l]) p.Anchor(Intersect(active[l], g.q[l]));
+    }
   }
   for (int l = 0; l + 1 < g.levels; ++l) {
     if (!active[l + 1].empty()) s.Reduce(l, active[l], active[l + 1]);

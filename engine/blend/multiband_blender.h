@@ -187,8 +187,13 @@ class MultiBandBlender {
    public:
     // `top` (may be null; borrowed for the session): a two-stage blend's coarse level, at
     // level `bands` of this blender (>= 1).
+    // `max_layer_width` x `max_layer_height` (0 x 0: none): a bound on every Added layer's
+    // valid box (checked), for a session over a region much larger than its layers (the
+    // coarse stage's node canvas): one layer's pyramid is then held over its own boxes, not
+    // the region, so the scratch is the accumulators' plus a layer's. One-stage only.
     Session(const MultiBandBlender& blender, int64_t origin_x, int64_t origin_y, int width,
-            int height, BlendRect out, BlendScratch* scratch, const CoarseTop* top = nullptr);
+            int height, BlendRect out, BlendScratch* scratch, const CoarseTop* top = nullptr,
+            int max_layer_width = 0, int max_layer_height = 0);
     ~Session();
     Session(const Session&) = delete;
     Session& operator=(const Session&) = delete;
@@ -212,8 +217,10 @@ class MultiBandBlender {
   };
 
   // Scratch a Session over a `width` x `height` region computing `out_width` x `out_height`
-  // pixels needs (the bytes a BlendScratch grows to), for memory plans.
-  static int64_t ScratchBytes(int width, int height, int out_width, int out_height, int bands);
+  // pixels needs (the bytes a BlendScratch grows to), for memory plans; with the session's
+  // layer bound, if it has one.
+  static int64_t ScratchBytes(int width, int height, int out_width, int out_height, int bands,
+                              int max_layer_width = 0, int max_layer_height = 0);
 
   // Blends `layers` over the region [origin_x, origin_x + width) x [origin_y, ...), whose
   // origin must be a multiple of 2^bands. Writes 3 floats per pixel to `out_rgb` and the

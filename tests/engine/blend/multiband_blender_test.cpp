@@ -388,6 +388,44 @@ TEST(MultiBandBlenderTest, ArraysOverTheLayersOwnRectangleBlendAsTheWholeRegions
   EXPECT_THROW(blender.Blend(0, 0, n, n, views, out.data(), alpha.data()), std::exception);
 }
 
+// A session told how large its layers are (the coarse stage: layers far smaller than its node
+// canvas) holds one layer's pyramid over that layer's own boxes: the same blend, bit for bit,
+// in a fraction of the scratch; a layer larger than the bound is refused.
+TEST(MultiBandBlenderTest, ASessionBoundedByItsLayersSizeBlendsTheSame) {
+  const int n = 640, m = 200;  // the layers' own canvas, placed in the middle of the region
+  const std::vector<TestLayer> small = ThreeLayers(m, m);
+  std::vector<TestLayer> layers;
+  for (const TestLayer& l : small) layers.push_back(l.Crop(-220, -230, n, n));
+  for (int bands : {2, 6}) {
+    MultiBandBlender blender({bands});
+    const BlendRect all{0, 0, n, n};
+    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
+    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
+    BlendScratch whole, bounded;
+    {
+      MultiBandBlender::Session s(blender, 0, 0, n, n, all, &whole);
+      for (const TestLayer& l : layers) s.Add(l.View());
+      s.Finish(a.data(), a_alpha.data());
+    }
+    {
+      MultiBandBlender::Session s(blender, 0, 0, n, n, all, &bounded, nullptr, m, m);
+      for (const TestLayer& l : layers) s.Add(l.View());
+      s.Finish(b.data(), b_alpha.data());
+    }
+    ASSERT_EQ(a, b) << bands << " bands";
+    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
+    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
+    EXPECT_LT(bounded.bytes(), whole.bytes() * 3 / 4) << bands << " bands";
+    EXPECT_LE(bounded.bytes(), MultiBandBlender::ScratchBytes(n, n, n, n, bands, m, m) + 64);
+  }
+  // A layer whose valid box is wider than the bound.
+  MultiBandBlender blender({3});
+  BlendScratch scratch;
+  MultiBandBlender::Session s(blender, 0, 0, n, n, BlendRect{0, 0, n, n}, &scratch, nullptr,
+                              m / 2, m);
+  EXPECT_THROW(s.Add(layers[0].View()), std::exception);
+}
+
 TEST(MultiBandBlenderTest, BlendingHidesAGainStepAcrossTheSeam) {
   // Two exposures of one texture (gain 1 and 0.8): a hard cut shows the step, the blend
   // spreads it, so the largest column-to-column jump of the row means falls a lot.
