@@ -1063,6 +1063,12 @@ void RunBlend(const BlendArgs& a) {
   if (two_stage) {
     coarse =
         CoarseStage(layers, tile_bands, bands - tile_bands, canvas_w, canvas_h, &coarse_layers);
+    // The tiles read the box means only: the coverage and weights go before the tiles' own
+    // buffers are allocated (8 of the 20 bytes per node: 6 MiB on either bench set).
+    for (CoarseLayer& c : coarse_layers) {
+      std::vector<float>().swap(c.coverage);
+      std::vector<float>().swap(c.weight);
+    }
   }
   LayerWindows windows(specs, reader, band_rows);
   const Blender blender(layers, tile_bands, tile, canvas_w, canvas_h, info.sample,

@@ -48,7 +48,9 @@
 
 namespace soffit {
 
-// One layer's level-F box means over the nodes its canvas rectangle reaches.
+// One layer's level-F box means over the nodes its canvas rectangle reaches. The tiles read
+// `rgb` only (UseBoxMeans, FillAloneTop), so a caller may free `coverage` and `weight` once the
+// coarse stage is done (soffit blend does).
 struct CoarseLayer {
   int64_t node_x = 0, node_y = 0;    // first node
   int64_t nodes_w = 0, nodes_h = 0;  // nodes covered
