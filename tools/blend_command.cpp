@@ -904,8 +904,9 @@ void RunBlend(const BlendArgs& a) {
                         : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
   // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
   // the coarse canvas (level tile_bands) the rest, once.
-  // The coarse stage holds its node canvas whole (about 130 bytes a node with the blender's
-  // scratch), so on a very large canvas the tiles take more bands: at most 2^22 nodes.
+  // The coarse stage holds its node canvas whole (about 55 bytes a node with the session's
+  // accumulators, plus one layer's arrays), so on a very large canvas the tiles take more
+  // bands: at most 2^22 nodes.
   int tile_bands = a.tile_bands;
   while (tile_bands < 8 && CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
                                (int64_t{1} << 22)) {
