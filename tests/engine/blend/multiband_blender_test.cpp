@@ -299,6 +299,22 @@ TEST(MultiBandBlenderTest, SessionOverASubRectangleEqualsTheWholeBlend) {
   EXPECT_LE(scratch.bytes(), MultiBandBlender::ScratchBytes(n, n, r.width, r.height, 4) + 64);
 }
 
+// Two descriptions of the same layers over an n x n region blend to the same bits (at 0, 3
+// and 5 bands), and cover something.
+void ExpectTheSameBlend(int n, const std::vector<BlendLayer>& a_layers,
+                        const std::vector<BlendLayer>& b_layers) {
+  for (int bands : {0, 3, 5}) {
+    MultiBandBlender blender({bands});
+    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
+    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
+    blender.Blend(0, 0, n, n, a_layers, a.data(), a_alpha.data());
+    blender.Blend(0, 0, n, n, b_layers, b.data(), b_alpha.data());
+    ASSERT_EQ(a, b) << bands << " bands";
+    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
+    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
+  }
+}
+
 // The renderer gives the blender one owner array for all layers instead of a weight per
 // layer: the same blend, bit for bit, since the weights are exactly 0 and 1 either way.
 TEST(MultiBandBlenderTest, AnOwnerArrayBlendsAsTheWeightsItStandsFor) {
@@ -320,16 +336,7 @@ TEST(MultiBandBlenderTest, AnOwnerArrayBlendsAsTheWeightsItStandsFor) {
     by_owner[k].owner = owner.data();
     by_owner[k].owner_id = k;
   }
-  for (int bands : {0, 3, 5}) {
-    MultiBandBlender blender({bands});
-    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
-    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
-    blender.Blend(0, 0, n, n, Views(layers), a.data(), a_alpha.data());
-    blender.Blend(0, 0, n, n, by_owner, b.data(), b_alpha.data());
-    ASSERT_EQ(a, b) << bands << " bands";
-    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
-    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
-  }
+  ExpectTheSameBlend(n, Views(layers), by_owner);
   // Neither weights nor owners: refused.
   by_owner[1].owner = nullptr;
   MultiBandBlender blender({3});
@@ -371,16 +378,7 @@ TEST(MultiBandBlenderTest, ArraysOverTheLayersOwnRectangleBlendAsTheWholeRegions
     views[k].weight = crops[k].weight.data();
     views[k].valid = crops[k].valid.data();
   }
-  for (int bands : {0, 3, 5}) {
-    MultiBandBlender blender({bands});
-    std::vector<float> a(size_t(n) * n * 3), a_alpha(size_t(n) * n);
-    std::vector<float> b(a.size()), b_alpha(a_alpha.size());
-    blender.Blend(0, 0, n, n, Views(layers), a.data(), a_alpha.data());
-    blender.Blend(0, 0, n, n, views, b.data(), b_alpha.data());
-    ASSERT_EQ(a, b) << bands << " bands";
-    ASSERT_EQ(a_alpha, b_alpha) << bands << " bands";
-    ASSERT_GT(*std::max_element(a_alpha.begin(), a_alpha.end()), 0.0f);
-  }
+  ExpectTheSameBlend(n, Views(layers), views);
   // A rectangle reaching past the region is refused.
   views[0].rect_w = n;
   MultiBandBlender blender({3});
