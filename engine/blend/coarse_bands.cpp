@@ -114,7 +114,7 @@ class Extension {
 
   // Extends the layer whose colour and data are in `colour` and `data` over `box` by `reach`
   // rings, wherever the composite has a colour. Both arrays are box-local with a wall all
-  // round (Local): (bw + 2) x (bh + 2) nodes, colour 3 floats per node.
+  // round (CoarseSlot's layout): (bw + 2) x (bh + 2) nodes, colour 3 floats per node.
   void Apply(const Box& box, int reach, float* colour, uint8_t* data, Rings* rings) const {
     std::vector<float>& ratio = rings->ratio;
     std::vector<uint8_t>& state = rings->state;
