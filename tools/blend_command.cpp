@@ -994,8 +994,9 @@ void RunBlend(const BlendArgs& a) {
   if (two_stage) {
     std::vector<std::array<int64_t, 4>> rects;
     for (const Layer& l : layers) {
-      coarse_bytes +=
-          ((l.place.width >> tile_bands) + 2) * ((l.place.height >> tile_bands) + 2) * 20;
+      const CoarseLayer shape =
+          CoarseLayerShape(l.x0(), l.y0(), l.place.width, l.place.height, tile_bands);
+      coarse_bytes += shape.nodes_w * shape.nodes_h * 20;
       rects.push_back({l.x0(), l.y0(), l.place.width, l.place.height});
     }
     coarse_bytes += CoarseStageBytes(canvas_w, canvas_h, tile_bands, bands - tile_bands, rects);

@@ -6,14 +6,20 @@
 
 namespace soffit {
 
+CoarseLayer CoarseLayerShape(int64_t x0, int64_t y0, int64_t width, int64_t height, int level) {
+  CoarseLayer shape;
+  shape.node_x = BoxMeanNode(x0, level);
+  shape.node_y = BoxMeanNode(y0, level);
+  shape.nodes_w = BoxMeanNode(x0 + width - 1, level) + 1 - shape.node_x;
+  shape.nodes_h = BoxMeanNode(y0 + height - 1, level) + 1 - shape.node_y;
+  return shape;
+}
+
 CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_t height, int level)
     : x0_(x0), y0_(y0), width_(width), height_(height), level_(level) {
   SOFFIT_CHECK(level >= 1 && level <= 16, "coarse level " << level);
   SOFFIT_CHECK(width > 0 && height > 0, "empty coarse layer");
-  shape_.node_x = BoxMeanNode(x0, level);
-  shape_.node_y = BoxMeanNode(y0, level);
-  shape_.nodes_w = BoxMeanNode(x0 + width - 1, level) + 1 - shape_.node_x;
-  shape_.nodes_h = BoxMeanNode(y0 + height - 1, level) + 1 - shape_.node_y;
+  shape_ = CoarseLayerShape(x0, y0, width, height, level);
   sums_.assign(static_cast<size_t>(shape_.nodes_w * shape_.nodes_h * 4), 0.0);
 }
 
@@ -292,12 +298,8 @@ int64_t CoarseStageBytes(int64_t canvas_w, int64_t canvas_h, int level, int band
   // The largest grown box, from the nodes each rectangle's box means cover (CoarseLayerMeans).
   int64_t box_w = 1, box_h = 1;
   for (const auto& r : rects) {
-    CoarseLayer shape;
-    shape.node_x = BoxMeanNode(r[0], level);
-    shape.node_y = BoxMeanNode(r[1], level);
-    shape.nodes_w = BoxMeanNode(r[0] + r[2] - 1, level) + 1 - shape.node_x;
-    shape.nodes_h = BoxMeanNode(r[1] + r[3] - 1, level) + 1 - shape.node_y;
-    const Box g = GrownBox(shape, nodes_x, nodes_y, extension);
+    const Box g = GrownBox(CoarseLayerShape(r[0], r[1], r[2], r[3], level), nodes_x, nodes_y,
+                           extension);
     box_w = std::max(box_w, g.x1 - g.x0);
     box_h = std::max(box_h, g.y1 - g.y0);
   }

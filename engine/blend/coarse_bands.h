@@ -63,6 +63,10 @@ struct CoarseLayer {
   }
 };
 
+// The nodes of level `level` (>= 1) whose boxes a layer covering canvas pixels [x0, x0 +
+// width) x [y0, y0 + height) reaches: a CoarseLayer's node_* and nodes_*, its arrays empty.
+CoarseLayer CoarseLayerShape(int64_t x0, int64_t y0, int64_t width, int64_t height, int level);
+
 // Accumulates a layer's rows into its box means.
 class CoarseLayerMeans {
  public:

@@ -118,6 +118,17 @@ void BoundLayers(Geometry* g, int w, int h) {
   }
 }
 
+// The widest row (padding included) and one layer's plane sizes, from the spans.
+void SizePlanes(Geometry* g) {
+  g->max_row = 0;
+  for (int l = 0; l < g->levels; ++l) {
+    g->max_row = std::max({g->max_row, g->p[l].x.size(), g->q[l].x.size()});
+    g->layer_nodes[l] = g->p[l].area();
+    g->gauss_nodes[l] = g->q[l].area();
+  }
+  g->max_row += 16;
+}
+
 Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
   Geometry g;
   g.levels = bands + 1;
@@ -134,12 +145,7 @@ Geometry MakeGeometry(int width, int height, BlendRect out, int bands) {
   for (int l = bands - 1; l >= 0; --l) {
     g.p[l] = Intersect(Hull(g.q[l], ReduceSource(g.p[l + 1])), reach[l]);
   }
-  for (int l = 0; l < g.levels; ++l) {
-    g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
-    g.layer_nodes[l] = g.p[l].area();
-    g.gauss_nodes[l] = g.q[l].area();
-  }
-  g.max_row += 16;
+  SizePlanes(&g);
   return g;
 }
 
@@ -279,13 +285,7 @@ int64_t MultiBandBlender::ScratchBytes(int width, int height, int out_width, int
     g.p[l].x.hi = g.p[l].x.lo + std::min(g.p[l].x.size(), reach.x.size());
     g.p[l].y.hi = g.p[l].y.lo + std::min(g.p[l].y.size(), reach.y.size());
   }
-  g.max_row = 0;
-  for (int l = 0; l < g.levels; ++l) {
-    g.max_row = std::max({g.max_row, g.p[l].x.size(), g.q[l].x.size()});
-    g.layer_nodes[l] = g.p[l].area();
-    g.gauss_nodes[l] = g.q[l].area();
-  }
-  g.max_row += 16;
+  SizePlanes(&g);
   if (max_layer_width > 0) BoundLayers(&g, max_layer_width, max_layer_height);
   return ArenaFloats(g) * static_cast<int64_t>(sizeof(float));
 }
