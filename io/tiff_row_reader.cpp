@@ -2,8 +2,14 @@
 
 #include <tiffio.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <string>
 
+#include "io/fd_io.h"
 #include "io/tiff_open.h"
 
 namespace soffit {
@@ -16,7 +22,9 @@ struct TiffRowReader::Handle {
   }
 };
 
-TiffRowReader::~TiffRowReader() = default;
+TiffRowReader::~TiffRowReader() {
+  if (raw_fd_ >= 0) ::close(raw_fd_);
+}
 
 Status TiffRowReader::Reopen() {
   const std::string name = file_.string();
@@ -60,7 +68,72 @@ Result<std::unique_ptr<TiffRowReader>> TiffRowReader::Open(const std::filesystem
     return Status::Invalid(name + ": SAMPLESPERPIXEL: rows are not " +
                            std::to_string(r->row_bytes_) + " bytes");
   }
+  r->FindRawStrips();
   return r;
+}
+
+void TiffRowReader::FindRawStrips() {
+  TIFF* tif = tif_->tif;
+  uint16_t compression = COMPRESSION_NONE, fill = FILLORDER_MSB2LSB, bps = 8;
+  uint32_t rps = 0;
+  TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
+  TIFFGetFieldDefaulted(tif, TIFFTAG_FILLORDER, &fill);
+  TIFFGetFieldDefaulted(tif, TIFFTAG_BITSPERSAMPLE, &bps);
+  TIFFGetFieldDefaulted(tif, TIFFTAG_ROWSPERSTRIP, &rps);
+  // Bytes as stored are bytes as libtiff returns them only without compression, bit reversal
+  // (FILLORDER) or byte swapping (16-bit samples in the other byte order); anything else, and
+  // any strip table that does not fit the file, is left to libtiff, which reports it.
+  if (compression != COMPRESSION_NONE || fill != FILLORDER_MSB2LSB) return;
+  if (bps == 16 && TIFFIsByteSwapped(tif)) return;
+  const int64_t per_strip = std::min<int64_t>(rps == 0 ? height_ : rps, height_);
+  const int64_t strips = (height_ + per_strip - 1) / per_strip;
+  if (static_cast<int64_t>(TIFFNumberOfStrips(tif)) != strips) return;
+  const int fd = ::open(file_.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    ::close(fd);
+    return;
+  }
+  std::vector<int64_t> offsets(static_cast<size_t>(strips));
+  for (int64_t s = 0; s < strips; ++s) {
+    const uint64_t need =
+        static_cast<uint64_t>(std::min(per_strip, height_ - s * per_strip) * row_bytes_);
+    const uint64_t offset = TIFFGetStrileOffset(tif, static_cast<uint32_t>(s));
+    const uint64_t count = TIFFGetStrileByteCount(tif, static_cast<uint32_t>(s));
+    if (offset == 0 || count < need || offset > static_cast<uint64_t>(st.st_size) ||
+        need > static_cast<uint64_t>(st.st_size) - offset) {
+      ::close(fd);
+      return;
+    }
+    offsets[static_cast<size_t>(s)] = static_cast<int64_t>(offset);
+  }
+  raw_fd_ = fd;
+  rows_per_strip_ = per_strip;
+  strip_offsets_ = std::move(offsets);
+}
+
+Status TiffRowReader::ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t stride) const {
+  // Runs of rows whose bytes follow one another in the file (and in `out`): one pread each.
+  auto offset_of = [&](int64_t row) {
+    const int64_t s = row / rows_per_strip_;
+    return strip_offsets_[static_cast<size_t>(s)] + (row - s * rows_per_strip_) * row_bytes_;
+  };
+  for (int64_t r = 0; r < rows;) {
+    const int64_t start = offset_of(y + r);
+    int64_t n = 1;
+    while (stride == row_bytes_ && r + n < rows && offset_of(y + r + n) == start + n * row_bytes_) {
+      ++n;
+    }
+    const Status s = PreadAll(raw_fd_, out + r * stride, static_cast<size_t>(n * row_bytes_),
+                              static_cast<uint64_t>(start));
+    if (!s.ok()) {
+      return Status::IoError(file_.string() + ": rows " + std::to_string(y + r) + " to " +
+                             std::to_string(y + r + n) + ": " + s.message());
+    }
+    r += n;
+  }
+  return Status::Ok();
 }
 
 Status TiffRowReader::Read(int64_t y, int64_t rows, uint8_t* out, int64_t stride) {
@@ -70,6 +143,7 @@ Status TiffRowReader::Read(int64_t y, int64_t rows, uint8_t* out, int64_t stride
                            " outside the image's " + std::to_string(height_));
   }
   if (stride == 0) stride = row_bytes_;
+  if (raw_fd_ >= 0) return ReadRaw(y, rows, out, stride);
   if (y < next_row_) SOFFIT_RETURN_IF_ERROR(Reopen());
   // libtiff reads scanlines in order: skip to `y` by reading the rows before it.
   for (; next_row_ < y; ++next_row_) {

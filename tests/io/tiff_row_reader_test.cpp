@@ -1,5 +1,6 @@
 // TiffRowReader: rows as stored, in any order (going back reopens), compressed strips too;
-// tiled files are refused with the file named, so callers fall back to the ImageReader.
+// uncompressed strips read straight from the file, in either byte order; tiled files are
+// refused with the file named, so callers fall back to the ImageReader.
 #include "io/tiff_row_reader.h"
 
 #include <gmock/gmock.h>
@@ -23,10 +24,12 @@ uint16_t Sample(uint32_t x, uint32_t y, int c) {
   return uint16_t((x * 977 + y * 131 + c * 7919) & 0xFFFF);
 }
 
-// A 16-bit RGBA file, 5 rows per strip, or 16 x 16 tiles.
-fs::path Write(const std::string& name, uint16_t compression, bool tiled) {
+// A 16-bit RGBA file, 5 rows per strip, or 16 x 16 tiles; `mode` "w", or "wb" / "wl" for
+// big- or little-endian.
+fs::path Write(const std::string& name, uint16_t compression, bool tiled,
+               const char* mode = "w") {
   const fs::path p = fs::path(::testing::TempDir()) / name;
-  TIFF* tif = TIFFOpen(p.c_str(), "w");
+  TIFF* tif = TIFFOpen(p.c_str(), mode);
   TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, kW);
   TIFFSetField(tif, TIFFTAG_IMAGELENGTH, kH);
   TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, uint16_t(4));
@@ -59,11 +62,12 @@ fs::path Write(const std::string& name, uint16_t compression, bool tiled) {
   return p;
 }
 
-// Rows [y, y + n) read with a stride of one spare row, checked against what was written.
-void ExpectRows(TiffRowReader& r, uint32_t y, uint32_t n) {
-  const int64_t stride = r.row_bytes() + 8;
+// Rows [y, y + n) read with a stride of one spare row (or packed), checked against what was
+// written.
+void ExpectRows(TiffRowReader& r, uint32_t y, uint32_t n, bool packed = false) {
+  const int64_t stride = r.row_bytes() + (packed ? 0 : 8);
   std::vector<uint8_t> buf(static_cast<size_t>(stride * n), 0xAB);
-  ASSERT_TRUE(r.Read(y, n, buf.data(), stride).ok());
+  ASSERT_TRUE(r.Read(y, n, buf.data(), packed ? 0 : stride).ok());
   for (uint32_t j = 0; j < n; ++j) {
     const auto* row = reinterpret_cast<const uint16_t*>(buf.data() + j * stride);
     for (uint32_t x = 0; x < kW; ++x) {
@@ -71,7 +75,7 @@ void ExpectRows(TiffRowReader& r, uint32_t y, uint32_t n) {
         ASSERT_EQ(row[x * 4 + c], Sample(x, y + j, c)) << "row " << y + j << " x " << x;
       }
     }
-    EXPECT_EQ(buf[j * stride + r.row_bytes()], 0xAB);  // the gap between rows untouched
+    if (!packed) EXPECT_EQ(buf[j * stride + r.row_bytes()], 0xAB);  // the gap untouched
   }
 }
 
@@ -91,6 +95,36 @@ TEST(TiffRowReaderTest, ReadsRowsAsStoredForwardAndBack) {
     ExpectRows(reader, 20, 9);  // to the last row
     EXPECT_FALSE(reader.Read(25, 5, std::vector<uint8_t>(kW * 8 * 5).data()).ok());
   }
+}
+
+// Uncompressed strips are read from the file directly (runs of rows across strips in one read
+// when packed); the other byte order is left to libtiff, which swaps it.
+TEST(TiffRowReaderTest, ReadsUncompressedStripsInEitherByteOrderAndAnyOrder) {
+  for (const char* mode : {"wb", "wl"}) {
+    SCOPED_TRACE(mode);
+    auto r = TiffRowReader::Open(Write(std::string("raw_") + mode + ".tif", COMPRESSION_NONE,
+                                       false, mode));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    TiffRowReader& reader = *r.value();
+    ExpectRows(reader, 0, kH, true);  // every strip, the short last one too
+    ExpectRows(reader, 12, 9, true);  // back, mid-strip to mid-strip
+    ExpectRows(reader, 3, 1, true);
+    ExpectRows(reader, 28, 1);
+  }
+}
+
+// A file cut short after it was opened: the rows past the new end are an error naming the
+// file, and the rows before it still read.
+TEST(TiffRowReaderTest, ReportsAnUncompressedFileCutShortNamingIt) {
+  const fs::path p = Write("short.tif", COMPRESSION_NONE, false);
+  auto r = TiffRowReader::Open(p);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  fs::resize_file(p, fs::file_size(p) / 2);
+  ExpectRows(*r.value(), 0, 5, true);
+  std::vector<uint8_t> buf(kW * 8 * kH);
+  const Status s = r.value()->Read(0, kH, buf.data());
+  ASSERT_FALSE(s.ok());
+  EXPECT_THAT(s.message(), HasSubstr(p.string() + ": rows"));
 }
 
 TEST(TiffRowReaderTest, RefusesTiledFilesNamingThem) {
