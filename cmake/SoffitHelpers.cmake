@@ -13,8 +13,9 @@ endif()
 function(soffit_library name)
   cmake_parse_arguments(ARG "" "" "PUBLIC_DEPS;PRIVATE_DEPS;EXCLUDE_DIRS" ${ARGN})
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-  # Programs' entry points (tools/main.cpp, tools/launcher.cpp) are not library code.
-  list(FILTER srcs EXCLUDE REGEX "/(main|launcher)\\.cpp$")
+  # Programs' entry points (tools/main.cpp, tools/blend_main.cpp, tools/launcher.cpp) are not
+  # library code.
+  list(FILTER srcs EXCLUDE REGEX "/(main|[a-z]+_main|launcher)\\.cpp$")
   # Subfolders built as something else (io/codecs: a module of its own).
   foreach(dir ${ARG_EXCLUDE_DIRS})
     list(FILTER srcs EXCLUDE REGEX "^${CMAKE_CURRENT_SOURCE_DIR}/${dir}/")

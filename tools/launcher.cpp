@@ -1,5 +1,7 @@
 // `soffit`: sets glibc's malloc tunables the command line needs before it is loaded, then
-// runs it (`soffit-cli`, next to this file) in this same process.
+// runs it in this same process: `soffit-blend` for `soffit blend`, `soffit-cli` for the rest
+// (tools/launcher.h), both next to this file. Where soffit-blend is missing (a copy that left
+// it behind), soffit-cli, which has every command, runs instead.
 //
 // Why a separate file. Transparent huge pages for malloc's large blocks (docs/mosaic.md,
 // "Memory"): where the kernel gives them only to memory that asks (THP "madvise", Debian's
@@ -11,7 +13,8 @@
 //
 // Not added when the user set the tunable (glibc.malloc.hugetlb=0 turns it off), under an
 // LD_PRELOAD interposer (valgrind, heaptrack: run soffit-cli itself), or when the kernel gives
-// huge pages to every mapping or none. The new image's name (ps, top) is soffit-cli.
+// huge pages to every mapping or none. The new image's name (ps, top) is soffit-cli or
+// soffit-blend.
 #include <unistd.h>
 
 #include <cerrno>
@@ -19,9 +22,9 @@
 #include <cstdlib>
 #include <cstring>
 
-namespace {
+#include "tools/launcher.h"
 
-constexpr const char* kCli = "soffit-cli";
+namespace {
 
 // Whether the kernel's THP mode is "madvise" (the only one where the tunable changes anything).
 bool ThpOnRequest() {
@@ -53,7 +56,7 @@ void AddHugePageTunable() {
 
 }  // namespace
 
-int main(int /*argc*/, char** argv) {
+int main(int argc, char** argv) {
   // The command line sits next to this file, wherever that was run from.
   char self[4096];
   const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
@@ -65,13 +68,17 @@ int main(int /*argc*/, char** argv) {
   self[n] = '\0';
   char* slash = std::strrchr(self, '/');
   const size_t dir = slash != nullptr ? static_cast<size_t>(slash - self + 1) : 0;
-  if (dir + std::strlen(kCli) + 1 > sizeof(self)) {
-    std::fprintf(stderr, "soffit: its folder's name is too long: %s\n", self);
-    return 127;
-  }
-  std::strcpy(self + dir, kCli);
   AddHugePageTunable();
-  ::execv(self, argv);
+  const char* const names[] = {soffit::ExecutableFor(argc, argv), soffit::kCliExecutable};
+  for (const char* name : names) {
+    if (dir + std::strlen(name) + 1 > sizeof(self)) {
+      std::fprintf(stderr, "soffit: its folder's name is too long: %s\n", self);
+      return 127;
+    }
+    std::strcpy(self + dir, name);
+    ::execv(self, argv);
+    if (errno != ENOENT || name == soffit::kCliExecutable) break;
+  }
   std::fprintf(stderr, "soffit: cannot run %s: %s\n", self, std::strerror(errno));
   return 127;
 }
