@@ -144,6 +144,7 @@ Result<std::unique_ptr<TileCache>> TileCache::Create(const TileCacheOptions& opt
 
 TileCache::TileCache(const TileCacheOptions& options, std::unique_ptr<TileStore> store)
     : budget_(options.budget_bytes),
+      return_freed_(options.return_freed),
       store_(std::move(store)),
       layers_(new Layer[TileKey::kMaxLayer + 1]),
       stripes_(new CounterStripe[kStripeCount]) {
@@ -172,6 +173,7 @@ void TileCache::AddHeld(int64_t delta) {
 
 void TileCache::ReturnFreed(int64_t bytes) {
   // "Freed memory" (tile_cache.h). One thread looks per period; the others go on.
+  if (!return_freed_) return;
   const int64_t period = std::max<int64_t>(budget_ / 8, int64_t{4} << 20);
   int64_t freed = freed_since_trim_.fetch_add(bytes, std::memory_order_relaxed) + bytes;
   if (freed < period || !freed_since_trim_.compare_exchange_strong(freed, 0)) return;

@@ -23,7 +23,8 @@
 // looks at the process's RSS less the bytes it holds and, when that has grown by more than
 // budget/16 since the last trim, asks glibc to return the free pages of its heaps
 // (malloc_trim), keeping RSS near what is held. Where freed tiles are reused (one tile size: a pyramid) RSS stays flat and nothing is
-// trimmed, so their pages are not faulted in again. Elsewhere (no glibc) this does nothing.
+// trimmed, so their pages are not faulted in again. Elsewhere (no glibc) this does nothing,
+// and a caller that keeps its whole heap for reuse turns it off (return_freed = false).
 //
 // Eviction. A clock (second-chance) sweep over resident tiles, run under one clock lock by
 // the thread that needs room: a tile used since the hand last passed gets a second chance,
@@ -98,6 +99,10 @@ struct TileCacheOptions {
   int64_t budget_bytes = int64_t{1} << 30;  // pixel bytes held; see "Memory bound"
   TileStoreOptions store;                   // scratch folder, disk limit, compression
   int shard_count = 64;                     // rounded up to a power of two
+  // "Freed memory": trim the heap as tiles are freed. Off where the caller's heap is meant to
+  // stay whole (soffit blend: one tile size, and each trim gave back parts of huge pages that
+  // the next tiles then faulted in again 4 KiB at a time).
+  bool return_freed = true;
 };
 
 struct TileCacheStats {
@@ -220,6 +225,7 @@ class TileCache {
   void UpdatePeak(int64_t now);
 
   const int64_t budget_;
+  const bool return_freed_;
   std::unique_ptr<TileStore> store_;
   std::vector<std::unique_ptr<Shard>> shards_;
   uint64_t shard_mask_;

@@ -1052,6 +1052,7 @@ void RunBlend(const BlendArgs& a) {
       a.scratch.empty() ? base.parent_path() : std::filesystem::path(a.scratch);
   if (cache_options.store.scratch_dir.empty()) cache_options.store.scratch_dir = ".";
   cache_options.store.compression = TileCompression::kZstd;
+  cache_options.return_freed = false;  // the heap is kept whole (RunBlend's first lines)
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
   std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, out);
   std::vector<PyramidSink*> sink_ptrs;

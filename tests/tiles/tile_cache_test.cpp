@@ -21,9 +21,11 @@ namespace {
 constexpr int64_t kTileBytes = 4096;
 
 std::unique_ptr<TileCache> MakeCache(int64_t budget, int64_t disk_limit = -1,
-                                     TileCompression compression = TileCompression::kNone) {
+                                     TileCompression compression = TileCompression::kNone,
+                                     bool return_freed = true) {
   TileCacheOptions options;
   options.budget_bytes = budget;
+  options.return_freed = return_freed;
   options.store.scratch_dir = std::filesystem::temp_directory_path() / "soffit-tile-cache-test";
   options.store.disk_limit_bytes = disk_limit;
   options.store.compression = compression;
@@ -351,12 +353,13 @@ TEST(TileCacheTest, DropLayerFreesMemoryAndDisk) {
 
 #if defined(__GLIBC__)
 
-// Tiles of two sizes interleaved on the heap, then the smaller ones dropped: their holes are
-// too small for the next, larger tiles, so without the cache handing freed pages back
-// ("Freed memory", tile_cache.h) they stay resident beside the new tiles.
-TEST(TileCacheTest, FreedTileMemoryGoesBackToTheSystem) {
+// Tiles of two sizes interleaved on the heap, then the smaller ones dropped and 22.5 MiB of
+// larger ones made: how much RSS grows. The holes are too small for the larger tiles, so
+// unless the cache hands freed pages back ("Freed memory", tile_cache.h) they stay resident
+// beside the new tiles.
+int64_t GrowthAfterHoles(bool return_freed) {
   constexpr int64_t kMiB = int64_t{1} << 20;
-  auto cache = MakeCache(64 * kMiB);
+  auto cache = MakeCache(64 * kMiB, -1, TileCompression::kNone, return_freed);
   auto layer = [&](int64_t bytes) {
     Result<uint32_t> id = cache->RegisterLayer({"sized", bytes, nullptr});
     EXPECT_TRUE(id.ok());
@@ -366,22 +369,33 @@ TEST(TileCacheTest, FreedTileMemoryGoesBackToTheSystem) {
   for (uint32_t i = 0; i < 480; ++i) {
     for (uint32_t id : {small, large}) {
       Result<TileHandle> h = cache->Acquire(TileKey{id, 0, i, 0}, TileAccess::kWrite);
-      ASSERT_TRUE(h.ok());
+      EXPECT_TRUE(h.ok());
+      if (!h.ok()) return -1;
       std::memset(h->mutable_bytes().data(), 1, h->mutable_bytes().size());
     }
   }
   const int64_t before = ResidentBytes();
-  ASSERT_GT(before, 0);
-  ASSERT_TRUE(cache->DropLayer(small).ok());  // 22.5 MiB of 48 KiB holes
+  EXPECT_GT(before, 0);
+  EXPECT_TRUE(cache->DropLayer(small).ok());  // 22.5 MiB of 48 KiB holes
   const uint32_t larger = layer(96 << 10);
   for (uint32_t i = 0; i < 240; ++i) {  // 22.5 MiB more, within the budget: nothing evicted
     Result<TileHandle> h = cache->Acquire(TileKey{larger, 0, i, 0}, TileAccess::kWrite);
-    ASSERT_TRUE(h.ok());
+    EXPECT_TRUE(h.ok());
+    if (!h.ok()) return -1;
     std::memset(h->mutable_bytes().data(), 2, h->mutable_bytes().size());
   }
   EXPECT_EQ(cache->stats().evictions, 0);
+  return ResidentBytes() - before;
+}
+
+TEST(TileCacheTest, FreedTileMemoryGoesBackToTheSystem) {
   // Kept, the holes would add their 22.5 MiB to the new tiles' 22.5 MiB.
-  EXPECT_LT(ResidentBytes() - before, 11 * kMiB);
+  EXPECT_LT(GrowthAfterHoles(true), 11 << 20);
+}
+
+// With return_freed off (soffit blend keeps its heap for reuse) the holes stay.
+TEST(TileCacheTest, FreedTileMemoryStaysWhenTheCallerKeepsItsHeap) {
+  EXPECT_GT(GrowthAfterHoles(false), 16 << 20);
 }
 #endif
 
