@@ -1,6 +1,7 @@
 #include "engine/blend/coarse_bands.h"
 
 #include <algorithm>
+#include <cstring>
 
 #include "engine/check.h"
 
@@ -26,18 +27,42 @@ CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_
 void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid) {
   SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
   double* row = sums_.data() + (BoxMeanNode(y, level_) - shape_.node_y) * shape_.nodes_w * 4;
-  // Runs of pixels in one node's box, summed, then added: exact either way in double.
+  // Runs of pixels in one node's box, summed, then added. A run's sum is exact in any order:
+  // a colour is 0 or a float of at least 2^-16 (1/65535), so a multiple of 2^-39, and a run of
+  // at most 2^14 of them (any level soffit plans: F = 4 at 10^9 pixels) sums under 2^14, which
+  // 53 bits hold. So a pixel's colour and count are added as one vector of 4 doubles, the
+  // even and odd pixels into two sums the processor runs side by side (this loop was 8% of a
+  // blend's CPU, waiting on one chain of scalar additions), an invalid pixel adding 0 (its
+  // colour, always finite, times 0) instead of branching.
+  using F4 = float __attribute__((vector_size(16)));
+  using D4 = double __attribute__((vector_size(32)));
+  // Pixel i's colour and 1; reads 4 floats, so only for pixels before the row's last.
+  const auto pixel = [rgb](int64_t i) {
+    F4 f;
+    std::memcpy(&f, rgb + 3 * i, sizeof(f));
+    D4 d = __builtin_convertvector(f, D4);
+    d[3] = 1.0;
+    return d;
+  };
   for (int64_t x = 0; x < width_;) {
     const int64_t node = BoxMeanNode(x0_ + x, level_);
     const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
-    double s[4] = {0, 0, 0, 0};
+    const int64_t vector_end = std::min(end, width_ - 1);
+    D4 even = {0, 0, 0, 0}, odd = {0, 0, 0, 0};
+    for (; x + 1 < vector_end; x += 2) {
+      even += pixel(x) * (valid[x] != 0 ? 1.0 : 0.0);
+      odd += pixel(x + 1) * (valid[x + 1] != 0 ? 1.0 : 0.0);
+    }
     for (; x < end; ++x) {
       if (!valid[x]) continue;
-      for (int c = 0; c < 3; ++c) s[c] += rgb[3 * x + c];
-      s[3] += 1;
+      for (int c = 0; c < 3; ++c) even[c] += rgb[3 * x + c];
+      even[3] += 1;
     }
     double* n = row + (node - shape_.node_x) * 4;
-    for (int c = 0; c < 4; ++c) n[c] += s[c];
+    D4 sum;
+    std::memcpy(&sum, n, sizeof(sum));
+    sum += even + odd;
+    std::memcpy(n, &sum, sizeof(sum));
   }
 }
 

@@ -2,7 +2,7 @@
 // ones per tile onto them (MultiBandBlender::Session with a CoarseTop). A single layer comes
 // back unchanged; tiles agree whatever their size; more bands in the coarse stage spread an
 // exposure step further than the tiles' bands alone; identical layers give the surface back;
-// AddAlone gives what Add gives.
+// AddAlone gives what Add gives; box means are exact, wherever the layer sits on the node grid.
 #include "engine/blend/coarse_bands.h"
 
 #include <gtest/gtest.h>
@@ -276,6 +276,51 @@ TEST(CoarseBandsTest, TopExpansionGivesAddAlonesBits) {
       }
     }
     EXPECT_EQ(differs, 0) << r.x << "," << r.y << " " << r.width << "x" << r.height;
+  }
+}
+
+
+// Box means against a plain per-node sum: the same bits, for a layer off the node grid (its
+// first and last nodes partly covered), odd and even run lengths, invalid pixels among valid
+// ones, 8- and 16-bit colours (their sums are exact in double in any order).
+TEST(CoarseLayerMeansTest, AreTheExactMeansOfEachNodesValidPixels) {
+  for (const int level : {1, 2, 3, 5}) {
+    for (const float steps : {255.0f, 65535.0f}) {
+      SCOPED_TRACE(::testing::Message() << "level " << level << ", 1/" << steps);
+      const int64_t x0 = -7, y0 = 5, w = 61, h = 23;
+      CoarseLayerMeans means(x0, y0, w, h, level);
+      const CoarseLayer shape = CoarseLayerShape(x0, y0, w, h, level);
+      std::vector<double> sums(static_cast<size_t>(shape.nodes_w * shape.nodes_h * 4), 0.0);
+      std::vector<float> rgb(static_cast<size_t>(w * 3));
+      std::vector<uint8_t> valid(static_cast<size_t>(w));
+      uint32_t state = 12345u;
+      const auto next = [&] { return state = state * 1664525u + 1013904223u; };
+      for (int64_t y = y0; y < y0 + h; ++y) {
+        for (int64_t i = 0; i < w; ++i) {
+          valid[size_t(i)] = (next() >> 28) < 12 ? 1 : 0;  // 3 in 4
+          for (int c = 0; c < 3; ++c) {
+            rgb[size_t(i * 3 + c)] = static_cast<float>((next() >> 16) % (int(steps) + 1)) / steps;
+          }
+          if (!valid[size_t(i)]) continue;
+          const int64_t n = (BoxMeanNode(y, level) - shape.node_y) * shape.nodes_w +
+                            BoxMeanNode(x0 + i, level) - shape.node_x;
+          for (int c = 0; c < 3; ++c) sums[size_t(n * 4 + c)] += rgb[size_t(i * 3 + c)];
+          sums[size_t(n * 4 + 3)] += 1;
+        }
+        means.AddRow(y, rgb.data(), valid.data());
+      }
+      const CoarseLayer out = means.Finish();
+      ASSERT_EQ(out.nodes_w, shape.nodes_w);
+      ASSERT_EQ(out.nodes_h, shape.nodes_h);
+      for (size_t n = 0; n < sums.size() / 4; ++n) {
+        const double count = sums[n * 4 + 3];
+        for (int c = 0; c < 3; ++c) {
+          const float want = count > 0 ? static_cast<float>(sums[n * 4 + c] / count) : 0.0f;
+          ASSERT_EQ(out.rgb[n * 3 + c], want) << "node " << n << " channel " << c;
+        }
+        ASSERT_EQ(out.coverage[n], static_cast<float>(count / double(int64_t{1} << (2 * level))));
+      }
+    }
   }
 }
 
