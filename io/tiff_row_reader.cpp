@@ -111,6 +111,7 @@ void TiffRowReader::FindRawStrips() {
   raw_fd_ = fd;
   rows_per_strip_ = per_strip;
   strip_offsets_ = std::move(offsets);
+  tif_.reset();  // libtiff reads nothing more: its handle (and descriptor) go
 }
 
 Status TiffRowReader::ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t stride) const {

@@ -4,7 +4,7 @@
 // soffit-blend: `soffit blend` alone, run by `soffit` (tools/launcher.cpp) for that command.
 //
 // Why a second executable. Linked with --as-needed, it loads the 16 libraries blend uses
-// (libtiff and its codecs, TBB, the C++ runtime) instead of soffit-cli's 50 (OpenCV, Ceres and
+// (libtiff and its codecs, TBB, the C++ runtime) instead of soffit-cli's 49 (OpenCV, Ceres and
 // what they bring, X11 included, for the other commands): the dynamic loader maps and
 // relocates each one and faults in its pages, 14 ms of every start on this project's machines
 // against 5 ms, and the pages stay in the process. `soffit blend` is the drop-in for Enblend

@@ -12,9 +12,9 @@
 // the C library, so the first image costs about a millisecond.
 //
 // Not added when the user set the tunable (glibc.malloc.hugetlb=0 turns it off), under an
-// LD_PRELOAD interposer (valgrind, heaptrack: run soffit-cli itself), or when the kernel gives
-// huge pages to every mapping or none. The new image's name (ps, top) is soffit-cli or
-// soffit-blend.
+// LD_PRELOAD interposer (valgrind, heaptrack: run soffit-cli or soffit-blend itself), or when
+// the kernel gives huge pages to every mapping or none. The new image's name (ps, top) is
+// soffit-cli or soffit-blend.
 #include <unistd.h>
 
 #include <cerrno>
