@@ -68,23 +68,22 @@ Result<std::unique_ptr<TiffRowReader>> TiffRowReader::Open(const std::filesystem
     return Status::Invalid(name + ": SAMPLESPERPIXEL: rows are not " +
                            std::to_string(r->row_bytes_) + " bytes");
   }
-  r->FindRawStrips();
+  r->FindRawStrips(bps);
   return r;
 }
 
-void TiffRowReader::FindRawStrips() {
+void TiffRowReader::FindRawStrips(int bits_per_sample) {
   TIFF* tif = tif_->tif;
-  uint16_t compression = COMPRESSION_NONE, fill = FILLORDER_MSB2LSB, bps = 8;
+  uint16_t compression = COMPRESSION_NONE, fill = FILLORDER_MSB2LSB;
   uint32_t rps = 0;
   TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &compression);
   TIFFGetFieldDefaulted(tif, TIFFTAG_FILLORDER, &fill);
-  TIFFGetFieldDefaulted(tif, TIFFTAG_BITSPERSAMPLE, &bps);
   TIFFGetFieldDefaulted(tif, TIFFTAG_ROWSPERSTRIP, &rps);
   // Bytes as stored are bytes as libtiff returns them only without compression, bit reversal
   // (FILLORDER) or byte swapping (16-bit samples in the other byte order); anything else, and
   // any strip table that does not fit the file, is left to libtiff, which reports it.
   if (compression != COMPRESSION_NONE || fill != FILLORDER_MSB2LSB) return;
-  if (bps == 16 && TIFFIsByteSwapped(tif)) return;
+  if (bits_per_sample == 16 && TIFFIsByteSwapped(tif)) return;
   const int64_t per_strip = std::min<int64_t>(rps == 0 ? height_ : rps, height_);
   const int64_t strips = (height_ + per_strip - 1) / per_strip;
   if (static_cast<int64_t>(TIFFNumberOfStrips(tif)) != strips) return;

@@ -47,8 +47,9 @@ class TiffRowReader {
  private:
   TiffRowReader() = default;
   Status Reopen();
-  // The uncompressed path's strips, where Open() found the rows stored as they are read.
-  void FindRawStrips();
+  // The uncompressed path's strips, where Open() found the rows stored as they are read
+  // (`bits_per_sample` as Open() read it).
+  void FindRawStrips(int bits_per_sample);
   Status ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t stride) const;
   std::filesystem::path file_;
   struct Handle;

@@ -72,10 +72,10 @@ void DistanceFieldBuilder::AddRow(int64_t y, const uint8_t* valid) {
   // addition wait for the one before it (a store, then a load of the same float).
   const int64_t per_cell = int64_t{1} << shift_;
   int64_t x = 0;
-  for (int64_t c = 0; x + per_cell <= width_; ++c, x += per_cell) {
+  for (; x + per_cell <= width_; x += per_cell) {
     int n = 0;
     for (int64_t i = 0; i < per_cell; ++i) n += valid[x + i] != 0 ? 1 : 0;
-    cells[c] += static_cast<float>(n);
+    cells[x >> shift_] += static_cast<float>(n);
   }
   for (; x < width_; ++x) cells[x >> shift_] += valid[x] != 0 ? 1.0f : 0.0f;
 }

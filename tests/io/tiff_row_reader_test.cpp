@@ -75,7 +75,9 @@ void ExpectRows(TiffRowReader& r, uint32_t y, uint32_t n, bool packed = false) {
         ASSERT_EQ(row[x * 4 + c], Sample(x, y + j, c)) << "row " << y + j << " x " << x;
       }
     }
-    if (!packed) EXPECT_EQ(buf[j * stride + r.row_bytes()], 0xAB);  // the gap untouched
+    if (!packed) {
+      EXPECT_EQ(buf[j * stride + r.row_bytes()], 0xAB);  // the gap untouched
+    }
   }
 }
 
