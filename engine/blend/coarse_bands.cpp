@@ -314,7 +314,9 @@ void PrepareLayer(const CoarseLayer& l, int64_t nodes_x, int64_t nodes_y, int ex
 }
 }  // namespace
 
-int CoarseExtensionNodes(int bands) { return bands <= 0 ? 0 : 1 << std::min(bands, 6); }
+int CoarseExtensionNodes(int bands) {
+  return bands <= 0 ? 0 : 1 << std::min(bands, kMaxCoarseExtensionLog2);
+}
 
 int64_t CoarseStageBytes(int64_t canvas_w, int64_t canvas_h, int level, int bands,
                          const std::vector<std::array<int64_t, 4>>& rects) {

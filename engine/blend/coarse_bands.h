@@ -113,10 +113,14 @@ struct CoarseLevel {
 CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int bands,
                              const std::vector<CoarseLayer>& layers, int extension);
 
-// The extension soffit blend uses for `bands` coarse bands: 2^bands nodes, at most 64. That
-// covers the weights of all but the top coarse band or two; beyond it a layer's pyramid
-// extrapolates the extension's edge. The cap bounds the work: each layer is blended over its
-// nodes grown by the extension on every side (about 0.05 s for 100 layers of 100 x 75 nodes).
+// The extension soffit blend uses for `bands` coarse bands: 2^bands nodes, at most
+// 2^kMaxCoarseExtensionLog2 = 256, about as far as the coarsest band's weights reach past a
+// seam. Where the weights reach past the extension, a layer's pyramid averages only the part
+// of the kernel it covers, so even identical layers stop telescoping: with a cap of 64 the 24
+// true-texture layers of bench/blend's synth geometry came back at 46.8 dB at 11 bands
+// (8 coarse), 66.2 dB with 256. The cap bounds the work and memory: each layer is blended over
+// its nodes grown by the extension on every side (CoarseStageBytes plans it).
+constexpr int kMaxCoarseExtensionLog2 = 8;
 int CoarseExtensionNodes(int bands);
 
 // The most BlendCoarseBands holds (its result included, the layers' box means not) for

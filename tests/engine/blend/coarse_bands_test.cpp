@@ -1,7 +1,8 @@
 // Two-stage blending: the coarse bands blended once at level F (coarse_bands.h), the fine
 // ones per tile onto them (MultiBandBlender::Session with a CoarseTop). A single layer comes
 // back unchanged; tiles agree whatever their size; more bands in the coarse stage spread an
-// exposure step further than the tiles' bands alone; identical layers give the surface back;
+// exposure step further than the tiles' bands alone; identical layers give the surface back,
+// the extension reaching as far as the coarsest weights;
 // AddAlone gives what Add gives; box means are exact, wherever the layer sits on the node grid.
 #include "engine/blend/coarse_bands.h"
 
@@ -200,6 +201,30 @@ TEST(CoarseBandsTest, IdenticalLayersGiveTheSurfaceBack) {
               own);
   EXPECT_LT(extended, 0.2f * own);
   EXPECT_LT(extended, 2e-3f);  // half a grey level of 8 bits
+}
+
+TEST(CoarseBandsTest, TheExtensionReachesAsFarAsTheCoarsestWeights) {
+  // The same crops on a finer node grid (level 1: 384 x 256 nodes), with 8 coarse bands whose
+  // weights reach some 2^8 nodes past a seam. The extension soffit blend uses for them
+  // (CoarseExtensionNodes: 256 nodes) keeps every layer's pyramid on the surface that far; 64
+  // nodes, the cap it had before, let the top bands extrapolate the extension's edge.
+  const std::vector<Layer> layers = {MakeLayer(0, 330, 0, 280, 1.0f),
+                                     MakeLayer(230, 560, 280, 500, 1.0f),
+                                     MakeLayer(450, kW, 500, kW, 1.0f)};
+  std::vector<float> surface(size_t(kW) * kH * 3);
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      for (int c = 0; c < 3; ++c) surface[(size_t(y) * kW + x) * 3 + c] = Texture(x, y, c, 1.0f);
+    }
+  }
+  ASSERT_EQ(CoarseExtensionNodes(8), 256);
+  const float full = MaxDifference(Tiles(layers, 1, Coarse(layers, 1, 8), 256), surface);
+  const float capped =
+      MaxDifference(Tiles(layers, 1, Coarse(layers, 1, 8, nullptr, 64), 256), surface);
+  std::printf("largest difference from the surface: 256 nodes %.5f, 64 nodes %.5f\n", full,
+              capped);
+  EXPECT_LT(full, 0.7f * capped);  // 0.00077 against 0.00131 when written
+  EXPECT_LT(full, 1e-3f);
 }
 
 TEST(CoarseBandsTest, AddAloneGivesWhatAddGives) {
