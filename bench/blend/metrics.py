@@ -9,7 +9,9 @@ layers differ by brightness gains, so a hard cut puts a step into the error imag
 seam (ratio well above 1) and a smooth blend spreads it (ratio near 1). Seam pixels are the
 borders of the nearest-feature owner map (the seams soffit and the OpenCV peer use; Enblend
 starts from the same rule and then optimises its seam lines). A hard cut along those seams
-is scored too, as the scale. Pixels within 16 px of the union's edge are left out.
+is scored too, as the scale. Pixels within 16 px of the union's edge are left out. The two
+means are printed as well (grey levels per pixel): where a result is nearly exact (layers at
+one exposure) both are close to 0 and their ratio says little on its own.
 """
 import json
 import os
@@ -28,8 +30,35 @@ def load_rgba(path, cw, ch):
     if im.dtype == np.uint16:
         im = (im / 257.0 + 0.5).astype(np.uint8)
     if im.shape[0] != ch or im.shape[1] != cw:
-        raise SystemExit('%s is %dx%d, not the %dx%d canvas' % (path, im.shape[1], im.shape[0], cw, ch))
+        # Enblend crops its output to the layers' union and places it by XPOSITION/YPOSITION,
+        # as nona places a layer: put it back on the canvas.
+        x, y = position(path)
+        h, w = im.shape[:2]
+        if x < 0 or y < 0 or x + w > cw or y + h > ch:
+            raise SystemExit('%s is %dx%d at (%d, %d), not inside the %dx%d canvas'
+                             % (path, w, h, x, y, cw, ch))
+        full = np.zeros((ch, cw, 4), np.uint8)
+        full[y:y + h, x:x + w] = im
+        im = full
     return im
+
+
+def position(path):
+    """The pixel offset a TIFF's XPOSITION/YPOSITION give (0, 0 without them)."""
+    import tifffile
+    with tifffile.TiffFile(path) as tif:
+        tags = tif.pages[0].tags
+        def value(name):
+            t = tags.get(name)
+            if t is None:
+                return None
+            v = t.value
+            return v[0] / v[1] if isinstance(v, tuple) else float(v)
+        xp, yp = value('XPosition'), value('YPosition')
+        if xp is None or yp is None:
+            return 0, 0
+        xr, yr = value('XResolution') or 1.0, value('YResolution') or 1.0
+        return int(round(xp * xr)), int(round(yp * yr))
 
 
 def main():
@@ -67,7 +96,7 @@ def main():
     common = inner.copy()
     for _, _, cov in results:
         common &= cov
-    print('%-12s %9s %12s' % ('result', 'PSNR dB', 'seam ratio'))
+    print('%-12s %9s %12s %11s %11s' % ('result', 'PSNR dB', 'seam ratio', 'on seams', 'elsewhere'))
     for name, rgb, _ in results:
         err = rgb.astype(np.float32) - truth
         mse = float(np.mean(err[common] ** 2))
@@ -78,7 +107,8 @@ def main():
         g = np.sqrt(gx * gx + gy * gy)
         on = g[seam & common].mean()
         off = g[~seam & common].mean()
-        print('%-12s %9.2f %12.3f' % (name, psnr, on / off))
+        ratio = on / off if off > 0 else float('nan')
+        print('%-12s %9.2f %12.3f %11.4f %11.4f' % (name, psnr, ratio, on, off))
 
 
 if __name__ == '__main__':

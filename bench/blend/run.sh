@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # bench/blend: soffit blend against Enblend and OpenCV's MultiBandBlender on the same
-# nona-style layers, cut from a known texture with per-layer brightness and tint changes.
+# nona-style layers: cut from a known texture with per-layer brightness and tint changes
+# (make_layers.py), or warped from a `soffit synth` survey (synth_layers.cpp).
 # Reports wall time, CPU time, peak RSS (/usr/bin/time -v), output megapixels per second and
 # the ratios, then PSNR against the truth and a seam-visibility figure (metrics.py).
 #
@@ -12,11 +13,19 @@
 #   large: 100 layers of 800 x 600 (10 x 10) on a 6560 x 4920 canvas (32 MP)
 #   small-same, large-same: the same layers at one exposure (no gain or tint), which a
 #                       blend should give back as the truth
+#   synth: a `soffit synth` survey (demo preset, 2 strips of 6 instants, 2 cameras: 24 photos
+#                       of 3000 x 2000, JPEG) warped onto its true canvas (7824 x 6539, 51 MP)
+#                       through the true alignment by soffit's warper, corrected by soffit's
+#                       estimated photometric model (synth_layers.cpp); the truth is the
+#                       synthetic surface itself
+#   synth-raw: the same photos warped without photometric correction (vignetting, exposure
+#                       and white-balance drift left in, as nona writes them uncorrected)
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
 #   --soffit-bands N    soffit's bands (above its 3 tile bands they are blended in a second,
 #                       coarse stage, so they cost about nothing); "layer": per set, the
-#                       largest with 2^N at most the layers' shorter side (10 small, 9 large)
+#                       largest with 2^N at most the layers' shorter side (10 small, 9 large,
+#                       11 synth)
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
@@ -40,6 +49,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 SOFFIT="$ROOT/build/tools/soffit"
+SYNTH_LAYERS="$ROOT/build/bench/soffit_bench_synth_layers"
 SOFFIT_BANDS="${SOFFIT_BANDS:-$BANDS}"
 PY=/usr/bin/python3
 [ -x "$SOFFIT" ] || { echo "bench/blend: missing $SOFFIT (build first)" >&2; exit 1; }
@@ -71,13 +81,25 @@ for set in ${SETS//,/ }; do
     large) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2" ;;
     small-same) geometry="--cols 4 --rows 4 --layer-w 2000 --layer-h 1500 --overlap 0.17 --gain-spread 0 --tint-spread 0" ;;
     large-same) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2 --gain-spread 0 --tint-spread 0" ;;
+    synth) geometry="--photometric estimate" ;;
+    synth-raw) geometry="--photometric off" ;;
     *) echo "unknown set $set" >&2; exit 2 ;;
   esac
   dir="$WORK/$set"
   if [ ! -f "$dir/layers.json" ]; then
     echo "making the $set layers in $dir" >&2
-    # shellcheck disable=SC2086
-    "$PY" "$HERE/make_layers.py" "$dir" $geometry >&2
+    if [[ "$set" == synth* ]]; then
+      [ -x "$SYNTH_LAYERS" ] || { echo "bench/blend: missing $SYNTH_LAYERS (build first)" >&2; exit 1; }
+      survey="$WORK/synth-survey"
+      if [ ! -f "$survey/survey.json" ]; then
+        "$SOFFIT" --quiet synth --preset demo --frames 6 --duplicates 0 --blurred 0 -o "$survey" >&2
+      fi
+      # shellcheck disable=SC2086
+      "$SYNTH_LAYERS" "$survey" "$dir" $geometry >&2
+    else
+      # shellcheck disable=SC2086
+      "$PY" "$HERE/make_layers.py" "$dir" $geometry >&2
+    fi
   fi
   pixels=$("$PY" -c "import json; c = json.load(open('$dir/layers.json'))['canvas']; print(c[0] * c[1])")
   bands_soffit="$SOFFIT_BANDS"
