@@ -6,7 +6,8 @@
 # the ratios, then PSNR against the truth and a seam-visibility figure (metrics.py).
 #
 #   bench/blend/run.sh [--sets small,large] [--peers soffit,opencv,enblend] [--bands N]
-#                      [--soffit-bands N] [--threads T] [--memory M] [--enblend-timeout S]
+#                      [--soffit-bands N] [--soffit-runs R] [--threads T] [--memory M]
+#                      [--enblend-timeout S]
 #                      [--work DIR]
 #
 #   small: 16 layers of 2000 x 1500 on a 6980 x 5235 canvas (36.5 MP)
@@ -26,6 +27,9 @@
 #                       coarse stage, so they cost about nothing); "layer": per set, the
 #                       largest with 2^N at most the layers' shorter side (10 small, 9 large,
 #                       11 synth)
+#   --soffit-runs R     soffit runs R times in a row and the median wall time counts
+#                       (default 3; all runs are listed); the peers, whose runs take seconds
+#                       to minutes, run once
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
@@ -34,13 +38,14 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
-SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= SOFFIT_RUNS=3 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
 while [ $# -gt 0 ]; do
   case "$1" in
     --sets) SETS="$2"; shift 2 ;;
     --peers) PEERS="$2"; shift 2 ;;
     --bands) BANDS="$2"; shift 2 ;;
     --soffit-bands) SOFFIT_BANDS="$2"; shift 2 ;;
+    --soffit-runs) SOFFIT_RUNS="$2"; shift 2 ;;
     --threads) THREADS="$2"; shift 2 ;;
     --memory) MEMORY="$2"; shift 2 ;;
     --enblend-timeout) ENBLEND_TIMEOUT="$2"; shift 2 ;;
@@ -109,9 +114,21 @@ for set in ${SETS//,/ }; do
   rm -f "$dir"/out_*.tif
   outs=()
   if [[ ",$PEERS," == *,soffit,* ]]; then
-    run "$set" soffit "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
-      --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
-    if [ "$(tail -1 "$RESULTS" | cut -f7)" = ok ]; then outs+=("soffit=$dir/out_soffit.tif"); fi
+    # soffit's run is under a second, so what the machine does just before it (here: a VM
+    # whose host hands back the memory the previous peer or metrics.py freed a page at a
+    # time) moves it by a third; it runs SOFFIT_RUNS times in a row and the median counts.
+    # Every run is a row of the raw results (soffit-run1, ...) and the table lists them all.
+    for r in $(seq 1 "$SOFFIT_RUNS"); do
+      rm -f "$dir/out_soffit.tif"
+      run "$set" "soffit-run$r" "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
+        --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+    done
+    median=$(awk -F'\t' -v set="$set" '$1 == set && $2 ~ /^soffit-run/ && $7 == "ok"' "$RESULTS" |
+             sort -t$'\t' -k4,4 -g | awk -v n="$SOFFIT_RUNS" 'NR == int((n + 1) / 2)')
+    if [ -n "$median" ]; then
+      printf '%s\n' "$median" | awk -F'\t' -v OFS='\t' '{ $2 = "soffit"; print }' >> "$RESULTS"
+      outs+=("soffit=$dir/out_soffit.tif")
+    fi
   fi
   if [[ ",$PEERS," == *,opencv,* ]]; then
     run "$set" opencv "$pixels" 3600 "$PY" "$HERE/opencv_blend.py" "$dir" "$dir/out_opencv.tif" --bands "$BANDS"
@@ -127,8 +144,9 @@ for set in ${SETS//,/ }; do
 done
 
 # Means per set and peer, megapixels per second of output, and the ratios against soffit.
-awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" '
+awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" -v runs="$SOFFIT_RUNS" '
   NR == 1 { next }
+  $2 ~ /^soffit-run/ { all[$1] = all[$1] " " $4; next }
   { key = $1 "\t" $2; px[key] = $3; wall[key] = $4; cpu[key] = $5; rss[key] = $6; st[key] = $7
     if (!($1 in seen)) { seen[$1] = 1; sets[++ns] = $1 } }
   END {
@@ -143,6 +161,8 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" '
         printf "%-10s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
       }
     }
-    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands)\n", sbands, threads, bands
+    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands;\n", sbands, threads, bands
+    printf " soffit: the median of %d runs in a row, all listed below)\n", runs
+    for (i = 1; i <= ns; i++) if (sets[i] in all) printf "%-10s soffit runs, wall s:%s\n", sets[i], all[sets[i]]
   }' "$RESULTS" | tee "$WORK/table.txt"
 echo "raw rows: $RESULTS; quality: $WORK/quality.txt"
