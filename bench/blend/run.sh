@@ -34,7 +34,7 @@
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
 # Needs a build (soffit), /usr/bin/time, enblend (installed with apt-get if missing) and
-# Debian's python3-opencv at /usr/bin/python3 (likewise).
+# Debian's python3-opencv and python3-tifffile at /usr/bin/python3 (likewise).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
@@ -61,6 +61,8 @@ PY=/usr/bin/python3
 [ -x /usr/bin/time ] || { echo "bench/blend: /usr/bin/time missing (apt-get install time)" >&2; exit 1; }
 if ! command -v enblend >/dev/null; then apt-get install -y enblend >/dev/null; fi
 if ! "$PY" -c 'import cv2' 2>/dev/null; then apt-get install -y python3-opencv >/dev/null; fi
+# metrics.py reads the position tags of results cropped to the layers' union (Enblend's).
+if ! "$PY" -c 'import tifffile' 2>/dev/null; then apt-get install -y python3-tifffile >/dev/null; fi
 mkdir -p "$WORK"
 RESULTS="$WORK/results.tsv"
 rm -f "$WORK/quality.txt"
