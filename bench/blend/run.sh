@@ -21,6 +21,9 @@
 #                       synthetic surface itself
 #   synth-raw: the same photos warped without photometric correction (vignetting, exposure
 #                       and white-balance drift left in, as nona writes them uncorrected)
+#   synth-long: as synth, from the demo preset's whole 2 strips of 25 instants: 100 photos
+#                       on a 24974 x 6604 canvas (165 MP), to show soffit's figures do not
+#                       depend on the canvas size
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
 #   --soffit-bands N    soffit's bands (above its 3 tile bands they are blended in a second,
@@ -31,6 +34,7 @@
 #                       (default 3; all runs are listed); the peers, whose runs take seconds
 #                       to minutes, run once
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
+#   --memory M          soffit --memory (default 512MiB; 1GiB for synth-long unless given)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
 # Needs a build (soffit), /usr/bin/time, enblend (installed with apt-get if missing) and
@@ -38,7 +42,7 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
-SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= SOFFIT_RUNS=3 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= SOFFIT_RUNS=3 THREADS=2 MEMORY=512MiB MEMORY_GIVEN=0 ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
 while [ $# -gt 0 ]; do
   case "$1" in
     --sets) SETS="$2"; shift 2 ;;
@@ -47,7 +51,7 @@ while [ $# -gt 0 ]; do
     --soffit-bands) SOFFIT_BANDS="$2"; shift 2 ;;
     --soffit-runs) SOFFIT_RUNS="$2"; shift 2 ;;
     --threads) THREADS="$2"; shift 2 ;;
-    --memory) MEMORY="$2"; shift 2 ;;
+    --memory) MEMORY="$2" MEMORY_GIVEN=1; shift 2 ;;
     --enblend-timeout) ENBLEND_TIMEOUT="$2"; shift 2 ;;
     --work) WORK="$2"; shift 2 ;;
     *) echo "unknown option $1" >&2; exit 2 ;;
@@ -88,8 +92,9 @@ for set in ${SETS//,/ }; do
     large) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2" ;;
     small-same) geometry="--cols 4 --rows 4 --layer-w 2000 --layer-h 1500 --overlap 0.17 --gain-spread 0 --tint-spread 0" ;;
     large-same) geometry="--cols 10 --rows 10 --layer-w 800 --layer-h 600 --overlap 0.2 --gain-spread 0 --tint-spread 0" ;;
-    synth) geometry="--photometric estimate" ;;
-    synth-raw) geometry="--photometric off" ;;
+    synth) geometry="--photometric estimate" survey=synth-survey frames=6 ;;
+    synth-raw) geometry="--photometric off" survey=synth-survey frames=6 ;;
+    synth-long) geometry="--photometric estimate" survey=synth-long-survey frames=25 ;;
     *) echo "unknown set $set" >&2; exit 2 ;;
   esac
   dir="$WORK/$set"
@@ -97,12 +102,12 @@ for set in ${SETS//,/ }; do
     echo "making the $set layers in $dir" >&2
     if [[ "$set" == synth* ]]; then
       [ -x "$SYNTH_LAYERS" ] || { echo "bench/blend: missing $SYNTH_LAYERS (build first)" >&2; exit 1; }
-      survey="$WORK/synth-survey"
-      if [ ! -f "$survey/survey.json" ]; then
-        "$SOFFIT" --quiet synth --preset demo --frames 6 --duplicates 0 --blurred 0 -o "$survey" >&2
+      if [ ! -f "$WORK/$survey/survey.json" ]; then
+        "$SOFFIT" --quiet synth --preset demo --frames "$frames" --duplicates 0 --blurred 0 \
+          -o "$WORK/$survey" >&2
       fi
       # shellcheck disable=SC2086
-      "$SYNTH_LAYERS" "$survey" "$dir" $geometry >&2
+      "$SYNTH_LAYERS" "$WORK/$survey" "$dir" $geometry >&2
     else
       # shellcheck disable=SC2086
       "$PY" "$HERE/make_layers.py" "$dir" $geometry >&2
@@ -114,6 +119,10 @@ for set in ${SETS//,/ }; do
     bands_soffit=$("$PY" -c "import cv2, math; im = cv2.imread('$dir/layer_000.tif', cv2.IMREAD_UNCHANGED); print(int(math.floor(math.log2(min(im.shape[:2])))))")
   fi
   rm -f "$dir"/out_*.tif
+  # A tile row spans the canvas, so the layers' windows grow with its width: synth-long's
+  # 24974 columns at 11 bands need 697 MiB (soffit says so and stops under 512 MiB).
+  memory="$MEMORY"
+  if [ "$set" = synth-long ] && [ "$MEMORY_GIVEN" = 0 ]; then memory=1GiB; fi
   outs=()
   if [[ ",$PEERS," == *,soffit,* ]]; then
     # soffit's run is under a second, so what the machine does just before it (here: a VM
@@ -123,7 +132,7 @@ for set in ${SETS//,/ }; do
     for r in $(seq 1 "$SOFFIT_RUNS"); do
       rm -f "$dir/out_soffit.tif"
       run "$set" "soffit-run$r" "$pixels" 3600 "$SOFFIT" --quiet blend "$dir"/layer_*.tif -o "$dir/out_soffit.tif" \
-        --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$MEMORY" --scratch "$dir"
+        --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$memory" --scratch "$dir"
     done
     median=$(awk -F'\t' -v set="$set" '$1 == set && $2 ~ /^soffit-run/ && $7 == "ok"' "$RESULTS" |
              sort -t$'\t' -k4,4 -g | awk -v n="$SOFFIT_RUNS" 'NR == int((n + 1) / 2)')
