@@ -181,20 +181,30 @@ TEST(CoarseBandsTest, CoarseBandsSpreadAnExposureStepFurther) {
   EXPECT_LT(sharpest(eight), 0.25 * sharpest(three));
 }
 
-TEST(CoarseBandsTest, IdenticalLayersGiveTheSurfaceBack) {
-  // Three crops of one surface at one exposure, each meeting the next over 100 columns. The
-  // coarse bands' weights reach past the crops' edges; extended by the composite, every layer
-  // shows the surface there, so the blend gives it back. Without the extension each layer's
-  // pyramid extrapolates its own edge instead, and the mix differs from the surface.
-  const std::vector<Layer> layers = {MakeLayer(0, 330, 0, 280, 1.0f),
-                                     MakeLayer(230, 560, 280, 500, 1.0f),
-                                     MakeLayer(450, kW, 500, kW, 1.0f)};
+// Three crops of one surface at one exposure, each meeting the next over 100 columns.
+std::vector<Layer> ThreeCrops() {
+  return {MakeLayer(0, 330, 0, 280, 1.0f), MakeLayer(230, 560, 280, 500, 1.0f),
+          MakeLayer(450, kW, 500, kW, 1.0f)};
+}
+
+// The surface they were cut from, over the whole canvas.
+std::vector<float> TheSurface() {
   std::vector<float> surface(size_t(kW) * kH * 3);
   for (int y = 0; y < kH; ++y) {
     for (int x = 0; x < kW; ++x) {
       for (int c = 0; c < 3; ++c) surface[(size_t(y) * kW + x) * 3 + c] = Texture(x, y, c, 1.0f);
     }
   }
+  return surface;
+}
+
+TEST(CoarseBandsTest, IdenticalLayersGiveTheSurfaceBack) {
+  // Three crops of one surface at one exposure, each meeting the next over 100 columns. The
+  // coarse bands' weights reach past the crops' edges; extended by the composite, every layer
+  // shows the surface there, so the blend gives it back. Without the extension each layer's
+  // pyramid extrapolates its own edge instead, and the mix differs from the surface.
+  const std::vector<Layer> layers = ThreeCrops();
+  const std::vector<float> surface = TheSurface();
   const float extended = MaxDifference(Tiles(layers, 3, Coarse(layers, 3, 5), 256), surface);
   const float own = MaxDifference(Tiles(layers, 3, Coarse(layers, 3, 5, nullptr, 0), 256), surface);
   std::printf("largest difference from the surface: extended %.5f, not extended %.5f\n", extended,
@@ -208,15 +218,8 @@ TEST(CoarseBandsTest, TheExtensionReachesAsFarAsTheCoarsestWeights) {
   // weights reach some 2^8 nodes past a seam. The extension soffit blend uses for them
   // (CoarseExtensionNodes: 256 nodes) keeps every layer's pyramid on the surface that far; 64
   // nodes, the cap it had before, let the top bands extrapolate the extension's edge.
-  const std::vector<Layer> layers = {MakeLayer(0, 330, 0, 280, 1.0f),
-                                     MakeLayer(230, 560, 280, 500, 1.0f),
-                                     MakeLayer(450, kW, 500, kW, 1.0f)};
-  std::vector<float> surface(size_t(kW) * kH * 3);
-  for (int y = 0; y < kH; ++y) {
-    for (int x = 0; x < kW; ++x) {
-      for (int c = 0; c < 3; ++c) surface[(size_t(y) * kW + x) * 3 + c] = Texture(x, y, c, 1.0f);
-    }
-  }
+  const std::vector<Layer> layers = ThreeCrops();
+  const std::vector<float> surface = TheSurface();
   ASSERT_EQ(CoarseExtensionNodes(8), 256);
   const float full = MaxDifference(Tiles(layers, 1, Coarse(layers, 1, 8), 256), surface);
   const float capped =
