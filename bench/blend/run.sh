@@ -22,7 +22,7 @@
 #   synth-raw: the same photos warped without photometric correction (vignetting, exposure
 #                       and white-balance drift left in, as nona writes them uncorrected)
 #   synth-long: as synth, from the demo preset's whole 2 strips of 25 instants: 100 photos
-#                       on a 24974 x 6604 canvas (165 MP), to show soffit's figures do not
+#                       on a 24974 x 6604 canvas (165 MP), for how soffit's figures
 #                       depend on the canvas size
 #   --bands N           OpenCV's bands (default 5, OpenCV's own default), and soffit's unless
 #                       --soffit-bands is given; Enblend picks its own level count
@@ -135,7 +135,7 @@ for set in ${SETS//,/ }; do
         --flat --compression none --bands "$bands_soffit" --threads "$THREADS" --memory "$memory" --scratch "$dir"
     done
     median=$(awk -F'\t' -v set="$set" '$1 == set && $2 ~ /^soffit-run/ && $7 == "ok"' "$RESULTS" |
-             sort -t$'\t' -k4,4 -g | awk -v n="$SOFFIT_RUNS" 'NR == int((n + 1) / 2)')
+             sort -t$'\t' -k4,4 -g | awk '{ row[NR] = $0 } END { if (NR) print row[int((NR + 1) / 2)] }')
     if [ -n "$median" ]; then
       printf '%s\n' "$median" | awk -F'\t' -v OFS='\t' '{ $2 = "soffit"; print }' >> "$RESULTS"
       outs+=("soffit=$dir/out_soffit.tif")
