@@ -35,7 +35,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -43,6 +43,7 @@
 #include "engine/render/photometric.h"
 #include "engine/render/srgb_transfer.h"
 #include "engine/render/tile_warper.h"
+#include "io/atomic_file.h"
 #include "io/image_reader.h"
 #include "io/survey_json.h"
 #include "tools/synth/synth_canvas_render.h"
@@ -61,15 +62,23 @@ constexpr int kRowsPerStrip = 64;
   std::exit(1);
 }
 
+// The name of layer i's file.
+std::string LayerName(int i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "layer_%03d.tif", i);
+  return name;
+}
+
 // An uncompressed 8-bit TIFF of `channels` samples (3: RGB; 4: RGBA with associated alpha and
-// nona's placement tags), written under a temporary name and renamed when complete.
+// nona's placement tags), written under a temporary name and renamed when complete
+// (io/atomic_file.h).
 class TiffOut {
  public:
   TiffOut(const fs::path& path, int64_t width, int64_t height, int channels, int64_t x = 0,
           int64_t y = 0, int64_t full_width = 0, int64_t full_height = 0)
-      : path_(path), tmp_(path.string() + ".tmp") {
-    tif_ = TIFFOpen(tmp_.c_str(), "w");
-    if (tif_ == nullptr) Fail(tmp_.string() + ": cannot create");
+      : file_(path) {
+    tif_ = TIFFOpen(file_.temp_path().c_str(), "w");
+    if (tif_ == nullptr) Fail(file_.temp_path().string() + ": cannot create");
     TIFFSetField(tif_, TIFFTAG_IMAGEWIDTH, static_cast<uint32_t>(width));
     TIFFSetField(tif_, TIFFTAG_IMAGELENGTH, static_cast<uint32_t>(height));
     TIFFSetField(tif_, TIFFTAG_SAMPLESPERPIXEL, channels);
@@ -94,18 +103,19 @@ class TiffOut {
     if (tif_ != nullptr) TIFFClose(tif_);
   }
   void WriteRow(uint8_t* row) {
-    if (TIFFWriteScanline(tif_, row, row_++, 0) != 1) Fail(tmp_.string() + ": write failed");
+    if (TIFFWriteScanline(tif_, row, row_++, 0) != 1) {
+      Fail(file_.temp_path().string() + ": write failed");
+    }
   }
   void Finish() {
     TIFFClose(tif_);
     tif_ = nullptr;
-    std::error_code ec;
-    fs::rename(tmp_, path_, ec);
-    if (ec) Fail(path_.string() + ": cannot rename into place: " + ec.message());
+    const soffit::Status s = file_.Commit();
+    if (!s.ok()) Fail(s.message());
   }
 
  private:
-  fs::path path_, tmp_;
+  soffit::AtomicFile file_;
   TIFF* tif_ = nullptr;
   uint32_t row_ = 0;
 };
@@ -187,9 +197,7 @@ int main(int argc, char** argv) {
     soffit::WarpedLayer layer;
     const soffit::Status s = (*warper)->Warp(i, rect, &scratch, &layer);
     if (!s.ok()) Fail(s.message());
-    char name[32];
-    std::snprintf(name, sizeof name, "layer_%03d.tif", i);
-    TiffOut tif(out / name, rect.width, rect.height, 4, rect.x, rect.y, cw, ch);
+    TiffOut tif(out / LayerName(i), rect.width, rect.height, 4, rect.x, rect.y, cw, ch);
     std::vector<uint8_t> row(static_cast<size_t>(rect.width) * 4);
     for (int64_t y = 0; y < rect.height; ++y) {
       for (int64_t x = 0; x < rect.width; ++x) {
@@ -222,23 +230,18 @@ int main(int argc, char** argv) {
     tif.Finish();
   }
 
-  const fs::path json = out / "layers.json", tmp = out / "layers.json.tmp";
-  {
-    std::ofstream f(tmp);
-    f << "{\"canvas\": [" << cw << ", " << ch << "], \"photometric\": \"" << mode
-      << "\", \"layers\": [\n";
-    for (int i = 0; i < n; ++i) {
-      char name[32];
-      std::snprintf(name, sizeof name, "layer_%03d.tif", i);
-      const soffit::SynthImageTruth& t = truth->images[static_cast<size_t>(i)];
-      f << " {\"file\": \"" << name << "\", \"x\": " << rects[static_cast<size_t>(i)].x
-        << ", \"y\": " << rects[static_cast<size_t>(i)].y << ", \"gain\": " << t.gain << "}"
-        << (i + 1 < n ? ",\n" : "\n");
-    }
-    f << "]}\n";
-    if (!f) Fail(tmp.string() + ": write failed");
+  std::ostringstream f;
+  f << "{\"canvas\": [" << cw << ", " << ch << "], \"photometric\": \"" << mode
+    << "\", \"layers\": [\n";
+  for (int i = 0; i < n; ++i) {
+    const soffit::SynthImageTruth& t = truth->images[static_cast<size_t>(i)];
+    f << " {\"file\": \"" << LayerName(i) << "\", \"x\": " << rects[static_cast<size_t>(i)].x
+      << ", \"y\": " << rects[static_cast<size_t>(i)].y << ", \"gain\": " << t.gain << "}"
+      << (i + 1 < n ? ",\n" : "\n");
   }
-  fs::rename(tmp, json);
+  f << "]}\n";
+  const soffit::Status written = soffit::WriteFileAtomically(out / "layers.json", f.str());
+  if (!written.ok()) Fail(written.message());
   std::printf("%d layers on a %lldx%lld canvas (%.1f MP), photometric %s, in %s\n", n,
               static_cast<long long>(cw), static_cast<long long>(ch), cw * ch / 1e6, mode.c_str(),
               out.string().c_str());

@@ -17,8 +17,8 @@
 #include "engine/align/alignment_json.h"
 #include "io/canvas.h"
 #include "tests/support/cli.h"
-#include "tests/support/truth_alignment.h"
 #include "tools/synth/synth_truth.h"
+#include "tools/synth/truth_alignment.h"
 
 namespace soffit {
 namespace {
@@ -66,7 +66,7 @@ class EvaluateCommandTest : public ::testing::Test {
 
   // What a perfect aligner would write: the truth's own canvas and homographies.
   static Alignment FromTruth() {
-    Alignment a = soffit::testing::AlignmentFromTruth(*truth_, (survey_ / "survey.json").string());
+    Alignment a = AlignmentFromTruth(*truth_, (survey_ / "survey.json").string());
     a.survey_name = "tiny";
     return a;
   }

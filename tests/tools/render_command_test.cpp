@@ -20,17 +20,16 @@
 #include "io/progress.h"
 #include "io/survey_json.h"
 #include "tests/support/cli.h"
-#include "tests/support/truth_alignment.h"
 #include "tools/render/render_job.h"
 #include "tools/synth/image_file_writer.h"
 #include "tools/synth/synth_canvas_render.h"
 #include "tools/synth/synth_truth.h"
+#include "tools/synth/truth_alignment.h"
 
 namespace soffit {
 namespace {
 
 namespace fs = std::filesystem;
-using soffit::testing::AlignmentFromTruth;
 using soffit::testing::Quoted;
 using soffit::testing::RunSoffit;
 using Json = nlohmann::json;

@@ -307,7 +307,6 @@ TEST(CoarseBandsTest, TopExpansionGivesAddAlonesBits) {
   }
 }
 
-
 // Box means against a plain per-node sum: the same bits, for a layer off the node grid (its
 // first and last nodes partly covered), odd and even run lengths, invalid pixels among valid
 // ones, 8- and 16-bit colours (their sums are exact in double in any order).

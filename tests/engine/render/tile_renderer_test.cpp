@@ -23,15 +23,14 @@
 #include "engine/render/srgb_transfer.h"
 #include "io/survey_json.h"
 #include "tests/support/cli.h"
-#include "tests/support/truth_alignment.h"
 #include "tools/synth/synth_canvas_render.h"
 #include "tools/synth/synth_truth.h"
+#include "tools/synth/truth_alignment.h"
 
 namespace soffit {
 namespace {
 
 namespace fs = std::filesystem;
-using soffit::testing::AlignmentFromTruth;
 using soffit::testing::RunSoffit;
 
 // A blender whose result reads context: the reference blend, then a box mean over the covered

@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "io/canvas.h"
-#include "tests/support/truth_alignment.h"
 #include "tools/synth/synth_params.h"
 #include "tools/synth/synth_scene.h"
 #include "tools/synth/synth_truth.h"
+#include "tools/synth/truth_alignment.h"
 
 namespace soffit {
 namespace {
@@ -33,7 +33,6 @@ SynthTruth TinyTruth() {
   return t;
 }
 
-using soffit::testing::AlignmentFromTruth;
 
 // Moves one image's content by `shift` canvas pixels.
 void ShiftImage(AlignedImage* im, const Eigen::Vector2d& shift) {
