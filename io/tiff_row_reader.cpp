@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
 #include <string>
 
 #include "io/fd_io.h"
@@ -113,19 +114,25 @@ void TiffRowReader::FindRawStrips(int bits_per_sample) {
   tif_.reset();  // libtiff reads nothing more: its handle (and descriptor) go
 }
 
-Status TiffRowReader::ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t stride) const {
+Status TiffRowReader::ReadRaw(int64_t y, int64_t rows, int64_t x0, int64_t width, uint8_t* out,
+                              int64_t stride) const {
+  const int64_t pixel = row_bytes_ / width_;
+  const int64_t bytes = width * pixel;
   // Runs of rows whose bytes follow one another in the file (and in `out`): one pread each.
+  // A part of the rows' columns is one pread per row.
   auto offset_of = [&](int64_t row) {
     const int64_t s = row / rows_per_strip_;
-    return strip_offsets_[static_cast<size_t>(s)] + (row - s * rows_per_strip_) * row_bytes_;
+    return strip_offsets_[static_cast<size_t>(s)] + (row - s * rows_per_strip_) * row_bytes_ +
+           x0 * pixel;
   };
   for (int64_t r = 0; r < rows;) {
     const int64_t start = offset_of(y + r);
     int64_t n = 1;
-    while (stride == row_bytes_ && r + n < rows && offset_of(y + r + n) == start + n * row_bytes_) {
+    while (bytes == row_bytes_ && stride == row_bytes_ && r + n < rows &&
+           offset_of(y + r + n) == start + n * row_bytes_) {
       ++n;
     }
-    const Status s = PreadAll(raw_fd_, out + r * stride, static_cast<size_t>(n * row_bytes_),
+    const Status s = PreadAll(raw_fd_, out + r * stride, static_cast<size_t>(n * bytes),
                               static_cast<uint64_t>(start));
     if (!s.ok()) {
       return Status::IoError(file_.string() + ": rows " + std::to_string(y + r) + " to " +
@@ -137,23 +144,42 @@ Status TiffRowReader::ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t str
 }
 
 Status TiffRowReader::Read(int64_t y, int64_t rows, uint8_t* out, int64_t stride) {
+  return ReadColumns(y, rows, 0, width_, out, stride);
+}
+
+Status TiffRowReader::ReadColumns(int64_t y, int64_t rows, int64_t x0, int64_t width, uint8_t* out,
+                                  int64_t stride) {
   const std::string name = file_.string();
   if (y < 0 || rows < 0 || y + rows > height_) {
     return Status::Invalid(name + ": rows " + std::to_string(y) + " + " + std::to_string(rows) +
                            " outside the image's " + std::to_string(height_));
   }
-  if (stride == 0) stride = row_bytes_;
-  if (raw_fd_ >= 0) return ReadRaw(y, rows, out, stride);
+  if (x0 < 0 || width <= 0 || x0 + width > width_) {
+    return Status::Invalid(name + ": columns " + std::to_string(x0) + " + " +
+                           std::to_string(width) + " outside the image's " +
+                           std::to_string(width_));
+  }
+  const int64_t pixel = row_bytes_ / width_;
+  if (stride == 0) stride = width * pixel;
+  if (raw_fd_ >= 0) return ReadRaw(y, rows, x0, width, out, stride);
   if (y < next_row_) SOFFIT_RETURN_IF_ERROR(Reopen());
+  // libtiff decodes whole scanlines: part of one goes through a row buffer of our own.
+  const bool whole = width == width_;
+  if (!whole || rows == 0) row_.resize(static_cast<size_t>(row_bytes_));
   // libtiff reads scanlines in order: skip to `y` by reading the rows before it.
   for (; next_row_ < y; ++next_row_) {
-    if (TIFFReadScanline(tif_->tif, out, static_cast<uint32_t>(next_row_), 0) < 0) {
+    uint8_t* skip = whole && rows > 0 ? out : row_.data();
+    if (TIFFReadScanline(tif_->tif, skip, static_cast<uint32_t>(next_row_), 0) < 0) {
       return Status::Invalid(name + ": row " + std::to_string(next_row_) + ": " + tif_->error);
     }
   }
   for (int64_t r = 0; r < rows; ++r, ++next_row_) {
-    if (TIFFReadScanline(tif_->tif, out + r * stride, static_cast<uint32_t>(next_row_), 0) < 0) {
+    uint8_t* to = whole ? out + r * stride : row_.data();
+    if (TIFFReadScanline(tif_->tif, to, static_cast<uint32_t>(next_row_), 0) < 0) {
       return Status::Invalid(name + ": row " + std::to_string(next_row_) + ": " + tif_->error);
+    }
+    if (!whole) {
+      std::memcpy(out + r * stride, row_.data() + x0 * pixel, static_cast<size_t>(width * pixel));
     }
   }
   return Status::Ok();

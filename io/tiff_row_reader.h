@@ -19,6 +19,7 @@
 // the file and decodes from the top (correct, slow; compressed strips cannot be entered in the
 // middle). Uncompressed files are read at any row at the same cost.
 // Thread safety: one reader, one thread; readers of the same file may run in parallel.
+// Memory: libtiff's strip buffer, and one row of the reader's own once part of a row is read.
 #pragma once
 
 #include <cstdint>
@@ -43,6 +44,12 @@ class TiffRowReader {
 
   // Rows [y, y + rows) to `out`, `stride` bytes apart (0: row_bytes()).
   Status Read(int64_t y, int64_t rows, uint8_t* out, int64_t stride = 0);
+  // Columns [x0, x0 + width) of those rows, `stride` bytes apart (0: packed). Uncompressed,
+  // only those bytes are read (one pread per row unless the columns are the whole row);
+  // compressed, each scanline is decoded whole into a row buffer of the reader's and the
+  // columns copied out of it.
+  Status ReadColumns(int64_t y, int64_t rows, int64_t x0, int64_t width, uint8_t* out,
+                     int64_t stride = 0);
 
  private:
   TiffRowReader() = default;
@@ -50,7 +57,8 @@ class TiffRowReader {
   // The uncompressed path's strips, where Open() found the rows stored as they are read
   // (`bits_per_sample` as Open() read it).
   void FindRawStrips(int bits_per_sample);
-  Status ReadRaw(int64_t y, int64_t rows, uint8_t* out, int64_t stride) const;
+  Status ReadRaw(int64_t y, int64_t rows, int64_t x0, int64_t width, uint8_t* out,
+                 int64_t stride) const;
   std::filesystem::path file_;
   struct Handle;
   std::unique_ptr<Handle> tif_;
@@ -59,6 +67,7 @@ class TiffRowReader {
   int raw_fd_ = -1;  // open for the uncompressed path, else -1
   int64_t rows_per_strip_ = 0;
   std::vector<int64_t> strip_offsets_;
+  std::vector<uint8_t> row_;  // one scanline, for reads of part of the columns
 };
 
 }  // namespace soffit

@@ -115,6 +115,48 @@ TEST(TiffRowReaderTest, ReadsUncompressedStripsInEitherByteOrderAndAnyOrder) {
   }
 }
 
+// Part of the columns (soffit blend's stripes): uncompressed read in place, compressed decoded
+// through the reader's row buffer; with a stride or packed; forward and back; columns outside
+// the image refused.
+TEST(TiffRowReaderTest, ReadsPartOfTheColumns) {
+  for (const uint16_t compression :
+       {uint16_t(COMPRESSION_NONE), uint16_t(COMPRESSION_ADOBE_DEFLATE)}) {
+    SCOPED_TRACE(compression);
+    auto r = TiffRowReader::Open(Write("columns.tif", compression, false));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    TiffRowReader& reader = *r.value();
+    struct Part {
+      uint32_t y, n, x0, w;
+      bool packed;
+    };
+    for (const Part& p : {Part{0, 4, 5, 11, true}, Part{6, 12, 0, 9, false},
+                          Part{3, 2, 30, 7, true}, Part{20, 9, 0, kW, false},
+                          Part{1, 1, 36, 1, false}}) {
+      SCOPED_TRACE(std::to_string(p.y) + " " + std::to_string(p.x0));
+      const int64_t bytes = int64_t{p.w} * 8, stride = bytes + (p.packed ? 0 : 16);
+      std::vector<uint8_t> buf(static_cast<size_t>(stride * p.n), 0xAB);
+      ASSERT_TRUE(
+          reader.ReadColumns(p.y, p.n, p.x0, p.w, buf.data(), p.packed ? 0 : stride).ok());
+      for (uint32_t j = 0; j < p.n; ++j) {
+        const auto* row = reinterpret_cast<const uint16_t*>(buf.data() + j * stride);
+        for (uint32_t i = 0; i < p.w; ++i) {
+          for (int c = 0; c < 4; ++c) {
+            ASSERT_EQ(row[i * 4 + c], Sample(p.x0 + i, p.y + j, c))
+                << "row " << p.y + j << " x " << p.x0 + i;
+          }
+        }
+        if (!p.packed) {
+          EXPECT_EQ(buf[j * stride + bytes], 0xAB);  // the gap untouched
+        }
+      }
+    }
+    std::vector<uint8_t> buf(kW * 8);
+    const Status past = reader.ReadColumns(0, 1, 30, 8, buf.data());
+    EXPECT_FALSE(past.ok());
+    EXPECT_THAT(past.message(), HasSubstr("columns.tif: columns 30 + 8"));
+  }
+}
+
 // A file cut short after it was opened: the rows past the new end are an error naming the
 // file, and the rows before it still read.
 TEST(TiffRowReaderTest, ReportsAnUncompressedFileCutShortNamingIt) {
