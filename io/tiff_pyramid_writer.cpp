@@ -92,6 +92,10 @@ std::string XmlEscaped(const std::string& text) {
 
 Status TiffPyramidOptions::Check() const {
   const std::string where = "TIFF pyramid options: ";
+  if (level0_stripe < 0) {
+    return Status::Invalid(where + "level0_stripe: must be 0 or more, got " +
+                           std::to_string(level0_stripe));
+  }
   if (tile_size < 16 || tile_size > 4096 || tile_size % 16 != 0) {
     return Status::Invalid(where + "tile_size: must be a multiple of 16 in [16, 4096], got " +
                            std::to_string(tile_size));
@@ -234,8 +238,10 @@ class TiffPyramidWriter::Impl final : public TileJobHandler {
   TIFF* tif_ = nullptr;
   int spool_fd_ = -1;
   uint64_t spool_end_ = 0;  // touched by WriteTile (serial) and Finish (after Drain)
-  // Level-0 tiles go into the file in index order, so the bytes do not depend on the order
-  // tiles complete in: the next index due, and tiles that came early wait in the spool.
+  // Level-0 tiles go into the file in a fixed order (level0_order_: tile indices), so the
+  // bytes do not depend on the order tiles complete in: the next place in it due, and tiles
+  // that came early wait in the spool.
+  std::vector<uint32_t> level0_order_;
   int64_t next_level0_ = 0;
   std::vector<uint8_t> early_;  // read-back buffer for those, WriteTile only
   // The output's pages go to the disk as they are written, so Commit's fsync waits for the
@@ -294,6 +300,25 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
     l.tiles_x = (l.width + ts - 1) / ts;
     l.tiles_y = (l.height + ts - 1) / ts;
     l.spool.resize(static_cast<size_t>(l.tiles_x * l.tiles_y));
+  }
+  {
+    // Level 0's order in the file: row by row within each stripe of level0_stripe pixels,
+    // stripe by stripe; a tile belongs to the stripe of its last column.
+    const LevelState& l0 = levels_[0];
+    const int64_t stripe = options_.level0_stripe > 0 ? options_.level0_stripe : l0.width;
+    const auto stripe_of = [&](int64_t col) { return (std::min((col + 1) * ts, l0.width) - 1) / stripe; };
+    level0_order_.clear();
+    level0_order_.reserve(static_cast<size_t>(l0.tiles_x * l0.tiles_y));
+    for (int64_t c0 = 0; c0 < l0.tiles_x;) {
+      int64_t c1 = c0 + 1;
+      while (c1 < l0.tiles_x && stripe_of(c1) == stripe_of(c0)) ++c1;
+      for (int64_t row = 0; row < l0.tiles_y; ++row) {
+        for (int64_t col = c0; col < c1; ++col) {
+          level0_order_.push_back(static_cast<uint32_t>(row * l0.tiles_x + col));
+        }
+      }
+      c0 = c1;
+    }
   }
   std::vector<std::pair<int64_t, int64_t>> sizes;
   for (int k = 0; k < info.level_count(); ++k) {
@@ -482,7 +507,7 @@ Status TiffPyramidWriter::Impl::EncodeTile(const TileJob& job, std::vector<uint8
 Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<uint8_t>& encoded) {
   LevelState& l = levels_[static_cast<size_t>(job.level)];
   const int64_t index = job.row * l.tiles_x + job.col;
-  if (job.level == 0 && index == next_level0_) {
+  if (job.level == 0 && index == level0_order_[static_cast<size_t>(next_level0_)]) {
     const tmsize_t size = static_cast<tmsize_t>(encoded.size());
     if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(index), const_cast<uint8_t*>(encoded.data()),
                          size) != size) {
@@ -490,16 +515,18 @@ Status TiffPyramidWriter::Impl::WriteTile(const TileJob& job, const std::vector<
     }
     SOFFIT_RETURN_IF_ERROR(Synced(write_behind_.Wrote(TIFFFileno(tif_), size)));
     // Then the tiles that came early and waited for this one.
-    for (++next_level0_; next_level0_ < static_cast<int64_t>(l.spool.size()); ++next_level0_) {
-      const SpoolEntry& e = l.spool[static_cast<size_t>(next_level0_)];
+    for (++next_level0_; next_level0_ < static_cast<int64_t>(level0_order_.size());
+         ++next_level0_) {
+      const uint32_t next = level0_order_[static_cast<size_t>(next_level0_)];
+      const SpoolEntry& e = l.spool[next];
       if (e.size == 0) break;
       early_.resize(e.size);
       Status status = PreadAll(spool_fd_, early_.data(), e.size, e.offset);
       if (!status.ok()) {
         return Status::IoError(path_.string() + ": level spool: " + status.message());
       }
-      if (TIFFWriteRawTile(tif_, static_cast<uint32_t>(next_level0_), early_.data(),
-                           static_cast<tmsize_t>(e.size)) != static_cast<tmsize_t>(e.size)) {
+      if (TIFFWriteRawTile(tif_, next, early_.data(), static_cast<tmsize_t>(e.size)) !=
+          static_cast<tmsize_t>(e.size)) {
         return TiffFailure("cannot write a level-0 tile");
       }
       SOFFIT_RETURN_IF_ERROR(Synced(write_behind_.Wrote(TIFFFileno(tif_), e.size)));
@@ -547,8 +574,9 @@ Status TiffPyramidWriter::Impl::Finish() {
   }
   SOFFIT_RETURN_IF_ERROR(runner_->Drain());
   runner_.reset();
-  if (next_level0_ != static_cast<int64_t>(levels_[0].spool.size())) {
-    return Status::Internal(where + "Finish() with level-0 tile " + std::to_string(next_level0_) +
+  if (next_level0_ != static_cast<int64_t>(level0_order_.size())) {
+    return Status::Internal(where + "Finish() with level-0 tile " +
+                            std::to_string(level0_order_[static_cast<size_t>(next_level0_)]) +
                             " never written");
   }
   if (!TIFFWriteDirectory(tif_)) return TiffFailure("cannot write the directory of level 0");

@@ -21,8 +21,9 @@
 // in the background as soon as the grid tiles it covers are announced (TileReady returns at
 // once, see tile_job_runner.h and tile_grid_tracker.h), in whatever order they come, so
 // encoding overlaps the pyramid computation and the producer's order is free. Level 0's
-// tiles go straight into the output file in index order (one that completes before its turn
-// waits in the spool, so the bytes never depend on the completion order); the reduced levels,
+// tiles go straight into the output file in a fixed order (row by row, or stripe by stripe:
+// `level0_stripe`; one that completes before its turn waits in the spool, so the bytes never
+// depend on the completion order); the reduced levels,
 // produced interleaved with level 0, go to an unlinked spool file of compressed tiles next to
 // the output. Finish() writes level 0's directory and then copies
 // each reduced level's compressed tiles into its own directory (TIFFWriteRawTile), so no
@@ -76,6 +77,12 @@ struct TiffPyramidOptions {
   int64_t max_queued_tiles = 4096;
   // Level 0 only: a flat tiled TIFF (as Enblend writes a flat image), the reductions unread.
   bool flat = false;
+  // The order level 0's tiles go into the file in, which a producer sets to the order it
+  // makes them in (those that come early wait in the spool, on disk, and are written twice).
+  // 0: row by row. N > 0: stripes of N pixels of width, each row by row, left to right (a
+  // tile belongs to the stripe of its last column), for a producer that goes down the canvas
+  // a stripe at a time. Any order gives the same image; the bytes follow the order.
+  int64_t level0_stripe = 0;
 
   // Checks the fields that do not depend on the image; Begin() checks the rest.
   Status Check() const;

@@ -95,6 +95,7 @@ std::vector<std::unique_ptr<PyramidSink>> MakeSinks(const std::filesystem::path&
                 : o.bigtiff == "no" ? TiffPyramidOptions::BigTiff::kNever
                                     : TiffPyramidOptions::BigTiff::kAuto;
     t.flat = o.tiff_flat;
+    t.level0_stripe = o.tiff_level0_stripe;
     const Status s = t.Check();
     if (!s.ok()) throw StatusError(Status::Invalid(s.message()));
     std::filesystem::path path = base;

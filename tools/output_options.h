@@ -24,6 +24,8 @@ struct OutputOptions {
   int dzi_overlap = 1;
   std::string dzi_format = "jpeg";    // jpeg, png
   bool tiff_flat = false;             // level 0 only (set by commands that offer --flat)
+  // The producer's order: stripes of this many pixels (TiffPyramidOptions::level0_stripe).
+  int64_t tiff_level0_stripe = 0;
 
   bool tiff() const;
   bool dzi() const;

@@ -453,6 +453,41 @@ TEST(TiffPyramidWriterTest, AnyTileOrderAndGridGiveTheSameFile) {
   }
 }
 
+// A producer that goes down the canvas a stripe at a time (soffit blend) sets level0_stripe:
+// level 0's tiles then lie in the file stripe by stripe, each row by row (a tile in the stripe
+// of its last column), so tiles made in that order never wait in the spool. The image is the
+// same as row by row.
+TEST(TiffPyramidWriterTest, Level0GoesIntoTheFileStripeByStripe) {
+  TempDir dir;
+  const PyramidInfo info = MakeInfo(1100, 530, 3);  // 5 x 3 tiles of 256
+  TiffPyramidOptions options;
+  options.compression = TiffCompression::kDeflate;
+  options.level0_stripe = 600;  // tile columns 0-1 (last pixels 255, 511), then 2-4
+  ReferencePyramid ref(info);
+  const fs::path path = dir.path() / "out.tif";
+  {
+    TiffPyramidWriter writer(path, options);
+    const Status status = ref.Feed({&writer}, 64, true);
+    ASSERT_TRUE(status.ok()) << status.message();
+  }
+  for (int k = 0; k < OiioSubimages(path.string()); ++k) {
+    const DecodedImage image = ReadWithOiio(path.string(), k);
+    ASSERT_TRUE(image.error.empty()) << image.error;
+    EXPECT_EQ(image.pixels, ref.level(k)) << "level " << k;
+  }
+  TIFF* tif = TIFFOpen(path.c_str(), "r");
+  ASSERT_NE(tif, nullptr);
+  const std::vector<uint32_t> order = {0, 1, 5, 6, 10, 11, 2, 3, 4, 7, 8, 9, 12, 13, 14};
+  ASSERT_EQ(TIFFNumberOfTiles(tif), order.size());
+  for (size_t i = 1; i < order.size(); ++i) {
+    EXPECT_LT(TIFFGetStrileOffset(tif, order[i - 1]), TIFFGetStrileOffset(tif, order[i]))
+        << "tile " << order[i];
+  }
+  TIFFClose(tif);
+  options.level0_stripe = -1;
+  EXPECT_FALSE(options.Check().ok());
+}
+
 TEST(TiffPyramidWriterTest, ReaderErrorLeavesNoFileAndKeepsThePreviousOne) {
   for (const int failing_level : {0, 2}) {
     SCOPED_TRACE("failing level " + std::to_string(failing_level));
