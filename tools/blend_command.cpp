@@ -65,6 +65,9 @@ struct BlendArgs {
   // Rows of tiles are what the layers' windows hold (LayerWindows): 256 keeps them to about
   // 300 rows of every layer a row of tiles meets, at no cost in time on the bench sets.
   int blend_tile = 256;
+  // Pixels of canvas width the tiles go down at a time (whole tiles, at least one); 0: the
+  // widest whose layer windows fit an eighth of the budget.
+  int64_t blend_stripe = 0;
   std::string scratch;
   bool flat = false;
   bool blend_all = false;
@@ -292,8 +295,8 @@ Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
   const int channels = l.place.alpha_channel + 1;
   const bool sixteen = l.place.bits_per_sample == 16;
   out->pixel_bytes = channels * (sixteen ? 2 : 1);
-  out->stride = l.place.width * out->pixel_bytes;
-  out->px = windows_->Row(k, out->iy0) + (out->ix0 - l.x0()) * out->pixel_bytes;
+  out->stride = windows_->stride(k);
+  out->px = windows_->Pixel(k, out->ix0, out->iy0);
   for (int64_t y = 0; y < ih; ++y) {
     ConvertRow(out->px + y * out->stride, sixteen, channels, 0.0f, iw,
                out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0), nullptr);
@@ -852,6 +855,176 @@ double TypicalOverlap(const std::vector<Layer>& layers) {
   return widths[widths.size() / 2];
 }
 
+// How a blend runs within a budget: the levels, the tiles and stripes, the seam grids' cells
+// and the caches. A pure function of the layers, the options and the budget (the shares of
+// the budget pick the coarse level, the stripes' width and the seam cells), so the smallest
+// budget that runs is found by planning again (RunBlend).
+struct BlendPlan {
+  int tile_bands = 3;
+  bool two_stage = false;
+  int halo = 0, tile = 0;
+  int64_t tiles_x = 0, tiles_y = 0;
+  std::vector<std::pair<int64_t, int64_t>> bands_of_rows;  // per row of tiles, with the halo
+  int64_t band_rows = 1;
+  int64_t stripe_tiles = 0;                          // tile columns per stripe
+  std::vector<std::pair<int64_t, int64_t>> stripes;  // canvas columns, with the halo
+  int scale = 4;                                     // seam grid cells, pixels
+  int cache_tile = 256;
+  MemoryPlan memory;
+  int64_t smallest = 0;  // the least budget this plan runs in
+};
+
+// The seam grids' bytes with cells of `s` pixels.
+int64_t GridBytes(const std::vector<Layer>& layers, int s) {
+  int64_t n = 0;
+  for (const Layer& l : layers) {
+    n += ((l.place.width + s - 1) / s + 2) * ((l.place.height + s - 1) / s + 2) * 4;
+  }
+  return n;
+}
+
+BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
+                    const std::vector<LayerRowsSpec>& specs, int bands, int64_t canvas_w,
+                    int64_t canvas_h, const PyramidInfo& info, int threads, bool direct,
+                    int64_t budget) {
+  BlendPlan p;
+  // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
+  // the coarse canvas (level tile_bands) the rest, once.
+  // The coarse stage holds its node canvas whole (about 55 bytes a node with the session's
+  // accumulators, plus one layer's arrays) and every layer's nodes (20 bytes each, 12 of them
+  // kept until the tiles are done), so on a large canvas the tiles take more bands: until the
+  // coarse stage fits a quarter of the budget, and at most 2^22 nodes. Each step up divides
+  // its bytes and its serial time by four and doubles the tiles' halo (on bench/blend's
+  // 165-MP synth-long set at 512 MiB, 3 to 4 tile bands: 40.18 to 40.16 dB, the seam figure
+  // unchanged, and faster).
+  const auto coarse_bytes_at = [&](int f) {
+    if (bands <= f) return int64_t{0};
+    int64_t n = 0;
+    std::vector<std::array<int64_t, 4>> rects;
+    for (const Layer& l : layers) {
+      const CoarseLayer shape = CoarseLayerShape(l.x0(), l.y0(), l.place.width, l.place.height, f);
+      n += shape.nodes_w * shape.nodes_h * 20;
+      rects.push_back({l.x0(), l.y0(), l.place.width, l.place.height});
+    }
+    return n + CoarseStageBytes(canvas_w, canvas_h, f, bands - f, rects);
+  };
+  int& tile_bands = p.tile_bands;
+  tile_bands = a.tile_bands;
+  while (tile_bands < 8 && tile_bands < bands &&
+         (CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
+              (int64_t{1} << 22) ||
+          coarse_bytes_at(tile_bands) > budget / 4)) {
+    ++tile_bands;
+  }
+  tile_bands = std::min(bands, tile_bands);
+  p.two_stage = bands > tile_bands;
+  if (bands - tile_bands > 10) {
+    throw StatusError(Status::Invalid("--bands: at most " + std::to_string(tile_bands + 10) +
+                                      " with --tile-bands " + std::to_string(tile_bands)));
+  }
+  // Tiles sit on the 2^tile_bands grid, and a tile's far edge is either on it or at the canvas
+  // edge, so the aligned halo is enough.
+  const int halo = p.halo = BlendHaloAligned(tile_bands);
+  // The tile's origin and its halo's must stay on the 2^tile_bands grid.
+  const int tile = p.tile = std::max(a.blend_tile, 1 << tile_bands) / std::max(64, 1 << tile_bands) *
+                   std::max(64, 1 << tile_bands);
+
+  const int64_t tiles_x = p.tiles_x = (canvas_w + tile - 1) / tile;
+  const int64_t tiles_y = p.tiles_y = (canvas_h + tile - 1) / tile;
+  std::vector<std::pair<int64_t, int64_t>>& bands_of_rows = p.bands_of_rows;
+  int64_t& band_rows = p.band_rows;
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    const int64_t r0 = std::max<int64_t>(0, ty * tile - halo);
+    const int64_t r1 = std::min<int64_t>(canvas_h, (ty + 1) * tile + halo);
+    bands_of_rows.emplace_back(r0, r1);
+    band_rows = std::max(band_rows, r1 - r0);
+  }
+  // Stripes of `n` tile columns: the canvas columns each one's tiles and their halo read.
+  const auto stripes_of = [&](int64_t n) {
+    std::vector<std::pair<int64_t, int64_t>> stripes;
+    for (int64_t t0 = 0; t0 < tiles_x; t0 += n) {
+      stripes.emplace_back(std::max<int64_t>(0, t0 * tile - halo),
+                           std::min<int64_t>(canvas_w, (t0 + n) * tile + halo));
+    }
+    return stripes;
+  };
+  // The tiles go down the canvas a stripe at a time so that the layers' windows hold the
+  // stripe's width of every layer a row of tiles meets, not the canvas's (a row of tiles
+  // across a long strip meets dozens of layers): the widest stripe whose windows fit an
+  // eighth of the budget, trying the whole width, then powers of two tiles (which keep the
+  // pyramid's 2x2 reductions inside a stripe, so few cache tiles wait for the next one).
+  // Each stripe reads its layers again (tools/blend_layer_rows.h), so wider is cheaper.
+  int64_t& stripe_tiles = p.stripe_tiles;
+  stripe_tiles = tiles_x;
+  if (a.blend_stripe > 0) {
+    // Whole tiles (the tile may be wider than --blend-tile when the tiles take more bands).
+    stripe_tiles = std::clamp<int64_t>(a.blend_stripe / tile, 1, tiles_x);
+  } else {
+    int64_t n = tiles_x;
+    while (n > 1 && LayerWindows::PeakBytes(specs, stripes_of(n), bands_of_rows) > budget / 8) {
+      int64_t p = 1;
+      while (p * 2 < n) p *= 2;
+      n = p;
+    }
+    stripe_tiles = n;
+  }
+  p.stripes = stripes_of(stripe_tiles);
+  const int64_t window_bytes = LayerWindows::PeakBytes(specs, p.stripes, bands_of_rows);
+
+  // Memory: the distance grids (cells grow until they take at most a sixteenth of the
+  // budget), the layers' windows, each thread's tile work, then the plan's caches from what
+  // is left.
+  int& scale = p.scale;
+  scale = 4;
+  while (scale < 256 && GridBytes(layers, scale) > budget / 16) scale *= 2;
+  size_t max_candidates = 1;
+  for (int64_t ty = 0; ty < tiles_y; ++ty) {
+    for (int64_t tx = 0; tx < tiles_x; ++tx) {
+      int64_t x0, y0, x1, y1;
+      TileRegion(tx, ty, tile, halo, canvas_w, canvas_h, &x0, &y0, &x1, &y1);
+      max_candidates = std::max(max_candidates, Candidates(layers, x0, y0, x1, y1).size());
+    }
+  }
+  const int64_t work_bytes =
+      threads *
+      Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates), info.sample);
+  // The coarse stage: every layer's nodes and what the stage itself holds (CoarseStageBytes;
+  // the node owners before it are fewer bytes, freed before it starts).
+  const int64_t coarse_bytes = coarse_bytes_at(tile_bands);
+  const int64_t fixed = GridBytes(layers, scale) + window_bytes + work_bytes + coarse_bytes;
+  // The libraries' fixed cost: the codec module's only where a layer needs OpenImageIO
+  // (tools/memory_plan.h).
+  const int64_t overhead = direct ? kCoreOverheadBytes : kFixedOverheadBytes;
+  int& cache_tile = p.cache_tile;
+  cache_tile = 256;
+  while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
+  const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
+  // A row of tiles in progress spans the stripe, not the canvas.
+  const int64_t span_w = std::min(canvas_w, stripe_tiles * tile);
+  while (cache_tile > 64) {
+    const int64_t row = (span_w + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
+    // A blend tile row spans tile / cache_tile cache rows; keep those, the pair being reduced
+    // and the writers' backlog.
+    const int64_t rows = 4 + 2 * (tile / cache_tile);
+    if (rows * row <=
+        PlanMemory(budget - fixed, tile_bytes_of(cache_tile), threads, overhead).tile_cache) {
+      break;
+    }
+    cache_tile /= 2;
+  }
+  const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
+  p.memory = PlanMemory(budget - fixed, cache_tile_bytes, threads, overhead);
+  p.smallest =
+      fixed +
+      MinimumBudget(
+          std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
+                                2 * (tile / cache_tile) *
+                                    ((span_w + cache_tile - 1) / cache_tile) * cache_tile_bytes,
+                            8 << 20),
+          cache_tile_bytes, threads, overhead);
+  return p;
+}
+
 void RunBlend(const BlendArgs& a) {
   // A blend's large buffers (the coarse stage's node canvases, tens of megabytes, freed
   // before the tiles start; the windows; the tiles' scratch) stay in the heap rather than in
@@ -902,29 +1075,6 @@ void RunBlend(const BlendArgs& a) {
   const int bands = a.bands >= 0
                         ? a.bands
                         : std::min(kMaxDefaultBands, BandsForOverlap(TypicalOverlap(layers) / 4));
-  // Two stages when there are more bands than a tile blends: the tiles blend `tile_bands`,
-  // the coarse canvas (level tile_bands) the rest, once.
-  // The coarse stage holds its node canvas whole (about 55 bytes a node with the session's
-  // accumulators, plus one layer's arrays), so on a very large canvas the tiles take more
-  // bands: at most 2^22 nodes.
-  int tile_bands = a.tile_bands;
-  while (tile_bands < 8 && CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
-                               (int64_t{1} << 22)) {
-    ++tile_bands;
-  }
-  tile_bands = std::min(bands, tile_bands);
-  const bool two_stage = bands > tile_bands;
-  if (bands - tile_bands > 10) {
-    throw StatusError(Status::Invalid("--bands: at most " + std::to_string(tile_bands + 10) +
-                                      " with --tile-bands " + std::to_string(tile_bands)));
-  }
-  // Tiles sit on the 2^tile_bands grid, and a tile's far edge is either on it or at the canvas
-  // edge, so the aligned halo is enough.
-  const int halo = BlendHaloAligned(tile_bands);
-  // The tile's origin and its halo's must stay on the 2^tile_bands grid.
-  const int tile = std::max(a.blend_tile, 1 << tile_bands) / std::max(64, 1 << tile_bands) *
-                   std::max(64, 1 << tile_bands);
-
   const std::filesystem::path base = OutputBase(a.output);
   std::error_code ec;
   if (!base.parent_path().empty()) std::filesystem::create_directories(base.parent_path(), ec);
@@ -953,91 +1103,37 @@ void RunBlend(const BlendArgs& a) {
                              l.place.alpha_channel + 1,
                              l.place.bits_per_sample == 16};
   }
-  const int64_t tiles_x = (canvas_w + tile - 1) / tile, tiles_y = (canvas_h + tile - 1) / tile;
-  std::vector<std::pair<int64_t, int64_t>> bands_of_rows;
-  int64_t band_rows = 1;
-  for (int64_t ty = 0; ty < tiles_y; ++ty) {
-    const int64_t r0 = std::max<int64_t>(0, ty * tile - halo);
-    const int64_t r1 = std::min<int64_t>(canvas_h, (ty + 1) * tile + halo);
-    bands_of_rows.emplace_back(r0, r1);
-    band_rows = std::max(band_rows, r1 - r0);
-  }
-  const int64_t window_bytes = LayerWindows::PeakBytes(specs, bands_of_rows);
-
-  // Memory: the distance grids (cells grow until they take at most a sixteenth of the
-  // budget), the layers' windows, each thread's tile work, then the plan's caches from what
-  // is left.
-  int scale = 4;
-  const auto grid_bytes = [&](int s) {
-    int64_t n = 0;
-    for (const Layer& l : layers) {
-      n += ((l.place.width + s - 1) / s + 2) * ((l.place.height + s - 1) / s + 2) * 4;
-    }
-    return n;
-  };
-  while (scale < 256 && grid_bytes(scale) > budget / 16) scale *= 2;
-  size_t max_candidates = 1;
-  for (int64_t ty = 0; ty < tiles_y; ++ty) {
-    for (int64_t tx = 0; tx < tiles_x; ++tx) {
-      int64_t x0, y0, x1, y1;
-      TileRegion(tx, ty, tile, halo, canvas_w, canvas_h, &x0, &y0, &x1, &y1);
-      max_candidates = std::max(max_candidates, Candidates(layers, x0, y0, x1, y1).size());
-    }
-  }
-  const int64_t work_bytes =
-      threads *
-      Blender::WorkBytes(tile, halo, tile_bands, static_cast<int>(max_candidates), info.sample);
-  // The coarse stage: every layer's nodes (20 bytes each, kept until the tiles are done) and
-  // what the stage itself holds (CoarseStageBytes; the node owners before it are fewer bytes,
-  // freed before it starts).
-  int64_t coarse_bytes = 0;
-  if (two_stage) {
-    std::vector<std::array<int64_t, 4>> rects;
-    for (const Layer& l : layers) {
-      const CoarseLayer shape =
-          CoarseLayerShape(l.x0(), l.y0(), l.place.width, l.place.height, tile_bands);
-      coarse_bytes += shape.nodes_w * shape.nodes_h * 20;
-      rects.push_back({l.x0(), l.y0(), l.place.width, l.place.height});
-    }
-    coarse_bytes += CoarseStageBytes(canvas_w, canvas_h, tile_bands, bands - tile_bands, rects);
-  }
-  const int64_t fixed = grid_bytes(scale) + window_bytes + work_bytes + coarse_bytes;
   // The libraries' fixed cost: the codec module's only where a layer needs OpenImageIO
   // (tools/memory_plan.h).
   bool direct = true;
   for (const LayerRowsSpec& s : specs) direct = direct && LayerRowSource::ReadsDirectly(s);
-  const int64_t overhead = direct ? kCoreOverheadBytes : kFixedOverheadBytes;
-  int cache_tile = 256;
-  while (cache_tile > 64 && tile % cache_tile != 0) cache_tile /= 2;
-  const auto tile_bytes_of = [&](int ts) { return int64_t{ts} * ts * info.bytes_per_pixel(); };
-  while (cache_tile > 64) {
-    const int64_t row = (info.width + cache_tile - 1) / cache_tile * tile_bytes_of(cache_tile);
-    // A blend tile row spans tile / cache_tile cache rows; keep those, the pair being reduced
-    // and the writers' backlog.
-    const int64_t rows = 4 + 2 * (tile / cache_tile);
-    if (rows * row <=
-        PlanMemory(budget - fixed, tile_bytes_of(cache_tile), threads, overhead).tile_cache) {
-      break;
+  const auto plan_for = [&](int64_t b) {
+    return PlanBlend(a, layers, specs, bands, canvas_w, canvas_h, info, threads, direct, b);
+  };
+  const BlendPlan bp = plan_for(budget);
+  if (budget < bp.smallest) {
+    // The least budget whose own plan runs: a smaller budget may plan a coarser level or
+    // narrower stripes, so the least that runs can lie above this plan's.
+    int64_t least = bp.smallest;
+    for (int i = 0; i < 16; ++i) {
+      const int64_t next = plan_for(least).smallest;
+      if (next <= least) break;
+      least = next;
     }
-    cache_tile /= 2;
-  }
-  const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
-  const MemoryPlan plan = PlanMemory(budget - fixed, cache_tile_bytes, threads, overhead);
-  const int64_t smallest =
-      fixed +
-      MinimumBudget(
-          std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
-                                2 * (tile / cache_tile) *
-                                    ((info.width + cache_tile - 1) / cache_tile) * cache_tile_bytes,
-                            8 << 20),
-          cache_tile_bytes, threads, overhead);
-  if (budget < smallest) {
     throw StatusError(Status::Invalid(
         "--memory: " + a.memory + " is too small for " + std::to_string(threads) + " threads, " +
-        std::to_string(bands) + " bands and --blend-tile " + std::to_string(tile) +
-        "; give at least " + FormatBytes(static_cast<double>(smallest)) +
+        std::to_string(bands) + " bands and --blend-tile " + std::to_string(a.blend_tile) +
+        "; give at least " + FormatBytes(static_cast<double>(least)) +
         " (or fewer threads, bands or a smaller --blend-tile)"));
   }
+  const int tile_bands = bp.tile_bands, halo = bp.halo, tile = bp.tile;
+  const bool two_stage = bp.two_stage;
+  const int64_t tiles_x = bp.tiles_x, tiles_y = bp.tiles_y, stripe_tiles = bp.stripe_tiles;
+  const std::vector<std::pair<int64_t, int64_t>>& stripes = bp.stripes;
+  const std::vector<std::pair<int64_t, int64_t>>& bands_of_rows = bp.bands_of_rows;
+  const int cache_tile = bp.cache_tile, scale = bp.scale;
+  const int64_t cache_tile_bytes = int64_t{cache_tile} * cache_tile * info.bytes_per_pixel();
+  const MemoryPlan& plan = bp.memory;
 
   // Only layers libtiff cannot read by rows go through it (LayerRowSource).
   ImageReader reader(ImageReaderOptions{plan.image_cache, 256});
@@ -1054,6 +1150,8 @@ void RunBlend(const BlendArgs& a) {
   cache_options.store.compression = TileCompression::kZstd;
   cache_options.return_freed = false;  // the heap is kept whole (RunBlend's first lines)
   std::unique_ptr<TileCache> cache = ValueOrThrow(TileCache::Create(cache_options));
+  // The TIFF's level 0 goes into the file in the order the stripes make it.
+  if (stripes.size() > 1) out.tiff_level0_stripe = stripe_tiles * tile;
   std::vector<std::unique_ptr<PyramidSink>> sinks = MakeSinks(base, out);
   std::vector<PyramidSink*> sink_ptrs;
   for (auto& s : sinks) sink_ptrs.push_back(s.get());
@@ -1073,7 +1171,7 @@ void RunBlend(const BlendArgs& a) {
       std::vector<float>().swap(c.weight);
     }
   }
-  LayerWindows windows(specs, reader, band_rows);
+  LayerWindows windows(specs, reader, bp.band_rows);
   const Blender blender(layers, tile_bands, tile, canvas_w, canvas_h, info.sample,
                         two_stage ? &coarse : nullptr, &coarse_layers, &windows, a.blend_all);
   tbb::enumerable_thread_specific<TileWork> works;
@@ -1084,32 +1182,37 @@ void RunBlend(const BlendArgs& a) {
       out.tiff() ? out.tile_size : 0, out.dzi() ? out.dzi_tile_size + 2 * out.dzi_overlap : 0);
   const int64_t pending_rows = std::max(
       {int64_t{2} * tile, 2 * writer_band + tile, plan.tile_cache / row_bytes / 3 * cache_tile});
-  // Row by row of tiles: the writers' backlog bounded, every layer's window moved down to the
-  // row's tiles and their halo (each layer row read once, but for the halo rows two tile rows
-  // share, which stay in the window), then the row's tiles on all threads.
-  for (int64_t ty = 0; ty < tiles_y; ++ty) {
-    ThrowIfError(builder->WaitForSinks(pending_rows));
-    const auto [band0, band1] = bands_of_rows[static_cast<size_t>(ty)];
-    ThrowIfError(windows.Advance(band0, band1));
-    tbb::parallel_for(
-        tbb::blocked_range<int64_t>(0, tiles_x, 1),
-        [&](const tbb::blocked_range<int64_t>& r) {
-          for (int64_t tx = r.begin(); tx < r.end(); ++tx) {
-            TileWork& work = works.local();
-            ThrowIfError(blender.BlendTile(tx, ty, work));
-            const int64_t x = tx * tile, y = ty * tile;
-            const int64_t w = std::min<int64_t>(tile, canvas_w - x);
-            const int64_t h = std::min<int64_t>(tile, canvas_h - y);
-            ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
-            for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
-              for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
-                ThrowIfError(builder->TileDone(cx, cy));
+  // Stripe by stripe, row by row of tiles: the writers' backlog bounded, every layer's window
+  // moved down to the row's tiles and their halo (each layer row read once per stripe, but
+  // for the halo rows two tile rows share, which stay in the window), then the row's tiles on
+  // all threads.
+  for (size_t s = 0; s < stripes.size(); ++s) {
+    const int64_t tx0 = static_cast<int64_t>(s) * stripe_tiles;
+    const int64_t tx1 = std::min(tiles_x, tx0 + stripe_tiles);
+    for (int64_t ty = 0; ty < tiles_y; ++ty) {
+      ThrowIfError(builder->WaitForSinks(pending_rows));
+      const auto [band0, band1] = bands_of_rows[static_cast<size_t>(ty)];
+      ThrowIfError(windows.Advance(stripes[s].first, stripes[s].second, band0, band1));
+      tbb::parallel_for(
+          tbb::blocked_range<int64_t>(tx0, tx1, 1),
+          [&](const tbb::blocked_range<int64_t>& r) {
+            for (int64_t tx = r.begin(); tx < r.end(); ++tx) {
+              TileWork& work = works.local();
+              ThrowIfError(blender.BlendTile(tx, ty, work));
+              const int64_t x = tx * tile, y = ty * tile;
+              const int64_t w = std::min<int64_t>(tile, canvas_w - x);
+              const int64_t h = std::min<int64_t>(tile, canvas_h - y);
+              ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+              for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
+                for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
+                  ThrowIfError(builder->TileDone(cx, cy));
+                }
               }
+              progress.Advance();
             }
-            progress.Advance();
-          }
-        },
-        tbb::simple_partitioner());
+          },
+          tbb::simple_partitioner());
+    }
   }
   ThrowIfError(builder->Finish());
   progress.Finish();
@@ -1121,14 +1224,16 @@ void RunBlend(const BlendArgs& a) {
   const TileCacheStats stats = cache->stats();
   std::printf(
       "blend    %zu layers onto %lld x %lld px, %d bands (%d per tile, halo %d px%s), "
-      "tiles of %d, %.1f megapixels/s\n",
+      "tiles of %d in %zu stripe%s of %lld px, %.1f megapixels/s\n",
       layers.size(), static_cast<long long>(canvas_w), static_cast<long long>(canvas_h), bands,
       tile_bands, halo,
       two_stage ? (", the rest on a " + std::to_string(coarse.nodes_x) + " x " +
                    std::to_string(coarse.nodes_y) + " coarse canvas")
                       .c_str()
                 : "",
-      tile, canvas_w * canvas_h / 1e6 / seconds);
+      tile, stripes.size(), stripes.size() == 1 ? "" : "s",
+      static_cast<long long>(std::min(canvas_w, stripe_tiles * tile)),
+      canvas_w * canvas_h / 1e6 / seconds);
   std::printf(
       "blocks   %lld of %d px: %lld single-owner (layer + coarse correction), %lld "
       "blended, %lld empty\n",
@@ -1149,7 +1254,7 @@ void RunBlend(const BlendArgs& a) {
       FormatBytes(static_cast<double>(plan.image_cache)).c_str(),
       FormatBytes(static_cast<double>(windows.peak_bytes())).c_str(),
       FormatBytes(static_cast<double>(scratch_peak)).c_str(),
-      FormatBytes(static_cast<double>(grid_bytes(scale))).c_str(), scale);
+      FormatBytes(static_cast<double>(GridBytes(layers, scale))).c_str(), scale);
 }
 
 }  // namespace
@@ -1183,6 +1288,10 @@ void AddBlendCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--blend-tile", args->blend_tile,
                   "Blend tile size in pixels (a multiple of 64; each is blended with its halo)")
       ->capture_default_str();
+  cmd->add_option("--blend-stripe", args->blend_stripe,
+                  "Canvas width in pixels the tiles go down at a time (whole blend tiles, at "
+                  "least one; default: the widest whose layer windows fit an eighth of --memory)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--scratch", args->scratch,
                   "Folder for spilled tiles (default: the output's folder)");
   cmd->add_flag("--flat", args->flat, "Write a flat TIFF (level 0 only), as Enblend does");

@@ -8,11 +8,17 @@
 // LayerWindows holds, for every layer, a window of its rows that slides down as the blend
 // moves down the canvas one row of tiles at a time: rows kept from the band above are moved,
 // not read again, and a layer's buffer goes back to a pool once the bands have passed it.
+// The windows may be limited to a stripe of canvas columns (the blend's tiles then go stripe
+// by stripe, each top to bottom): a window holds only the layer's columns inside the stripe,
+// so what the windows hold depends on the stripe's width, not the canvas's. Each stripe reads
+// its layers from their top again (a compressed layer is decoded whole once per stripe it
+// meets; an uncompressed one reads only the stripe's bytes).
 //
 // Samples as stored: interleaved, the file's own type (8 or 16 bits), alpha untouched.
-// Memory: LayerWindows holds at most `max_rows` rows of every layer meeting the current band
-// (PeakBytes() gives the most for a sequence of bands, for memory plans), plus libtiff's
-// strip buffer per open layer. Thread safety: Advance() on one thread (it reads layers in
+// Memory: LayerWindows holds at most `max_rows` rows of every layer meeting the current band,
+// over the stripe's columns (PeakBytes() gives the most for the stripes and bands, for memory
+// plans), plus libtiff's strip buffer per open layer and one row per compressed layer read
+// in part. Thread safety: Advance() on one thread (it reads layers in
 // parallel itself); Row() from any number of threads between Advance() calls.
 #pragma once
 
@@ -33,7 +39,8 @@ struct LayerRowsSpec {
   int64_t width = 0, height = 0;
   int channels = 4;  // samples per pixel, alpha included
   bool sixteen = false;
-  int64_t row_bytes() const { return width * channels * (sixteen ? 2 : 1); }
+  int64_t pixel_bytes() const { return channels * (sixteen ? 2 : 1); }
+  int64_t row_bytes() const { return width * pixel_bytes(); }
 };
 
 class LayerRowSource {
@@ -45,6 +52,8 @@ class LayerRowSource {
   // Layer rows [y, y + rows), packed (row_bytes() each), into `out`. Forward reading is the
   // fast case; going back restarts the file.
   Status Read(int64_t y, int64_t rows, uint8_t* out);
+  // Columns [x0, x0 + width) of those rows, packed.
+  Status Read(int64_t y, int64_t rows, int64_t x0, int64_t width, uint8_t* out);
 
  private:
   const LayerRowsSpec& spec_;
@@ -60,16 +69,22 @@ class LayerWindows {
                int64_t max_rows);
   ~LayerWindows();
 
-  // Every layer's window then holds its rows inside canvas rows [y0, y1) (y1 - y0 at most
-  // max_rows, bands moving down: y0 never decreases).
-  Status Advance(int64_t y0, int64_t y1);
-  // Layer k's canvas row `y` (held by its window) from its first pixel.
-  const uint8_t* Row(int k, int64_t y) const;
+  // Every layer's window then holds its pixels inside canvas rows [y0, y1) (y1 - y0 at most
+  // max_rows) and canvas columns [x0, x1), the stripe. Within a stripe the bands move down
+  // (y0 never decreases); another stripe, or a band above the last, starts the windows again.
+  Status Advance(int64_t x0, int64_t x1, int64_t y0, int64_t y1);
+  Status Advance(int64_t y0, int64_t y1);  // every column: one stripe as wide as any canvas
+  // Layer k's samples of canvas pixel (x, y), which its window holds; the pixels to its right
+  // follow it, the next row is stride(k) bytes on.
+  const uint8_t* Pixel(int k, int64_t x, int64_t y) const;
+  int64_t stride(int k) const;
   int64_t bytes() const;       // held now, pool included
   int64_t peak_bytes() const;  // the most bytes() was after an Advance()
 
-  // The most the windows hold over bands [b y0, b y1) of the rows of `bands`: for memory plans.
+  // The most the windows hold over canvas columns [s x0, s x1) of each of `stripes` and rows
+  // [b y0, b y1) of each of `bands`: for memory plans.
   static int64_t PeakBytes(const std::vector<LayerRowsSpec>& layers,
+                           const std::vector<std::pair<int64_t, int64_t>>& stripes,
                            const std::vector<std::pair<int64_t, int64_t>>& bands);
 
  private:
@@ -79,6 +94,7 @@ class LayerWindows {
   int64_t max_rows_;
   std::vector<std::unique_ptr<Window>> windows_;
   std::vector<std::vector<uint8_t>> pool_;
+  int64_t x0_ = -1, x1_ = -1, y0_ = 0;  // the stripe, and the last band's top
   int64_t peak_ = 0;
 };
 

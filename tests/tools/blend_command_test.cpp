@@ -259,6 +259,43 @@ TEST_F(BlendCommandTest, OutputDoesNotDependOnTileSizeOrThreads) {
   EXPECT_NE(ia.at(450, 100, 1), ia.at(100, 100, 1));
 }
 
+// Stripes of the canvas (--blend-stripe; by default as wide as an eighth of --memory allows)
+// change where the layers' windows are cut, not the image: the same samples with 4 stripes as
+// with 1, nona's LZW layers (decoded whole, per stripe) and uncompressed ones (read in part)
+// alike, in one and two stages, while the windows hold less.
+TEST_F(BlendCommandTest, StripesGiveTheSameImage) {
+  const float gains[3] = {1.0f, 0.8f, 1.15f};
+  const auto windows_bytes = [](const std::string& out) {
+    const size_t at = out.find("layer windows ");
+    if (at == std::string::npos) return -1.0;
+    size_t used = 0;
+    const double v = std::stod(out.substr(at + 14), &used);
+    const std::string unit = out.substr(at + 14 + used + 1, 3);
+    return v * (unit == "MiB" ? 1 << 20 : unit == "KiB" ? 1 << 10 : 1);
+  };
+  for (const bool nona : {true, false}) {
+    const std::string layers = ThreeLayers(nona, 8, gains);
+    for (const int bands : {3, 6}) {
+      SCOPED_TRACE(std::string(nona ? "LZW" : "uncompressed") + ", " + std::to_string(bands) +
+                   " bands");
+      const std::string common =
+          " --flat --compression none --threads 2 --bands " + std::to_string(bands);
+      const auto one = RunSoffit("blend" + layers + " -o " + (dir_ / "one.tif").string() + common);
+      ASSERT_EQ(one.exit_code, 0) << one.err;
+      EXPECT_THAT(one.out, HasSubstr("in 1 stripe of "));
+      const auto four = RunSoffit("blend" + layers + " -o " + (dir_ / "four.tif").string() +
+                                  common + " --blend-stripe 256");
+      ASSERT_EQ(four.exit_code, 0) << four.err;
+      EXPECT_THAT(four.out, HasSubstr("in 4 stripes of 256 px"));
+      const Image a = ReadImage(dir_ / "one.tif"), b = ReadImage(dir_ / "four.tif");
+      ASSERT_FALSE(a.px.empty());
+      EXPECT_TRUE(a.px == b.px) << "stripes changed the image";
+      EXPECT_GT(windows_bytes(four.out), 0);
+      EXPECT_LT(windows_bytes(four.out), 0.7 * windows_bytes(one.out)) << one.out << four.out;
+    }
+  }
+}
+
 // The blocks of 64 pixels whose every pixel within the aligned halo has one owner take that
 // layer's pixels plus the coarse correction instead of the pyramids; --blend-all blends them
 // all. Both give the same image to one grey level, at 8 and 16 bits, in one and two stages.
@@ -326,29 +363,72 @@ TEST_F(BlendCommandTest, SixteenBitLayersGiveSixteenBitOutput) {
   EXPECT_FALSE(in->seek_subimage(1, 0)) << "--flat wrote more than one level";
 }
 
+// The least budget `soffit blend ARGS` asks for when refused at 16 MiB, in MiB.
+double LeastBudgetMib(const std::string& args) {
+  const auto refused = RunSoffit("blend" + args + " --memory 16MiB");
+  EXPECT_EQ(refused.exit_code, 2) << refused.err;
+  const size_t at = refused.err.find("give at least ");
+  if (at == std::string::npos) {
+    ADD_FAILURE() << refused.err;
+    return 0;
+  }
+  EXPECT_THAT(refused.err.substr(at + 14), ::testing::MatchesRegex("[0-9.]+ MiB .*\n"));
+  return std::stod(refused.err.substr(at + 14));
+}
+
+// Runs `soffit blend ARGS` at `budget_mib` and returns its peak RSS in MiB (the summary's).
+double PeakAtBudgetMib(const std::string& args, int budget_mib, std::string* out = nullptr) {
+  const auto r = RunSoffit("blend" + args + " --memory " + std::to_string(budget_mib) + "MiB");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  if (out != nullptr) *out = r.out;
+  const size_t peak = r.out.find("peak RSS ");
+  if (peak == std::string::npos) {
+    ADD_FAILURE() << r.out;
+    return 0;
+  }
+  EXPECT_THAT(r.out.substr(peak + 9, 12), ::testing::MatchesRegex("[0-9.]+ MiB.*"));
+  return std::stod(r.out.substr(peak + 9));
+}
+
 // TIFF layers never load the codec module, so the plan sets aside soffit's own fixed cost,
 // not OpenImageIO's (tools/memory_plan.h): the smallest budget the blend accepts is far below
 // what it was (about 280 MiB on the bench sets), and the run stays under it.
 TEST_F(BlendCommandTest, AtTheSmallestBudgetItTakesThePeakStaysUnderIt) {
   const float gains[3] = {1, 1, 1};
-  const std::string layers = ThreeLayers(true, 8, gains);
-  const std::string out = " -o " + (dir_ / "out.tif").string() + " --threads 2 --bands 8";
-  const auto refused = RunSoffit("blend" + layers + out + " --memory 16MiB");
-  ASSERT_EQ(refused.exit_code, 2) << refused.err;
-  const size_t at = refused.err.find("give at least ");
-  ASSERT_NE(at, std::string::npos) << refused.err;
-  const double least_mib = std::stod(refused.err.substr(at + 14));
-  ASSERT_THAT(refused.err.substr(at + 14), ::testing::MatchesRegex("[0-9.]+ MiB .*\n"));
-  EXPECT_LT(least_mib, 160) << refused.err;
+  const std::string args =
+      ThreeLayers(true, 8, gains) + " -o " + (dir_ / "out.tif").string() + " --threads 2 --bands 8";
+  const double least_mib = LeastBudgetMib(args);
+  EXPECT_LT(least_mib, 160);
   const int budget_mib = static_cast<int>(std::ceil(least_mib));
-  const auto r =
-      RunSoffit("blend" + layers + out + " --memory " + std::to_string(budget_mib) + "MiB");
-  ASSERT_EQ(r.exit_code, 0) << r.err;
-  const size_t peak = r.out.find("peak RSS ");
-  ASSERT_NE(peak, std::string::npos) << r.out;
-  const double peak_mib = std::stod(r.out.substr(peak + 9));
-  ASSERT_THAT(r.out.substr(peak + 9, 12), ::testing::MatchesRegex("[0-9.]+ MiB.*"));
+  const double peak_mib = PeakAtBudgetMib(args, budget_mib);
   std::printf("blend: least budget %.1f MiB, peak RSS there %.1f MiB\n", least_mib, peak_mib);
+  EXPECT_LT(peak_mib, budget_mib);
+}
+
+// A long strip: a row of tiles meets every layer, so in one stripe the layers' windows hold a
+// band of each. At the least budget it takes, the blend goes down in narrower stripes, needs
+// less than it would in one, and stays under it.
+TEST_F(BlendCommandTest, ALongStripRunsInStripesUnderASmallBudget) {
+  std::string layers;
+  for (int k = 0; k < 12; ++k) {
+    LayerSpec spec;
+    spec.x = 600 * k, spec.y = 0, spec.w = 800, spec.h = 600;
+    spec.gain = 1.0f + 0.03f * (k % 3);
+    const fs::path p = dir_ / ("strip" + std::to_string(k) + ".tif");
+    WriteLayer(p, spec);
+    layers += " " + p.string();
+  }
+  const std::string args =
+      layers + " -o " + (dir_ / "out.tif").string() + " --threads 2 --bands 6 --flat";
+  const double least_mib = LeastBudgetMib(args);
+  const double one_stripe_mib = LeastBudgetMib(args + " --blend-stripe 100000");
+  EXPECT_LT(least_mib + 4, one_stripe_mib);
+  const int budget_mib = static_cast<int>(std::ceil(least_mib));
+  std::string out;
+  const double peak_mib = PeakAtBudgetMib(args, budget_mib, &out);
+  EXPECT_THAT(out, ::testing::ContainsRegex("in [0-9]+ stripes of "));
+  std::printf("blend: long strip: least budget %.1f MiB (%.1f in one stripe), peak RSS %.1f\n",
+              least_mib, one_stripe_mib, peak_mib);
   EXPECT_LT(peak_mib, budget_mib);
 }
 
