@@ -34,7 +34,7 @@
 #                       (default 3; all runs are listed); the peers, whose runs take seconds
 #                       to minutes, run once
 #   --threads T         soffit --threads and OMP_NUM_THREADS for Enblend (default 2)
-#   --memory M          soffit --memory (default 512MiB; 1GiB for synth-long unless given)
+#   --memory M          soffit --memory (default 512MiB, every set)
 #   --enblend-timeout S give up on Enblend after S seconds (default 1800)
 #
 # Needs a build (soffit), /usr/bin/time, enblend (installed with apt-get if missing) and
@@ -42,7 +42,7 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/bench/blend"
-SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= SOFFIT_RUNS=3 THREADS=2 MEMORY=512MiB MEMORY_GIVEN=0 ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
+SETS=small,large PEERS=soffit,opencv,enblend BANDS=5 SOFFIT_BANDS= SOFFIT_RUNS=3 THREADS=2 MEMORY=512MiB ENBLEND_TIMEOUT=1800 WORK="$ROOT/build/bench-blend"
 while [ $# -gt 0 ]; do
   case "$1" in
     --sets) SETS="$2"; shift 2 ;;
@@ -51,7 +51,7 @@ while [ $# -gt 0 ]; do
     --soffit-bands) SOFFIT_BANDS="$2"; shift 2 ;;
     --soffit-runs) SOFFIT_RUNS="$2"; shift 2 ;;
     --threads) THREADS="$2"; shift 2 ;;
-    --memory) MEMORY="$2" MEMORY_GIVEN=1; shift 2 ;;
+    --memory) MEMORY="$2"; shift 2 ;;
     --enblend-timeout) ENBLEND_TIMEOUT="$2"; shift 2 ;;
     --work) WORK="$2"; shift 2 ;;
     *) echo "unknown option $1" >&2; exit 2 ;;
@@ -71,6 +71,10 @@ mkdir -p "$WORK"
 RESULTS="$WORK/results.tsv"
 rm -f "$WORK/quality.txt"
 printf 'set\tpeer\tpixels\twall_s\tcpu_s\trss_mib\tstatus\n' > "$RESULTS"
+# Per set, the layers' pixels (what a blender reads): a canvas covered more times over costs
+# more per canvas pixel, so the table gives both rates.
+INPUTS="$WORK/inputs.tsv"
+printf 'set\tlayer_pixels\n' > "$INPUTS"
 
 # run SET PEER PIXELS TIMEOUT COMMAND...: times the command and appends a row.
 run() {
@@ -114,15 +118,13 @@ for set in ${SETS//,/ }; do
     fi
   fi
   pixels=$("$PY" -c "import json; c = json.load(open('$dir/layers.json'))['canvas']; print(c[0] * c[1])")
+  "$PY" -c "import glob, tifffile; print('$set\t%d' % sum(p.shape[0] * p.shape[1] for p in (tifffile.TiffFile(f).pages[0] for f in glob.glob('$dir/layer_*.tif'))))" >> "$INPUTS"
   bands_soffit="$SOFFIT_BANDS"
   if [ "$SOFFIT_BANDS" = layer ]; then
     bands_soffit=$("$PY" -c "import cv2, math; im = cv2.imread('$dir/layer_000.tif', cv2.IMREAD_UNCHANGED); print(int(math.floor(math.log2(min(im.shape[:2])))))")
   fi
   rm -f "$dir"/out_*.tif
-  # A tile row spans the canvas, so the layers' windows grow with its width: synth-long's
-  # 24974 columns at 11 bands need 697 MiB (soffit says so and stops under 512 MiB).
   memory="$MEMORY"
-  if [ "$set" = synth-long ] && [ "$MEMORY_GIVEN" = 0 ]; then memory=1GiB; fi
   outs=()
   if [[ ",$PEERS," == *,soffit,* ]]; then
     # soffit's run is under a second, so what the machine does just before it (here: a VM
@@ -154,14 +156,16 @@ for set in ${SETS//,/ }; do
   "$PY" "$HERE/metrics.py" "$dir" "${outs[@]}" | tee -a "$WORK/quality.txt"
 done
 
-# Means per set and peer, megapixels per second of output, and the ratios against soffit.
+# Means per set and peer, megapixels per second of output and of layers, and the ratios
+# against soffit.
 awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" -v runs="$SOFFIT_RUNS" '
-  NR == 1 { next }
+  FNR == 1 { next }
+  FILENAME == ARGV[1] { layer_px[$1] = $2; next }
   $2 ~ /^soffit-run/ { all[$1] = all[$1] " " $4; next }
   { key = $1 "\t" $2; px[key] = $3; wall[key] = $4; cpu[key] = $5; rss[key] = $6; st[key] = $7
     if (!($1 in seen)) { seen[$1] = 1; sets[++ns] = $1 } }
   END {
-    printf "\n%-10s %-8s %10s %9s %9s %10s %9s %12s %12s  %s\n", "set", "peer", "megapixels", "wall s", "cpu s", "peak MiB", "MP/s", "soffit x wall", "soffit x cpu", "status"
+    printf "\n%-10s %-8s %10s %9s %9s %10s %9s %10s %12s %12s  %s\n", "set", "peer", "megapixels", "wall s", "cpu s", "peak MiB", "MP/s", "layer MP/s", "soffit x wall", "soffit x cpu", "status"
     for (i = 1; i <= ns; i++) {
       s = sets[i]; base = s "\tsoffit"
       for (j = 1; j <= 3; j++) {
@@ -169,11 +173,13 @@ awk -F'\t' -v threads="$THREADS" -v bands="$BANDS" -v sbands="$SOFFIT_BANDS" -v 
         if (!(k in px)) continue
         rw = (base in wall && wall[base] > 0) ? sprintf("%12.1f", wall[k] / wall[base]) : sprintf("%12s", "-")
         rc = (base in cpu && cpu[base] > 0) ? sprintf("%12.1f", cpu[k] / cpu[base]) : sprintf("%12s", "-")
-        printf "%-10s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], rw, rc, st[k]
+        lr = (s in layer_px) ? sprintf("%10.1f", layer_px[s] / 1e6 / wall[k]) : sprintf("%10s", "-")
+        printf "%-10s %-8s %10.1f %9.2f %9.2f %10.1f %9.2f %s %s %s  %s\n", s, p, px[k] / 1e6, wall[k], cpu[k], rss[k], px[k] / 1e6 / wall[k], lr, rw, rc, st[k]
       }
     }
-    printf "\n(soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands;\n", sbands, threads, bands
+    printf "\n(MP/s: canvas megapixels per second; layer MP/s: the layers'"'"' megapixels per second;\n"
+    printf " soffit x: the peer'"'"'s time over soffit'"'"'s; soffit --bands %s --threads %s, OpenCV %s bands;\n", sbands, threads, bands
     printf " soffit: the median of %d runs in a row, all listed below)\n", runs
     for (i = 1; i <= ns; i++) if (sets[i] in all) printf "%-10s soffit runs, wall s:%s\n", sets[i], all[sets[i]]
-  }' "$RESULTS" | tee "$WORK/table.txt"
+  }' "$INPUTS" "$RESULTS" | tee "$WORK/table.txt"
 echo "raw rows: $RESULTS; quality: $WORK/quality.txt"
