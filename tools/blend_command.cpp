@@ -971,12 +971,16 @@ BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
   p.stripes = stripes_of(stripe_tiles);
   const int64_t window_bytes = LayerWindows::PeakBytes(specs, p.stripes, bands_of_rows);
 
-  // Memory: the distance grids (cells grow until they take at most a sixteenth of the
-  // budget), the layers' windows, each thread's tile work, then the plan's caches from what
-  // is left.
+  // Memory: the distance grids (cells grow until the grids fit their share of the budget),
+  // the layers' windows, each thread's tile work, then the plan's caches from what is left.
+  // Cells finer than 8 pixels are worth a sixteenth of the budget, cells of 8 an eighth:
+  // coarser cells move the seams off the exact nearest-feature ones (bench/blend's
+  // synth-long at 512 MiB: seam figure 1.012 with cells of 16 px, 0.999 with 8).
   int& scale = p.scale;
   scale = 4;
-  while (scale < 256 && GridBytes(layers, scale) > budget / 16) scale *= 2;
+  while (scale < 256 && GridBytes(layers, scale) > (scale >= 8 ? budget / 8 : budget / 16)) {
+    scale *= 2;
+  }
   size_t max_candidates = 1;
   for (int64_t ty = 0; ty < tiles_y; ++ty) {
     for (int64_t tx = 0; tx < tiles_x; ++tx) {

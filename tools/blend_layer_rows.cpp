@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstring>
-#include <limits>
 #include <utility>
 
 #include "engine/check.h"
@@ -84,10 +83,6 @@ std::pair<int64_t, int64_t> LayerColumns(const LayerRowsSpec& l, int64_t x0, int
 }
 
 }  // namespace
-
-Status LayerWindows::Advance(int64_t y0, int64_t y1) {
-  return Advance(0, std::numeric_limits<int64_t>::max() / 2, y0, y1);
-}
 
 Status LayerWindows::Advance(int64_t x0, int64_t x1, int64_t y0, int64_t y1) {
   SOFFIT_CHECK(y1 - y0 <= max_rows_, "layer window of " << (y1 - y0) << " rows");

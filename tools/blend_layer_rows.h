@@ -73,7 +73,6 @@ class LayerWindows {
   // max_rows) and canvas columns [x0, x1), the stripe. Within a stripe the bands move down
   // (y0 never decreases); another stripe, or a band above the last, starts the windows again.
   Status Advance(int64_t x0, int64_t x1, int64_t y0, int64_t y1);
-  Status Advance(int64_t y0, int64_t y1);  // every column: one stripe as wide as any canvas
   // Layer k's samples of canvas pixel (x, y), which its window holds; the pixels to its right
   // follow it, the next row is stride(k) bytes on.
   const uint8_t* Pixel(int k, int64_t x, int64_t y) const;

@@ -99,16 +99,16 @@ struct Image {
   float at(int x, int y, int c) const { return px[(size_t(y) * w + x) * channels + c]; }
 };
 
-Image ReadImage(const fs::path& path) {
+Image ReadImage(const fs::path& path, int subimage = 0) {
   Image im;
   auto in = OIIO::ImageInput::open(path.string());
-  if (!in) return im;
+  if (!in || !in->seek_subimage(subimage, 0)) return im;
   const OIIO::ImageSpec& spec = in->spec();
   im.w = spec.width;
   im.h = spec.height;
   im.channels = spec.nchannels;
   im.px.resize(size_t(im.w) * im.h * im.channels);
-  in->read_image(0, 0, 0, im.channels, OIIO::TypeDesc::FLOAT, im.px.data());
+  in->read_image(subimage, 0, 0, im.channels, OIIO::TypeDesc::FLOAT, im.px.data());
   return im;
 }
 
@@ -262,7 +262,8 @@ TEST_F(BlendCommandTest, OutputDoesNotDependOnTileSizeOrThreads) {
 // Stripes of the canvas (--blend-stripe; by default as wide as an eighth of --memory allows)
 // change where the layers' windows are cut, not the image: the same samples with 4 stripes as
 // with 1, nona's LZW layers (decoded whole, per stripe) and uncompressed ones (read in part)
-// alike, in one and two stages, while the windows hold less.
+// alike, in one and two stages, flat and pyramidal (whose reductions wait at the stripes'
+// edges), while the windows hold less.
 TEST_F(BlendCommandTest, StripesGiveTheSameImage) {
   const float gains[3] = {1.0f, 0.8f, 1.15f};
   const auto windows_bytes = [](const std::string& out) {
@@ -278,8 +279,9 @@ TEST_F(BlendCommandTest, StripesGiveTheSameImage) {
     for (const int bands : {3, 6}) {
       SCOPED_TRACE(std::string(nona ? "LZW" : "uncompressed") + ", " + std::to_string(bands) +
                    " bands");
-      const std::string common =
-          " --flat --compression none --threads 2 --bands " + std::to_string(bands);
+      const bool flat = bands == 3;
+      const std::string common = std::string(flat ? " --flat" : "") +
+                                 " --compression none --threads 2 --bands " + std::to_string(bands);
       const auto one = RunSoffit("blend" + layers + " -o " + (dir_ / "one.tif").string() + common);
       ASSERT_EQ(one.exit_code, 0) << one.err;
       EXPECT_THAT(one.out, HasSubstr("in 1 stripe of "));
@@ -287,9 +289,11 @@ TEST_F(BlendCommandTest, StripesGiveTheSameImage) {
                                   common + " --blend-stripe 256");
       ASSERT_EQ(four.exit_code, 0) << four.err;
       EXPECT_THAT(four.out, HasSubstr("in 4 stripes of 256 px"));
-      const Image a = ReadImage(dir_ / "one.tif"), b = ReadImage(dir_ / "four.tif");
-      ASSERT_FALSE(a.px.empty());
-      EXPECT_TRUE(a.px == b.px) << "stripes changed the image";
+      for (int level = 0; level < (flat ? 1 : 3); ++level) {
+        const Image a = ReadImage(dir_ / "one.tif", level), b = ReadImage(dir_ / "four.tif", level);
+        ASSERT_FALSE(a.px.empty()) << "level " << level;
+        EXPECT_TRUE(a.px == b.px) << "stripes changed level " << level;
+      }
       EXPECT_GT(windows_bytes(four.out), 0);
       EXPECT_LT(windows_bytes(four.out), 0.7 * windows_bytes(one.out)) << one.out << four.out;
     }
