@@ -67,7 +67,7 @@ def main():
         meta = json.load(f)
     cw, ch = meta['canvas']
     truth = cv2.imread(os.path.join(layer_dir, 'truth.tif'), cv2.IMREAD_UNCHANGED)[:, :, ::-1]
-    truth = truth.astype(np.float32)  # RGB
+    truth = np.ascontiguousarray(truth)  # RGB, 8-bit: the errors are taken band by band
     best = np.full((ch, cw), -1.0, np.float32)
     owner = np.full((ch, cw), -1, np.int16)
     hard = np.zeros((ch, cw, 3), np.uint8)
@@ -97,16 +97,33 @@ def main():
     for _, _, cov in results:
         common &= cov
     print('%-12s %9s %12s %11s %11s' % ('result', 'PSNR dB', 'seam ratio', 'on seams', 'elsewhere'))
+    # Bands of rows, each with one row either side for the 3x3 Sobel (the same values as over
+    # the whole image, whose edges it reflects), so memory stays a few bands of floats
+    # whatever the canvas (whole, a 165-MP canvas took 16 GB).
+    band = 512
     for name, rgb, _ in results:
-        err = rgb.astype(np.float32) - truth
-        mse = float(np.mean(err[common] ** 2))
+        sq, n, on_sum, on_n, off_sum, off_n = 0.0, 0, 0.0, 0, 0.0, 0
+        for y0 in range(0, ch, band):
+            y1 = min(ch, y0 + band)
+            a, b = max(0, y0 - 1), min(ch, y1 + 1)
+            err = rgb[a:b].astype(np.float32) - truth[a:b].astype(np.float32)
+            core = slice(y0 - a, y0 - a + (y1 - y0))
+            c = common[y0:y1]
+            sq += float(np.sum((err[core][c].astype(np.float64)) ** 2))
+            n += 3 * int(c.sum())
+            e = err.mean(axis=2)
+            gx = cv2.Sobel(e, cv2.CV_32F, 1, 0, ksize=3) / 8
+            gy = cv2.Sobel(e, cv2.CV_32F, 0, 1, ksize=3) / 8
+            g = np.sqrt(gx * gx + gy * gy)[core]
+            sm = seam[y0:y1]
+            on_sum += float(g[sm & c].astype(np.float64).sum())
+            on_n += int((sm & c).sum())
+            off_sum += float(g[~sm & c].astype(np.float64).sum())
+            off_n += int((~sm & c).sum())
+        mse = sq / max(n, 1)
         psnr = 10 * np.log10(255.0 ** 2 / max(mse, 1e-12))
-        e = err.mean(axis=2)
-        gx = cv2.Sobel(e, cv2.CV_32F, 1, 0, ksize=3) / 8
-        gy = cv2.Sobel(e, cv2.CV_32F, 0, 1, ksize=3) / 8
-        g = np.sqrt(gx * gx + gy * gy)
-        on = g[seam & common].mean()
-        off = g[~seam & common].mean()
+        on = on_sum / max(on_n, 1)
+        off = off_sum / max(off_n, 1)
         ratio = on / off if off > 0 else float('nan')
         print('%-12s %9.2f %12.3f %11.4f %11.4f' % (name, psnr, ratio, on, off))
 
