@@ -306,7 +306,9 @@ Status TiffPyramidWriter::Impl::Begin(const PyramidInfo& info, const LevelReader
     // stripe by stripe; a tile belongs to the stripe of its last column.
     const LevelState& l0 = levels_[0];
     const int64_t stripe = options_.level0_stripe > 0 ? options_.level0_stripe : l0.width;
-    const auto stripe_of = [&](int64_t col) { return (std::min((col + 1) * ts, l0.width) - 1) / stripe; };
+    const auto stripe_of = [&](int64_t col) {
+      return (std::min((col + 1) * ts, l0.width) - 1) / stripe;
+    };
     level0_order_.clear();
     level0_order_.reserve(static_cast<size_t>(l0.tiles_x * l0.tiles_y));
     for (int64_t c0 = 0; c0 < l0.tiles_x;) {

@@ -163,13 +163,13 @@ Status TiffRowReader::ReadColumns(int64_t y, int64_t rows, int64_t x0, int64_t w
   if (stride == 0) stride = width * pixel;
   if (raw_fd_ >= 0) return ReadRaw(y, rows, x0, width, out, stride);
   if (y < next_row_) SOFFIT_RETURN_IF_ERROR(Reopen());
-  // libtiff decodes whole scanlines: part of one goes through a row buffer of our own.
+  // libtiff decodes whole scanlines: skipped ones, and part of one, go through a row buffer
+  // of our own.
   const bool whole = width == width_;
-  if (!whole || rows == 0) row_.resize(static_cast<size_t>(row_bytes_));
+  row_.resize(static_cast<size_t>(row_bytes_));
   // libtiff reads scanlines in order: skip to `y` by reading the rows before it.
   for (; next_row_ < y; ++next_row_) {
-    uint8_t* skip = whole && rows > 0 ? out : row_.data();
-    if (TIFFReadScanline(tif_->tif, skip, static_cast<uint32_t>(next_row_), 0) < 0) {
+    if (TIFFReadScanline(tif_->tif, row_.data(), static_cast<uint32_t>(next_row_), 0) < 0) {
       return Status::Invalid(name + ": row " + std::to_string(next_row_) + ": " + tif_->error);
     }
   }

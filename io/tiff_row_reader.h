@@ -19,7 +19,7 @@
 // the file and decodes from the top (correct, slow; compressed strips cannot be entered in the
 // middle). Uncompressed files are read at any row at the same cost.
 // Thread safety: one reader, one thread; readers of the same file may run in parallel.
-// Memory: libtiff's strip buffer, and one row of the reader's own once part of a row is read.
+// Memory: libtiff's strip buffer, and one row of the reader's own for compressed files.
 #pragma once
 
 #include <cstdint>
@@ -67,7 +67,7 @@ class TiffRowReader {
   int raw_fd_ = -1;  // open for the uncompressed path, else -1
   int64_t rows_per_strip_ = 0;
   std::vector<int64_t> strip_offsets_;
-  std::vector<uint8_t> row_;  // one scanline, for reads of part of the columns
+  std::vector<uint8_t> row_;  // one scanline: rows skipped, and reads of part of the columns
 };
 
 }  // namespace soffit

@@ -910,10 +910,10 @@ BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
   };
   int& tile_bands = p.tile_bands;
   tile_bands = a.tile_bands;
-  while (tile_bands < 8 && tile_bands < bands &&
-         (CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) >
-              (int64_t{1} << 22) ||
-          coarse_bytes_at(tile_bands) > budget / 4)) {
+  while (
+      tile_bands < 8 && tile_bands < bands &&
+      (CoarseNodes(canvas_w, tile_bands) * CoarseNodes(canvas_h, tile_bands) > (int64_t{1} << 22) ||
+       coarse_bytes_at(tile_bands) > budget / 4)) {
     ++tile_bands;
   }
   tile_bands = std::min(bands, tile_bands);
@@ -926,8 +926,8 @@ BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
   // edge, so the aligned halo is enough.
   const int halo = p.halo = BlendHaloAligned(tile_bands);
   // The tile's origin and its halo's must stay on the 2^tile_bands grid.
-  const int tile = p.tile = std::max(a.blend_tile, 1 << tile_bands) / std::max(64, 1 << tile_bands) *
-                   std::max(64, 1 << tile_bands);
+  const int tile = p.tile = std::max(a.blend_tile, 1 << tile_bands) /
+                            std::max(64, 1 << tile_bands) * std::max(64, 1 << tile_bands);
 
   const int64_t tiles_x = p.tiles_x = (canvas_w + tile - 1) / tile;
   const int64_t tiles_y = p.tiles_y = (canvas_h + tile - 1) / tile;
@@ -954,22 +954,20 @@ BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
   // eighth of the budget, trying the whole width, then powers of two tiles (which keep the
   // pyramid's 2x2 reductions inside a stripe, so few cache tiles wait for the next one).
   // Each stripe reads its layers again (tools/blend_layer_rows.h), so wider is cheaper.
+  // --blend-stripe: whole tiles (the tile may be wider than --blend-tile when the tiles take
+  // more bands).
   int64_t& stripe_tiles = p.stripe_tiles;
-  stripe_tiles = tiles_x;
-  if (a.blend_stripe > 0) {
-    // Whole tiles (the tile may be wider than --blend-tile when the tiles take more bands).
-    stripe_tiles = std::clamp<int64_t>(a.blend_stripe / tile, 1, tiles_x);
-  } else {
-    int64_t n = tiles_x;
-    while (n > 1 && LayerWindows::PeakBytes(specs, stripes_of(n), bands_of_rows) > budget / 8) {
-      int64_t p = 1;
-      while (p * 2 < n) p *= 2;
-      n = p;
-    }
-    stripe_tiles = n;
-  }
+  stripe_tiles =
+      a.blend_stripe > 0 ? std::clamp<int64_t>(a.blend_stripe / tile, 1, tiles_x) : tiles_x;
   p.stripes = stripes_of(stripe_tiles);
-  const int64_t window_bytes = LayerWindows::PeakBytes(specs, p.stripes, bands_of_rows);
+  int64_t window_bytes = LayerWindows::PeakBytes(specs, p.stripes, bands_of_rows);
+  while (a.blend_stripe == 0 && stripe_tiles > 1 && window_bytes > budget / 8) {
+    int64_t pow2 = 1;
+    while (pow2 * 2 < stripe_tiles) pow2 *= 2;
+    stripe_tiles = pow2;
+    p.stripes = stripes_of(stripe_tiles);
+    window_bytes = LayerWindows::PeakBytes(specs, p.stripes, bands_of_rows);
+  }
 
   // Memory: the distance grids (cells grow until the grids fit their share of the budget),
   // the layers' windows, each thread's tile work, then the plan's caches from what is left.
@@ -1019,13 +1017,12 @@ BlendPlan PlanBlend(const BlendArgs& a, const std::vector<Layer>& layers,
   const int64_t cache_tile_bytes = tile_bytes_of(cache_tile);
   p.memory = PlanMemory(budget - fixed, cache_tile_bytes, threads, overhead);
   p.smallest =
-      fixed +
-      MinimumBudget(
-          std::max<int64_t>(PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
-                                2 * (tile / cache_tile) *
-                                    ((span_w + cache_tile - 1) / cache_tile) * cache_tile_bytes,
-                            8 << 20),
-          cache_tile_bytes, threads, overhead);
+      fixed + MinimumBudget(std::max<int64_t>(
+                                PyramidBuilder::MinimumBudgetBytes(info, cache_tile, threads) +
+                                    2 * (tile / cache_tile) *
+                                        ((span_w + cache_tile - 1) / cache_tile) * cache_tile_bytes,
+                                8 << 20),
+                            cache_tile_bytes, threads, overhead);
   return p;
 }
 

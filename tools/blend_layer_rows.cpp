@@ -156,9 +156,9 @@ Status LayerWindows::Advance(int64_t x0, int64_t x1, int64_t y0, int64_t y1) {
       have = keep1 - keep0;
       from = keep1;
     }
-    status[i] = b > from ? w.source->Read(from, b - from, w.col0, w.cols,
-                                          w.pixels.data() + have * rb)
-                         : Status::Ok();
+    status[i] = b > from
+                    ? w.source->Read(from, b - from, w.col0, w.cols, w.pixels.data() + have * rb)
+                    : Status::Ok();
     w.first = from - have;
     w.end = b;
   });

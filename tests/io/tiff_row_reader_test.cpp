@@ -129,14 +129,13 @@ TEST(TiffRowReaderTest, ReadsPartOfTheColumns) {
       uint32_t y, n, x0, w;
       bool packed;
     };
-    for (const Part& p : {Part{0, 4, 5, 11, true}, Part{6, 12, 0, 9, false},
-                          Part{3, 2, 30, 7, true}, Part{20, 9, 0, kW, false},
-                          Part{1, 1, 36, 1, false}}) {
+    for (const Part& p :
+         {Part{0, 4, 5, 11, true}, Part{6, 12, 0, 9, false}, Part{3, 2, 30, 7, true},
+          Part{20, 9, 0, kW, false}, Part{1, 1, 36, 1, false}}) {
       SCOPED_TRACE(std::to_string(p.y) + " " + std::to_string(p.x0));
       const int64_t bytes = int64_t{p.w} * 8, stride = bytes + (p.packed ? 0 : 16);
       std::vector<uint8_t> buf(static_cast<size_t>(stride * p.n), 0xAB);
-      ASSERT_TRUE(
-          reader.ReadColumns(p.y, p.n, p.x0, p.w, buf.data(), p.packed ? 0 : stride).ok());
+      ASSERT_TRUE(reader.ReadColumns(p.y, p.n, p.x0, p.w, buf.data(), p.packed ? 0 : stride).ok());
       for (uint32_t j = 0; j < p.n; ++j) {
         const auto* row = reinterpret_cast<const uint16_t*>(buf.data() + j * stride);
         for (uint32_t i = 0; i < p.w; ++i) {
