@@ -770,17 +770,18 @@ void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& sp
     const float scale_to_one = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
     // Bands of 256 rows: the ImageCache decodes untiled files in bands of that height.
     constexpr int64_t kBand = 256;
-    std::vector<uint8_t> samples(
-        static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1)));
+    // Not zeroed: every band is read into it before use.
+    const std::unique_ptr<uint8_t[]> samples(
+        new uint8_t[static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1))]);
     std::vector<float> rgb(level > 0 ? static_cast<size_t>(l.place.width * 3) : 0);
     std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
     LayerRowSource source(specs[i], reader);
     for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
       const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
-      ThrowIfError(source.Read(y0, rows, samples.data()));
+      ThrowIfError(source.Read(y0, rows, samples.get()));
       for (int64_t r = 0; r < rows; ++r) {
         // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
-        const uint8_t* row = samples.data() + r * l.place.width * channels * (sixteen ? 2 : 1);
+        const uint8_t* row = samples.get() + r * l.place.width * channels * (sixteen ? 2 : 1);
         ConvertRow(row, sixteen, channels, scale_to_one, l.place.width, valid.data(),
                    box ? rgb.data() : nullptr);
         field.AddRow(y0 + r, valid.data());
@@ -804,25 +805,32 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, 
   // Node owners: strictly deeper wins, so ties go to the earlier layer.
   const int64_t nodes_x = CoarseNodes(canvas_w, level), nodes_y = CoarseNodes(canvas_h, level);
   {  // the owners freed before the blend allocates its own arrays
-    std::vector<float> best(static_cast<size_t>(nodes_x * nodes_y), -1e30f);
-    std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y), -1);
-    for (size_t i = 0; i < layers.size(); ++i) {
-      const CoarseLayer& c = coarse[i];
-      for (int64_t ny = std::max<int64_t>(0, c.node_y); ny < std::min(nodes_y, c.node_y + c.nodes_h);
-           ++ny) {
-        for (int64_t nx = std::max<int64_t>(0, c.node_x);
-             nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
-          if (c.coverage_at(nx, ny) <= 0) continue;
-          const float d = DistanceAt(layers[i], nx << level, ny << level);
-          const size_t k = static_cast<size_t>(ny * nodes_x + nx);
-          if (d > best[k]) {
-            best[k] = d;
-            owner[k] = static_cast<int32_t>(i);
-          }
-        }
-      }
-    }
-    for (size_t i = 0; i < layers.size(); ++i) {
+    std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y));
+    // Row by row on all threads, each node's layers in their order (so any number of threads
+    // picks the same owners).
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 8),
+                      [&](const tbb::blocked_range<int64_t>& rows) {
+                        std::vector<float> best(static_cast<size_t>(nodes_x));
+                        for (int64_t ny = rows.begin(); ny < rows.end(); ++ny) {
+                          std::fill(best.begin(), best.end(), -1e30f);
+                          int32_t* own = owner.data() + ny * nodes_x;
+                          std::fill_n(own, nodes_x, -1);
+                          for (size_t i = 0; i < layers.size(); ++i) {
+                            const CoarseLayer& c = coarse[i];
+                            if (ny < c.node_y || ny >= c.node_y + c.nodes_h) continue;
+                            for (int64_t nx = std::max<int64_t>(0, c.node_x);
+                                 nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
+                              if (c.coverage_at(nx, ny) <= 0) continue;
+                              const float d = DistanceAt(layers[i], nx << level, ny << level);
+                              if (d > best[static_cast<size_t>(nx)]) {
+                                best[static_cast<size_t>(nx)] = d;
+                                own[nx] = static_cast<int32_t>(i);
+                              }
+                            }
+                          }
+                        }
+                      });
+    tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
       CoarseLayer& c = coarse[i];
       for (int64_t j = 0; j < c.nodes_h; ++j) {
         for (int64_t n = 0; n < c.nodes_w; ++n) {
@@ -832,7 +840,7 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, 
           c.weight[static_cast<size_t>(j * c.nodes_w + n)] = mine ? 1.0f : 0.0f;
         }
       }
-    }
+    });
   }
   return BlendCoarseBands(nodes_x, nodes_y, level, bands, coarse, CoarseExtensionNodes(bands));
 }

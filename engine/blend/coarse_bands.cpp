@@ -1,5 +1,9 @@
 #include "engine/blend/coarse_bands.h"
 
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
 #include <cstring>
 
@@ -90,29 +94,40 @@ namespace {
 void Composite(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers,
                std::vector<float>* rgb, std::vector<uint8_t>* has) {
   const int64_t n = nodes_x * nodes_y;
-  rgb->assign(static_cast<size_t>(n * 3), 0.0f);
-  std::vector<float> total(static_cast<size_t>(n), 0.0f);
-  for (const CoarseLayer& l : layers) {
-    for (int64_t j = std::max<int64_t>(0, -l.node_y);
-         j < std::min(l.nodes_h, nodes_y - l.node_y); ++j) {
-      for (int64_t i = std::max<int64_t>(0, -l.node_x);
-           i < std::min(l.nodes_w, nodes_x - l.node_x); ++i) {
-        const size_t src = static_cast<size_t>(j * l.nodes_w + i);
-        if (l.coverage[src] <= 0) continue;
-        const size_t k = static_cast<size_t>((l.node_y + j) * nodes_x + l.node_x + i);
-        const float w = l.weight[src];
-        if (w <= 0) continue;
-        for (int c = 0; c < 3; ++c) (*rgb)[k * 3 + c] += w * l.rgb[src * 3 + c];
-        total[k] += w;
-      }
-    }
-  }
-  has->assign(static_cast<size_t>(n), 0);
-  for (size_t k = 0; k < static_cast<size_t>(n); ++k) {
-    if (total[k] <= 0) continue;
-    (*has)[k] = 1;
-    for (int c = 0; c < 3; ++c) (*rgb)[k * 3 + c] /= total[k];
-  }
+  rgb->resize(static_cast<size_t>(n * 3));
+  has->resize(static_cast<size_t>(n));
+  // Row by row on all threads, each node's layers in their order (the sums' order, so the
+  // same bits on any number of threads); one row of weight sums per row.
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 16),
+                    [&](const tbb::blocked_range<int64_t>& rows) {
+                      std::vector<float> total(static_cast<size_t>(nodes_x));
+                      for (int64_t y = rows.begin(); y < rows.end(); ++y) {
+                        float* out = rgb->data() + y * nodes_x * 3;
+                        std::fill_n(out, nodes_x * 3, 0.0f);
+                        std::fill(total.begin(), total.end(), 0.0f);
+                        for (const CoarseLayer& l : layers) {
+                          const int64_t j = y - l.node_y;
+                          if (j < 0 || j >= l.nodes_h) continue;
+                          for (int64_t i = std::max<int64_t>(0, -l.node_x);
+                               i < std::min(l.nodes_w, nodes_x - l.node_x); ++i) {
+                            const size_t src = static_cast<size_t>(j * l.nodes_w + i);
+                            if (l.coverage[src] <= 0) continue;
+                            const float w = l.weight[src];
+                            if (w <= 0) continue;
+                            const int64_t x = l.node_x + i;
+                            for (int c = 0; c < 3; ++c) out[x * 3 + c] += w * l.rgb[src * 3 + c];
+                            total[static_cast<size_t>(x)] += w;
+                          }
+                        }
+                        uint8_t* flags = has->data() + y * nodes_x;
+                        for (int64_t x = 0; x < nodes_x; ++x) {
+                          const float t = total[static_cast<size_t>(x)];
+                          flags[x] = t > 0 ? 1 : 0;
+                          if (t <= 0) continue;
+                          for (int c = 0; c < 3; ++c) out[x * 3 + c] /= t;
+                        }
+                      }
+                    });
 }
 
 // Nodes [x0, x1) x [y0, y1) of the node canvas.
@@ -141,6 +156,13 @@ class Extension {
   void Prepare(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>& layers) {
     nodes_x_ = nodes_x;
     Composite(nodes_x, nodes_y, layers, &composite_, &has_);
+  }
+
+  // The composite's colour array (3 floats per node of the canvas), given up once every
+  // layer is extended: the coarse result reuses it.
+  std::vector<float> TakeComposite() {
+    std::vector<uint8_t>().swap(has_);
+    return std::move(composite_);
   }
 
   // Extends the layer whose colour and data are in `colour` and `data` over `box` by `reach`
@@ -331,13 +353,15 @@ int64_t CoarseStageBytes(int64_t canvas_w, int64_t canvas_h, int level, int band
     box_h = std::max(box_h, g.y1 - g.y0);
   }
   const int64_t canvas = nodes_x * nodes_y, box = (box_w + 2) * (box_h + 2);
-  // The result (12 bytes per node); the composite (12), its flags (1) and, while it is made,
-  // the weight sums (4); one layer's colour, weight and validity over its walled box (17),
-  // the extension's ratios and states there (13), the blur's rows (4) and the rings (two
-  // lists of 16-byte nodes, at most the box's perimeter each); the session's scratch with one
-  // layer's pyramid over its box.
-  return canvas * (12 + (extension > 0 ? 17 : 0)) + box * (17 + 13 + 4) +
-         2 * 16 * 2 * (box_w + box_h + 4) +
+  // The composite (12 bytes per node), which becomes the result, and its flags (1), with a
+  // row of weight sums per thread while it is made; for each of the two layers prepared at
+  // once, its colour, weight and validity over its walled box (17), the extension's ratios
+  // and states there (13), the blur's rows (4) and the rings (two lists of 16-byte nodes, at
+  // most the box's perimeter each); the session's scratch with one layer's pyramid over its
+  // box.
+  const int64_t threads = std::max(1, tbb::this_task_arena::max_concurrency());
+  return canvas * (12 + (extension > 0 ? 1 : 0)) + threads * nodes_x * 4 +
+         2 * (box * (17 + 13 + 4) + 2 * 16 * 2 * (box_w + box_h + 4)) +
          MultiBandBlender::ScratchBytes(static_cast<int>(nodes_x), static_cast<int>(nodes_y),
                                         static_cast<int>(nodes_x), static_cast<int>(nodes_y), bands,
                                         static_cast<int>(box_w), static_cast<int>(box_h));
@@ -354,14 +378,16 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   out.nodes_x = nodes_x;
   out.nodes_y = nodes_y;
   const int64_t n = nodes_x * nodes_y;
-  out.rgb.assign(static_cast<size_t>(n * 3), 0.0f);
   const MultiBandBlender blender(MultiBandOptions{bands});
   BlendScratch scratch;
   const int w = static_cast<int>(nodes_x), h = static_cast<int>(nodes_y);
   // The session holds one layer's pyramid over that layer's grown box only.
   int max_w = 1, max_h = 1;
-  for (const CoarseLayer& l : layers) {
-    const Box g = GrownBox(l, nodes_x, nodes_y, extension);
+  std::vector<size_t> order;  // the layers with nodes on the canvas
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const Box g = GrownBox(layers[i], nodes_x, nodes_y, extension);
+    if (g.x0 >= g.x1 || g.y0 >= g.y1) continue;  // off the canvas: nothing to add
+    order.push_back(i);
     max_w = std::max<int>(max_w, static_cast<int>(g.x1 - g.x0));
     max_h = std::max<int>(max_h, static_cast<int>(g.y1 - g.y0));
   }
@@ -369,15 +395,34 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
                                     nullptr, max_w, max_h);
   Extension extend;
   if (extension > 0) extend.Prepare(nodes_x, nodes_y, layers);
-  // One layer at a time. (Preparing the next layers on other threads while the session adds
-  // one gained nothing on the bench sets: the session's adds ran 2.5 times slower alongside.)
-  CoarseSlot slot;
-  for (size_t i = 0; i < layers.size(); ++i) {
-    const Box g = GrownBox(layers[i], nodes_x, nodes_y, extension);
-    if (g.x0 >= g.x1 || g.y0 >= g.y1) continue;  // off the canvas: nothing to add
-    PrepareLayer(layers[i], nodes_x, nodes_y, extension, extend, &slot);
-    session.Add(slot.view);
-  }
+  // The layers are prepared two at a time on the threads while the session adds them one by
+  // one, in their order (the sums' order: the same bits on any number of threads). Two slots
+  // suffice: with two tokens in flight, layer k enters only once layer k - 2 has been added.
+  constexpr size_t kSlots = 2;
+  CoarseSlot slots[kSlots];
+  size_t next = 0;
+  tbb::parallel_pipeline(
+      kSlots,
+      tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
+                                     [&](tbb::flow_control& fc) -> size_t {
+                                       if (next == order.size()) {
+                                         fc.stop();
+                                         return 0;
+                                       }
+                                       return next++;
+                                     }) &
+          tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
+                                           [&](size_t k) {
+                                             PrepareLayer(layers[order[k]], nodes_x, nodes_y,
+                                                          extension, extend, &slots[k % kSlots]);
+                                             return k;
+                                           }) &
+          tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order,
+                                         [&](size_t k) { session.Add(slots[k % kSlots].view); }));
+  for (CoarseSlot& slot : slots) slot = CoarseSlot{};
+  // The result goes where the composite was: the extension needs it no more.
+  if (extension > 0) out.rgb = extend.TakeComposite();
+  out.rgb.resize(static_cast<size_t>(n * 3));
   session.Finish(out.rgb.data(), nullptr);
   return out;
 }

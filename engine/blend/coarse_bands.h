@@ -33,11 +33,13 @@
 // so where it alone has weight the result is still its box means.
 //
 // Memory: per layer its nodes (20 bytes each: 1/256 of its pixels at F = 4), the node
-// canvas's result (12 bytes per node) and, while blending, the blender's scratch over the
-// node canvas (MultiBandBlender::ScratchBytes) plus one layer's arrays over its nodes grown
-// by the extension and, with the extension, the composite (CoarseStageBytes).
+// canvas's result (12 bytes per node, where the extension's composite was) and, while
+// blending, the blender's scratch over the node canvas (MultiBandBlender::ScratchBytes) plus
+// two layers' arrays over their nodes grown by the extension (CoarseStageBytes).
 // Thread safety: a CoarseLayerMeans is filled by one thread; different layers' in parallel.
-// BlendCoarseBands runs on the calling thread.
+// BlendCoarseBands runs on the calling thread and the TBB threads it may use: the composite
+// row by row, two layers prepared at once while the session adds them one by one, in their
+// order, so the result has the same bits on any number of threads.
 #pragma once
 
 #include <array>

@@ -7,6 +7,7 @@
 #include "engine/blend/coarse_bands.h"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cmath>
@@ -211,6 +212,23 @@ TEST(CoarseBandsTest, IdenticalLayersGiveTheSurfaceBack) {
               own);
   EXPECT_LT(extended, 0.2f * own);
   EXPECT_LT(extended, 2e-3f);  // half a grey level of 8 bits
+}
+
+TEST(CoarseBandsTest, OneThreadGivesTheSameBitsAsSeveral) {
+  // The composite goes row by row on the threads and the layers are prepared two at a time,
+  // while the session adds them in their order: the result cannot depend on the threads. Five
+  // layers, so the two slots take turns more than once, at two exposures.
+  std::vector<Layer> layers = ThreeCrops();
+  layers.push_back(MakeLayer(100, 400, 0, 0, 1.2f));
+  layers.push_back(MakeLayer(300, 700, 0, 0, 0.8f));
+  const CoarseLevel many = Coarse(layers, 3, 5);
+  std::vector<float> one;
+  {
+    tbb::global_control serial(tbb::global_control::max_allowed_parallelism, 1);
+    one = Coarse(layers, 3, 5).rgb;
+  }
+  ASSERT_EQ(one.size(), many.rgb.size());
+  EXPECT_EQ(one, many.rgb);
 }
 
 TEST(CoarseBandsTest, TheExtensionReachesAsFarAsTheCoarsestWeights) {
