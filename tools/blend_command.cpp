@@ -767,25 +767,23 @@ void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& sp
     if (level > 0) box.emplace(l.x0(), l.y0(), l.place.width, l.place.height, level);
     const int channels = l.place.alpha_channel + 1;
     const bool sixteen = l.place.bits_per_sample == 16;
-    const float scale_to_one = sixteen ? 1.0f / 65535.0f : 1.0f / 255.0f;
     // Bands of 256 rows: the ImageCache decodes untiled files in bands of that height.
     constexpr int64_t kBand = 256;
     // Not zeroed: every band is read into it before use.
     const std::unique_ptr<uint8_t[]> samples(
         new uint8_t[static_cast<size_t>(kBand * l.place.width * channels * (sixteen ? 2 : 1))]);
-    std::vector<float> rgb(level > 0 ? static_cast<size_t>(l.place.width * 3) : 0);
     std::vector<uint8_t> valid(static_cast<size_t>(l.place.width));
     LayerRowSource source(specs[i], reader);
     for (int64_t y0 = 0; y0 < l.place.height; y0 += kBand) {
       const int64_t rows = std::min<int64_t>(kBand, l.place.height - y0);
       ThrowIfError(source.Read(y0, rows, samples.get()));
       for (int64_t r = 0; r < rows; ++r) {
-        // The same conversions as the tiles' (Blender::ReadLayer and ToFloat).
+        // The same validity as the tiles' (Blender::ReadLayer).
         const uint8_t* row = samples.get() + r * l.place.width * channels * (sixteen ? 2 : 1);
-        ConvertRow(row, sixteen, channels, scale_to_one, l.place.width, valid.data(),
-                   box ? rgb.data() : nullptr);
+        ConvertRow(row, sixteen, channels, 0.0f, l.place.width, valid.data(), nullptr);
         field.AddRow(y0 + r, valid.data());
-        if (box) box->AddRow(l.y0() + y0 + r, rgb.data(), valid.data());
+        // The samples' own sums: the same validity as ConvertRow's.
+        if (box) box->AddSamples(l.y0() + y0 + r, row, sixteen, channels);
       }
     }
     l.dist = field.Finish();

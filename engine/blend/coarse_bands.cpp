@@ -30,6 +30,8 @@ CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_
 
 void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid) {
   SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
+  SOFFIT_CHECK(sample_scale_ == 0, "coarse means: AddRow after AddSamples");
+  floats_ = true;
   double* row = sums_.data() + (BoxMeanNode(y, level_) - shape_.node_y) * shape_.nodes_w * 4;
   // Runs of pixels in one node's box, summed, then added. A run's sum is exact in any order:
   // a colour is 0 or a float of at least 2^-16 (1/65535), so a multiple of 2^-39, and a run of
@@ -70,6 +72,88 @@ void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid)
   }
 }
 
+namespace {
+
+// Sums of the valid pixels' R, G, B and their count over pixels [x, x + 8k) of an 8-bit RGBA
+// row, eight pixels at a time (a pixel's 4 bytes as one 32-bit lane: valid where the alpha
+// byte's top bit is set, alpha >= 128), into r, g, b, n.
+inline void SumRgba8(const uint8_t* px, int64_t x, int64_t end, uint32_t* r, uint32_t* g,
+                     uint32_t* b, uint32_t* n) {
+  using U8 = uint32_t __attribute__((vector_size(32)));
+  U8 sr = {}, sg = {}, sb = {}, sn = {};
+  for (; x + 8 <= end; x += 8) {
+    U8 p;
+    std::memcpy(&p, px + x * 4, sizeof(p));
+    const U8 valid = p >> 31;
+    const U8 masked = p & (U8{} - valid);
+    sr += masked & 0xff;
+    sg += (masked >> 8) & 0xff;
+    sb += (masked >> 16) & 0xff;
+    sn += valid;
+  }
+  for (int i = 0; i < 8; ++i) {
+    *r += sr[i];
+    *g += sg[i];
+    *b += sb[i];
+    *n += sn[i];
+  }
+}
+
+}  // namespace
+
+template <typename In, int kChannels>
+void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
+  constexpr In kHalf = sizeof(In) == 1 ? 128 : 32768;
+  constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
+  double* row = sums_.data() + (BoxMeanNode(y, level_) - shape_.node_y) * shape_.nodes_w * 4;
+  // A node's run holds at most 2^16 pixels (level <= 16), so its sums fit 32 bits even for
+  // 16-bit samples; they are exact in the doubles across rows (below 2^53).
+  for (int64_t x = 0; x < width_;) {
+    const int64_t node = BoxMeanNode(x0_ + x, level_);
+    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+    uint32_t r = 0, g = 0, b = 0, n = 0;
+    if constexpr (sizeof(In) == 1 && kChannels == 4) {
+      // Whole groups of eight as vectors (the same integers, in another order), the rest
+      // below.
+      const int64_t whole = x + (end - x) / 8 * 8;
+      SumRgba8(px, x, whole, &r, &g, &b, &n);
+      x = whole;
+    }
+    for (; x < end; ++x) {
+      const In* p = px + x * kChannels;
+      const uint32_t v = p[kChannels - 1] >= kHalf ? 1 : 0;
+      r += v * p[0];
+      g += v * p[kG];
+      b += v * p[kB];
+      n += v;
+    }
+    double* s = row + (node - shape_.node_x) * 4;
+    s[0] += r;
+    s[1] += g;
+    s[2] += b;
+    s[3] += n;
+  }
+}
+
+void CoarseLayerMeans::AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels) {
+  SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
+  SOFFIT_CHECK(!floats_, "coarse means: AddSamples after AddRow");
+  SOFFIT_CHECK(channels == 2 || channels == 4, "coarse means: " << channels << " channels");
+  sample_scale_ = sixteen ? 1.0 / 65535.0 : 1.0 / 255.0;
+  if (sixteen) {
+    const auto* px = reinterpret_cast<const uint16_t*>(samples);
+    if (channels == 4) {
+      AddSampleRow<uint16_t, 4>(y, px);
+    } else {
+      AddSampleRow<uint16_t, 2>(y, px);
+    }
+  } else if (channels == 4) {
+    AddSampleRow<uint8_t, 4>(y, samples);
+  } else {
+    AddSampleRow<uint8_t, 2>(y, samples);
+  }
+}
+
 CoarseLayer CoarseLayerMeans::Finish() const {
   CoarseLayer out = shape_;
   const size_t n = static_cast<size_t>(out.nodes_w * out.nodes_h);
@@ -80,7 +164,11 @@ CoarseLayer CoarseLayerMeans::Finish() const {
   for (size_t k = 0; k < n; ++k) {
     const double* s = sums_.data() + 4 * k;
     if (s[3] <= 0) continue;
-    for (int c = 0; c < 3; ++c) out.rgb[3 * k + c] = static_cast<float>(s[c] / s[3]);
+    // Summed samples are scaled once, here; summed floats are already in [0, 1].
+    for (int c = 0; c < 3; ++c) {
+      out.rgb[3 * k + c] =
+          static_cast<float>(sample_scale_ > 0 ? s[c] / s[3] * sample_scale_ : s[c] / s[3]);
+    }
     out.coverage[k] = static_cast<float>(s[3] / area);
   }
   return out;

@@ -76,14 +76,27 @@ class CoarseLayerMeans {
   CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_t height, int level);
   // Canvas row `y` of the layer: `width` pixels of colour (3 floats) and validity.
   void AddRow(int64_t y, const float* rgb, const uint8_t* valid);
+  // Canvas row `y` of the layer as stored: `width` pixels of `channels` (4: RGBA, 2: grey and
+  // alpha) interleaved samples of 8 or 16 bits (`sixteen`, native order), a pixel valid where
+  // its alpha is at least half its range (soffit blend's rule). The colour is summed as the
+  // integers it is stored as, and scaled to [0, 1] once per node in Finish(): this is
+  // several times cheaper than converting every pixel to floats for AddRow, and the means are
+  // the samples' exact means rounded once (AddRow's sums of converted floats can differ from
+  // them in the last bit). Either AddRow or AddSamples on one accumulator, not both.
+  void AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels);
   // The means (the rows may come in any order; each once).
   CoarseLayer Finish() const;
 
  private:
+  template <typename In, int kChannels>
+  void AddSampleRow(int64_t y, const In* px);
+
   int64_t x0_, y0_, width_, height_;
   int level_;
   CoarseLayer shape_;
   std::vector<double> sums_;  // 4 per node: colour and valid count (exact: integers / 2^k)
+  double sample_scale_ = 0;   // AddSamples: 1 / the samples' range; 0 until either is called
+  bool floats_ = false;       // AddRow was called
 };
 
 // Points `layer` (a two-stage session's input) at `means`' box means (BlendLayer::means), so

@@ -369,5 +369,69 @@ TEST(CoarseLayerMeansTest, AreTheExactMeansOfEachNodesValidPixels) {
   }
 }
 
+TEST(CoarseLayerMeansTest, SummedSamplesGiveTheSamplesExactMeans) {
+  // AddSamples: rows as stored (RGBA and grey + alpha, 8 and 16 bits), valid where alpha is
+  // at least half its range. Each node's mean is its valid samples' integer sum over their
+  // count, scaled once, and within float rounding of what AddRow gives for the same pixels.
+  // Levels 3 and 4 run the 8-bit RGBA path's groups of eight as well as its ends.
+  for (const int level : {1, 3, 4}) {
+    for (const bool sixteen : {false, true}) {
+      for (const int channels : {4, 2}) {
+        SCOPED_TRACE(::testing::Message() << "level " << level << ", " << (sixteen ? 16 : 8)
+                                          << " bits, " << channels << " channels");
+        const int64_t x0 = -7, y0 = 5, w = 93, h = 37;
+        const int max = sixteen ? 65535 : 255;
+        CoarseLayerMeans summed(x0, y0, w, h, level), floats(x0, y0, w, h, level);
+        const CoarseLayer shape = CoarseLayerShape(x0, y0, w, h, level);
+        std::vector<double> sums(static_cast<size_t>(shape.nodes_w * shape.nodes_h * 4), 0.0);
+        std::vector<uint16_t> row16(static_cast<size_t>(w * channels));
+        std::vector<uint8_t> row8(static_cast<size_t>(w * channels));
+        std::vector<float> rgb(static_cast<size_t>(w * 3));
+        std::vector<uint8_t> valid(static_cast<size_t>(w));
+        uint32_t state = 777u;
+        const auto next = [&] { return state = state * 1664525u + 1013904223u; };
+        for (int64_t y = y0; y < y0 + h; ++y) {
+          for (int64_t i = 0; i < w; ++i) {
+            int v[4];
+            for (int c = 0; c < channels; ++c) v[c] = static_cast<int>((next() >> 12) % (max + 1));
+            // Alpha on both sides of half, exactly half included.
+            if ((next() >> 28) == 0) v[channels - 1] = (max + 1) / 2;
+            const bool ok = v[channels - 1] >= (max + 1) / 2;
+            for (int c = 0; c < channels; ++c) {
+              row16[size_t(i * channels + c)] = static_cast<uint16_t>(v[c]);
+              row8[size_t(i * channels + c)] = static_cast<uint8_t>(v[c]);
+            }
+            valid[size_t(i)] = ok ? 1 : 0;
+            for (int c = 0; c < 3; ++c) {
+              const int s = v[channels == 4 ? c : 0];
+              rgb[size_t(i * 3 + c)] = s * (1.0f / static_cast<float>(max));
+            }
+            if (!ok) continue;
+            const int64_t n = (BoxMeanNode(y, level) - shape.node_y) * shape.nodes_w +
+                              BoxMeanNode(x0 + i, level) - shape.node_x;
+            for (int c = 0; c < 3; ++c) sums[size_t(n * 4 + c)] += v[channels == 4 ? c : 0];
+            sums[size_t(n * 4 + 3)] += 1;
+          }
+          summed.AddSamples(y,
+                            sixteen ? reinterpret_cast<const uint8_t*>(row16.data()) : row8.data(),
+                            sixteen, channels);
+          floats.AddRow(y, rgb.data(), valid.data());
+        }
+        const CoarseLayer out = summed.Finish(), ref = floats.Finish();
+        for (size_t n = 0; n < sums.size() / 4; ++n) {
+          const double count = sums[n * 4 + 3];
+          for (int c = 0; c < 3; ++c) {
+            const float want =
+                count > 0 ? static_cast<float>(sums[n * 4 + c] / count * (1.0 / max)) : 0.0f;
+            ASSERT_EQ(out.rgb[n * 3 + c], want) << "node " << n << " channel " << c;
+            ASSERT_NEAR(out.rgb[n * 3 + c], ref.rgb[n * 3 + c], 1e-6f);
+          }
+          ASSERT_EQ(out.coverage[n], ref.coverage[n]);
+        }
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace soffit
