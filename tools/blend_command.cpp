@@ -118,7 +118,9 @@ struct TileWork {
   std::vector<float> rgb;
   std::vector<float> out_rgb;
   std::vector<float> out_alpha;
-  std::vector<uint8_t> pixels;        // the tile in the output's sample type
+  std::vector<uint8_t> pixels;  // the tile, where it does not go straight to the cache
+  uint8_t* out = nullptr;       // BlendTile's output and its row stride in bytes
+  int64_t out_stride = 0;
   std::vector<uint16_t> cells;        // per region row and cell: its owner or kMixed
   std::vector<uint16_t> block_owner;  // per block: a candidate, kMixed or kEmpty
   std::vector<Rect64> rects;          // blended rectangles, in blocks
@@ -181,8 +183,10 @@ class Blender {
   // rectangle of them needs only the aligned halo.
   static int BlockSize(int bands) { return std::max(64, 1 << bands); }
 
-  // Blends tile (tx, ty) into `work.pixels` (tw x th pixels, RGBA in the output sample type).
-  Status BlendTile(int64_t tx, int64_t ty, TileWork& work) const;
+  // Blends tile (tx, ty) into `out`: its tw x th pixels (RGBA in the output sample type), rows
+  // `stride` bytes apart. Every one of them is written (transparent black where no layer is
+  // valid), nothing past them: a caller writing a padded tile zeroes the padding.
+  Status BlendTile(int64_t tx, int64_t ty, uint8_t* out, int64_t stride, TileWork& work) const;
 
   static int64_t WorkBytes(int tile, int halo, int bands, int candidates, SampleType sample) {
     const int64_t r = tile + 2 * int64_t{halo};
@@ -211,9 +215,9 @@ class Blender {
                int64_t lx0, int64_t ly0, int64_t lx1, int64_t ly1, float* rgb) const;
   // Tile pixels [px0, px0 + w) x [py0, py0 + h) of the tile at canvas (tile_x, tile_y), every
   // one within the aligned halo owned by layer `k` (candidate `in`): its pixels plus the
-  // coarse correction, straight into work.pixels (`tw` pixels per row).
+  // coarse correction, straight into the tile's output (work.out).
   void WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y, int64_t px0,
-                  int64_t py0, int64_t w, int64_t h, int64_t tw, TileWork& work) const;
+                  int64_t py0, int64_t w, int64_t h, TileWork& work) const;
   // Blended colour and coverage to `n` output pixels (RGB rounded, alpha = coverage).
   void StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t* out) const;
 
@@ -365,8 +369,7 @@ void AloneRowFor(int channels, const In* px, float scale, const float* cr, const
 }  // namespace
 
 void Blender::WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, int64_t tile_y,
-                         int64_t px0, int64_t py0, int64_t w, int64_t h, int64_t tw,
-                         TileWork& work) const {
+                         int64_t px0, int64_t py0, int64_t w, int64_t h, TileWork& work) const {
   const Layer& l = layers_[k];
   const bool corrected = coarse_ != nullptr;
   if (corrected) {
@@ -386,7 +389,7 @@ void Blender::WriteAlone(int k, const TileWork::Candidate& in, int64_t tile_x, i
     const float* cg = corrected ? work.expansion.row(1, static_cast<int>(y)) : work.zeros.data();
     const float* cb = corrected ? work.expansion.row(2, static_cast<int>(y)) : work.zeros.data();
     const uint8_t* first = in.at(tile_x + px0, tile_y + py0 + y);
-    uint8_t* out = work.pixels.data() + ((py0 + y) * tw + px0) * 4 * out_bytes;
+    uint8_t* out = work.out + (py0 + y) * work.out_stride + px0 * 4 * out_bytes;
     if (sixteen) {
       const auto* px = reinterpret_cast<const uint16_t*>(first);
       if (out_bytes == 2) {
@@ -426,7 +429,8 @@ void Blender::StoreRow(const float* rgb, const float* alpha, int64_t n, uint8_t*
   }
 }
 
-Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
+Status Blender::BlendTile(int64_t tx, int64_t ty, uint8_t* out, int64_t stride,
+                          TileWork& work) const {
   int64_t x0, y0, x1, y1;
   TileRegion(tx, ty, tile_, halo_, canvas_w_, canvas_h_, &x0, &y0, &x1, &y1);
   const int64_t rw = x1 - x0, rh = y1 - y0;
@@ -438,8 +442,19 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     return Status::Invalid("blend: more than 65532 layers overlap one tile");
   }
   const int bpp = 4 * BytesPerSample(sample_);
-  work.pixels.assign(static_cast<size_t>(tw * th * bpp), 0);
-  if (cand.empty()) return Status::Ok();
+  work.out = out;
+  work.out_stride = stride;
+  // Tile pixels [x0, x1) x [y0, y1) transparent black. Only where nothing is covered: every
+  // other block is written whole below (so the tile is not zeroed first, then overwritten).
+  const auto zero = [&](int64_t zx0, int64_t zy0, int64_t zx1, int64_t zy1) {
+    for (int64_t y = zy0; y < zy1; ++y) {
+      std::memset(out + y * stride + zx0 * bpp, 0, static_cast<size_t>((zx1 - zx0) * bpp));
+    }
+  };
+  if (cand.empty()) {
+    zero(0, 0, tw, th);
+    return Status::Ok();
+  }
 
   // Validity of every candidate, then each pixel's owner: the valid layer deepest inside its
   // own footprint (ties to the earlier layer on the command line).
@@ -541,7 +556,10 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
     for (int64_t x = 0; x < rw; ++x) none &= own[x];
     any_owner |= none != kNoOwner;
   }
-  if (!any_owner) return Status::Ok();
+  if (!any_owner) {
+    zero(0, 0, tw, th);
+    return Status::Ok();
+  }
 
   // Blocks of `block_` pixels on the canvas's grid. A block whose every pixel within the
   // aligned halo (all it depends on) belongs to one layer gets that layer's pixels plus the
@@ -603,8 +621,11 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
           continue;
         }
       }
-      // Nothing covered in the block itself: it stays transparent black, as a blend gives.
-      if (all_cells(bx0, by0, bx1, by1, kNoOwner)) state = kEmpty;
+      // Nothing covered in the block itself: transparent black, as a blend gives.
+      if (all_cells(bx0, by0, bx1, by1, kNoOwner)) {
+        state = kEmpty;
+        zero(bx * block_, by * block_, bx1 - ox, by1 - oy);
+      }
     }
   }
 
@@ -624,7 +645,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         const int64_t px0 = bx * block_, py0 = by * block_;
         const int64_t px1 = std::min(e * block_, tw), py1 = std::min(py0 + block_, th);
         WriteAlone(cand[k], work.cand[k], tx * tile_, ty * tile_, px0, py0, px1 - px0, py1 - py0,
-                   tw, work);
+                   work);
       }
       bx = e;
     }
@@ -730,7 +751,7 @@ Status Blender::BlendTile(int64_t tx, int64_t ty, TileWork& work) const {
         for (int64_t y = qy0; y < qy1; ++y) {
           const int64_t src = (oy + y - py0) * pw + (ox + qx0 - px0);
           StoreRow(work.out_rgb.data() + src * 3, work.out_alpha.data() + src, qx1 - qx0,
-                   work.pixels.data() + (y * tw + qx0) * 4 * BytesPerSample(sample_));
+                   work.out + y * work.out_stride + qx0 * bpp);
         }
       }
     }
@@ -1205,11 +1226,30 @@ void RunBlend(const BlendArgs& a) {
           [&](const tbb::blocked_range<int64_t>& r) {
             for (int64_t tx = r.begin(); tx < r.end(); ++tx) {
               TileWork& work = works.local();
-              ThrowIfError(blender.BlendTile(tx, ty, work));
               const int64_t x = tx * tile, y = ty * tile;
               const int64_t w = std::min<int64_t>(tile, canvas_w - x);
               const int64_t h = std::min<int64_t>(tile, canvas_h - y);
-              ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+              const int64_t bpp = info.bytes_per_pixel();
+              if (cache_tile == tile) {
+                // Straight into the cache's tile (no copy): its padding past the canvas
+                // zeroed, as the canvas keeps it.
+                TileHandle t =
+                    ValueOrThrow(builder->level0().AcquireTile(tx, ty, TileAccess::kOverwrite));
+                uint8_t* px = reinterpret_cast<uint8_t*>(t.mutable_data());
+                const int64_t stride = tile * bpp;
+                ThrowIfError(blender.BlendTile(tx, ty, px, stride, work));
+                for (int64_t r = 0; r < tile; ++r) {
+                  const int64_t from = r < h ? w : 0;
+                  if (from < tile) {
+                    std::memset(px + r * stride + from * bpp, 0,
+                                static_cast<size_t>((tile - from) * bpp));
+                  }
+                }
+              } else {
+                work.pixels.resize(static_cast<size_t>(w * h * bpp));
+                ThrowIfError(blender.BlendTile(tx, ty, work.pixels.data(), w * bpp, work));
+                ThrowIfError(builder->level0().Write(x, y, w, h, work.pixels.data()));
+              }
               for (int64_t cy = y / cache_tile; cy * cache_tile < y + h; ++cy) {
                 for (int64_t cx = x / cache_tile; cx * cache_tile < x + w; ++cx) {
                   ThrowIfError(builder->TileDone(cx, cy));
