@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace soffit {
@@ -72,12 +73,28 @@ void DistanceFieldBuilder::AddRow(int64_t y, const uint8_t* valid) {
   // addition wait for the one before it (a store, then a load of the same float).
   const int64_t per_cell = int64_t{1} << shift_;
   int64_t x = 0;
+  if (per_cell == 4) {
+    // Eight cells at a time: a cell's four 0/1 bytes as one 32-bit lane, summed by one
+    // multiplication (into its top byte), then added to the cells as floats: the same counts
+    // and additions as the loop below.
+    using U8 = uint32_t __attribute__((vector_size(32)));
+    using F8 = float __attribute__((vector_size(32)));
+    for (; x + 32 <= width_; x += 32) {
+      U8 w;
+      std::memcpy(&w, valid + x, sizeof(w));
+      const U8 n = (w * 0x01010101u) >> 24;
+      F8 c;
+      std::memcpy(&c, cells + (x >> 2), sizeof(c));
+      c += __builtin_convertvector(n, F8);
+      std::memcpy(cells + (x >> 2), &c, sizeof(c));
+    }
+  }
   for (; x + per_cell <= width_; x += per_cell) {
     int n = 0;
-    for (int64_t i = 0; i < per_cell; ++i) n += valid[x + i] != 0 ? 1 : 0;
+    for (int64_t i = 0; i < per_cell; ++i) n += valid[x + i];
     cells[x >> shift_] += static_cast<float>(n);
   }
-  for (; x < width_; ++x) cells[x >> shift_] += valid[x] != 0 ? 1.0f : 0.0f;
+  for (; x < width_; ++x) cells[x >> shift_] += static_cast<float>(valid[x]);
 }
 
 DistanceField DistanceFieldBuilder::Finish() {

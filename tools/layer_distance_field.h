@@ -43,7 +43,7 @@ Result<DistanceField> ComputeDistanceField(const ImageReader& reader,
 class DistanceFieldBuilder {
  public:
   DistanceFieldBuilder(int64_t width, int64_t height, int scale);
-  // Row `y` of the layer: `width` flags, non-zero where alpha is at least 50%.
+  // Row `y` of the layer: `width` flags, 1 where alpha is at least 50%, else 0.
   void AddRow(int64_t y, const uint8_t* valid);
   DistanceField Finish();
 

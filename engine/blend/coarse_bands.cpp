@@ -72,35 +72,6 @@ void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid)
   }
 }
 
-namespace {
-
-// Sums of the valid pixels' R, G, B and their count over pixels [x, x + 8k) of an 8-bit RGBA
-// row, eight pixels at a time (a pixel's 4 bytes as one 32-bit lane: valid where the alpha
-// byte's top bit is set, alpha >= 128), into r, g, b, n.
-inline void SumRgba8(const uint8_t* px, int64_t x, int64_t end, uint32_t* r, uint32_t* g,
-                     uint32_t* b, uint32_t* n) {
-  using U8 = uint32_t __attribute__((vector_size(32)));
-  U8 sr = {}, sg = {}, sb = {}, sn = {};
-  for (; x + 8 <= end; x += 8) {
-    U8 p;
-    std::memcpy(&p, px + x * 4, sizeof(p));
-    const U8 valid = p >> 31;
-    const U8 masked = p & (U8{} - valid);
-    sr += masked & 0xff;
-    sg += (masked >> 8) & 0xff;
-    sb += (masked >> 16) & 0xff;
-    sn += valid;
-  }
-  for (int i = 0; i < 8; ++i) {
-    *r += sr[i];
-    *g += sg[i];
-    *b += sb[i];
-    *n += sn[i];
-  }
-}
-
-}  // namespace
-
 template <typename In, int kChannels>
 void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
   constexpr In kHalf = sizeof(In) == 1 ? 128 : 32768;
@@ -112,13 +83,6 @@ void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
     const int64_t node = BoxMeanNode(x0_ + x, level_);
     const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
     uint32_t r = 0, g = 0, b = 0, n = 0;
-    if constexpr (sizeof(In) == 1 && kChannels == 4) {
-      // Whole groups of eight as vectors (the same integers, in another order), the rest
-      // below.
-      const int64_t whole = x + (end - x) / 8 * 8;
-      SumRgba8(px, x, whole, &r, &g, &b, &n);
-      x = whole;
-    }
     for (; x < end; ++x) {
       const In* p = px + x * kChannels;
       const uint32_t v = p[kChannels - 1] >= kHalf ? 1 : 0;
@@ -135,6 +99,73 @@ void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
   }
 }
 
+void CoarseLayerMeans::AddRgba8Row(int64_t y, const uint8_t* px) {
+  // Column sums first, eight pixels at a time (a pixel's 4 bytes as one 32-bit lane: valid
+  // where the alpha byte's top bit is set, alpha >= 128), reduced into the nodes once per node
+  // row (FlushColumns) instead of once per row: the reductions across lanes cost more than
+  // the sums. At most 2^16 rows of a node row, so a column's sums fit 32 bits.
+  const int64_t node_row = BoxMeanNode(y, level_);
+  if (node_row != columns_row_) {
+    FlushColumns();
+    columns_row_ = node_row;
+  }
+  if (columns_.empty()) columns_.assign(static_cast<size_t>(width_ * 4), 0);
+  uint32_t* cr = columns_.data();
+  uint32_t* cg = cr + width_;
+  uint32_t* cb = cg + width_;
+  uint32_t* cn = cb + width_;
+  using U8 = uint32_t __attribute__((vector_size(32)));
+  int64_t x = 0;
+  for (; x + 8 <= width_; x += 8) {
+    U8 p, r, g, b, n;
+    std::memcpy(&p, px + x * 4, sizeof(p));
+    const U8 valid = p >> 31;
+    const U8 masked = p & (U8{} - valid);
+    std::memcpy(&r, cr + x, sizeof(r));
+    std::memcpy(&g, cg + x, sizeof(g));
+    std::memcpy(&b, cb + x, sizeof(b));
+    std::memcpy(&n, cn + x, sizeof(n));
+    r += masked & 0xff;
+    g += (masked >> 8) & 0xff;
+    b += (masked >> 16) & 0xff;
+    n += valid;
+    std::memcpy(cr + x, &r, sizeof(r));
+    std::memcpy(cg + x, &g, sizeof(g));
+    std::memcpy(cb + x, &b, sizeof(b));
+    std::memcpy(cn + x, &n, sizeof(n));
+  }
+  for (; x < width_; ++x) {
+    const uint8_t* p = px + x * 4;
+    const uint32_t v = p[3] >= 128 ? 1 : 0;
+    cr[x] += v * p[0];
+    cg[x] += v * p[1];
+    cb[x] += v * p[2];
+    cn[x] += v;
+  }
+}
+
+void CoarseLayerMeans::FlushColumns() {
+  if (columns_row_ < 0 && columns_.empty()) return;
+  if (!columns_.empty()) {
+    double* row = sums_.data() + (columns_row_ - shape_.node_y) * shape_.nodes_w * 4;
+    const uint32_t* planes[4] = {columns_.data(), columns_.data() + width_,
+                                 columns_.data() + 2 * width_, columns_.data() + 3 * width_};
+    for (int64_t x = 0; x < width_;) {
+      const int64_t node = BoxMeanNode(x0_ + x, level_);
+      const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+      double* s = row + (node - shape_.node_x) * 4;
+      for (int c = 0; c < 4; ++c) {
+        uint32_t sum = 0;  // at most 2^16 x 2^16 pixels of 255: fits (level <= 16, below 2^32)
+        for (int64_t i = x; i < end; ++i) sum += planes[c][i];
+        s[c] += sum;
+      }
+      x = end;
+    }
+    std::fill(columns_.begin(), columns_.end(), 0u);
+  }
+  columns_row_ = -1;
+}
+
 void CoarseLayerMeans::AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels) {
   SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
   SOFFIT_CHECK(!floats_, "coarse means: AddSamples after AddRow");
@@ -148,13 +179,15 @@ void CoarseLayerMeans::AddSamples(int64_t y, const uint8_t* samples, bool sixtee
       AddSampleRow<uint16_t, 2>(y, px);
     }
   } else if (channels == 4) {
-    AddSampleRow<uint8_t, 4>(y, samples);
+    AddRgba8Row(y, samples);
   } else {
     AddSampleRow<uint8_t, 2>(y, samples);
   }
 }
 
-CoarseLayer CoarseLayerMeans::Finish() const {
+CoarseLayer CoarseLayerMeans::Finish() {
+  FlushColumns();
+  std::vector<uint32_t>().swap(columns_);
   CoarseLayer out = shape_;
   const size_t n = static_cast<size_t>(out.nodes_w * out.nodes_h);
   out.rgb.assign(n * 3, 0.0f);

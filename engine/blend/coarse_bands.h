@@ -69,7 +69,8 @@ struct CoarseLayer {
 // width) x [y0, y0 + height) reaches: a CoarseLayer's node_* and nodes_*, its arrays empty.
 CoarseLayer CoarseLayerShape(int64_t x0, int64_t y0, int64_t width, int64_t height, int level);
 
-// Accumulates a layer's rows into its box means.
+// Accumulates a layer's rows into its box means. Memory: 32 bytes per node while it
+// accumulates, plus 16 per layer column for 8-bit RGBA rows (AddSamples).
 class CoarseLayerMeans {
  public:
   // The layer covers canvas pixels [x0, x0 + width) x [y0, y0 + height); level F >= 1.
@@ -85,11 +86,13 @@ class CoarseLayerMeans {
   // them in the last bit). Either AddRow or AddSamples on one accumulator, not both.
   void AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels);
   // The means (the rows may come in any order; each once).
-  CoarseLayer Finish() const;
+  CoarseLayer Finish();
 
  private:
   template <typename In, int kChannels>
   void AddSampleRow(int64_t y, const In* px);
+  void AddRgba8Row(int64_t y, const uint8_t* px);
+  void FlushColumns();  // the column sums into their node row's sums
 
   int64_t x0_, y0_, width_, height_;
   int level_;
@@ -97,6 +100,10 @@ class CoarseLayerMeans {
   std::vector<double> sums_;  // 4 per node: colour and valid count (exact: integers / 2^k)
   double sample_scale_ = 0;   // AddSamples: 1 / the samples' range; 0 until either is called
   bool floats_ = false;       // AddRow was called
+  // 8-bit RGBA rows: per layer column the sums of R, G, B and the valid count of the rows
+  // added since the last flush, all in node row `columns_row_` (-1: none); 16 bytes a column.
+  std::vector<uint32_t> columns_;
+  int64_t columns_row_ = -1;
 };
 
 // Points `layer` (a two-stage session's input) at `means`' box means (BlendLayer::means), so

@@ -372,7 +372,8 @@ TEST(CoarseLayerMeansTest, AreTheExactMeansOfEachNodesValidPixels) {
 TEST(CoarseLayerMeansTest, SummedSamplesGiveTheSamplesExactMeans) {
   // AddSamples: rows as stored (RGBA and grey + alpha, 8 and 16 bits), valid where alpha is
   // at least half its range. Each node's mean is its valid samples' integer sum over their
-  // count, scaled once, and within float rounding of what AddRow gives for the same pixels.
+  // count, scaled once, and within float rounding of what AddRow gives for the same pixels,
+  // whatever order the rows come in.
   // Levels 3 and 4 run the 8-bit RGBA path's groups of eight as well as its ends.
   for (const int level : {1, 3, 4}) {
     for (const bool sixteen : {false, true}) {
@@ -386,6 +387,8 @@ TEST(CoarseLayerMeansTest, SummedSamplesGiveTheSamplesExactMeans) {
         std::vector<double> sums(static_cast<size_t>(shape.nodes_w * shape.nodes_h * 4), 0.0);
         std::vector<uint16_t> row16(static_cast<size_t>(w * channels));
         std::vector<uint8_t> row8(static_cast<size_t>(w * channels));
+        std::vector<std::vector<uint16_t>> rows16;
+        std::vector<std::vector<uint8_t>> rows8;
         std::vector<float> rgb(static_cast<size_t>(w * 3));
         std::vector<uint8_t> valid(static_cast<size_t>(w));
         uint32_t state = 777u;
@@ -412,10 +415,19 @@ TEST(CoarseLayerMeansTest, SummedSamplesGiveTheSamplesExactMeans) {
             for (int c = 0; c < 3; ++c) sums[size_t(n * 4 + c)] += v[channels == 4 ? c : 0];
             sums[size_t(n * 4 + 3)] += 1;
           }
-          summed.AddSamples(y,
-                            sixteen ? reinterpret_cast<const uint8_t*>(row16.data()) : row8.data(),
-                            sixteen, channels);
+          rows16.push_back(row16);
+          rows8.push_back(row8);
           floats.AddRow(y, rgb.data(), valid.data());
+        }
+        // The odd rows first, then the even ones: the rows may come in any order.
+        for (const int parity : {1, 0}) {
+          for (int64_t y = y0; y < y0 + h; ++y) {
+            if ((y - y0) % 2 != parity) continue;
+            const size_t r = static_cast<size_t>(y - y0);
+            summed.AddSamples(
+                y, sixteen ? reinterpret_cast<const uint8_t*>(rows16[r].data()) : rows8[r].data(),
+                sixteen, channels);
+          }
         }
         const CoarseLayer out = summed.Finish(), ref = floats.Finish();
         for (size_t n = 0; n < sums.size() / 4; ++n) {
