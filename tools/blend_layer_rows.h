@@ -19,7 +19,7 @@
 // over the stripe's columns (PeakBytes() gives the most for the stripes and bands, for memory
 // plans), plus libtiff's strip buffer per open layer and one row per compressed layer read
 // in part. Thread safety: Advance() on one thread (it reads layers in
-// parallel itself); Row() from any number of threads between Advance() calls.
+// parallel itself); Pixel() and stride() from any number of threads between Advance() calls.
 #pragma once
 
 #include <cstdint>
