@@ -827,28 +827,28 @@ CoarseLevel CoarseStage(const std::vector<Layer>& layers, int level, int bands, 
     std::vector<int32_t> owner(static_cast<size_t>(nodes_x * nodes_y));
     // Row by row on all threads, each node's layers in their order (so any number of threads
     // picks the same owners).
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 8),
-                      [&](const tbb::blocked_range<int64_t>& rows) {
-                        std::vector<float> best(static_cast<size_t>(nodes_x));
-                        for (int64_t ny = rows.begin(); ny < rows.end(); ++ny) {
-                          std::fill(best.begin(), best.end(), -1e30f);
-                          int32_t* own = owner.data() + ny * nodes_x;
-                          std::fill_n(own, nodes_x, -1);
-                          for (size_t i = 0; i < layers.size(); ++i) {
-                            const CoarseLayer& c = coarse[i];
-                            if (ny < c.node_y || ny >= c.node_y + c.nodes_h) continue;
-                            for (int64_t nx = std::max<int64_t>(0, c.node_x);
-                                 nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
-                              if (c.coverage_at(nx, ny) <= 0) continue;
-                              const float d = DistanceAt(layers[i], nx << level, ny << level);
-                              if (d > best[static_cast<size_t>(nx)]) {
-                                best[static_cast<size_t>(nx)] = d;
-                                own[nx] = static_cast<int32_t>(i);
-                              }
-                            }
-                          }
-                        }
-                      });
+    const auto rows_of = [&](const tbb::blocked_range<int64_t>& rows) {
+      std::vector<float> best(static_cast<size_t>(nodes_x));
+      for (int64_t ny = rows.begin(); ny < rows.end(); ++ny) {
+        std::fill(best.begin(), best.end(), -1e30f);
+        int32_t* own = owner.data() + ny * nodes_x;
+        std::fill_n(own, nodes_x, -1);
+        for (size_t i = 0; i < layers.size(); ++i) {
+          const CoarseLayer& c = coarse[i];
+          if (ny < c.node_y || ny >= c.node_y + c.nodes_h) continue;
+          for (int64_t nx = std::max<int64_t>(0, c.node_x);
+               nx < std::min(nodes_x, c.node_x + c.nodes_w); ++nx) {
+            if (c.coverage_at(nx, ny) <= 0) continue;
+            const float d = DistanceAt(layers[i], nx << level, ny << level);
+            if (d > best[static_cast<size_t>(nx)]) {
+              best[static_cast<size_t>(nx)] = d;
+              own[nx] = static_cast<int32_t>(i);
+            }
+          }
+        }
+      }
+    };
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 8), rows_of);
     tbb::parallel_for(size_t{0}, layers.size(), [&](size_t i) {
       CoarseLayer& c = coarse[i];
       for (int64_t j = 0; j < c.nodes_h; ++j) {

@@ -105,10 +105,9 @@ void CoarseLayerMeans::AddRgba8Row(int64_t y, const uint8_t* px) {
   // row (FlushColumns) instead of once per row: the reductions across lanes cost more than
   // the sums. At most 2^16 rows of a node row, so a column's sums fit 32 bits.
   const int64_t node_row = BoxMeanNode(y, level_);
-  if (node_row != columns_row_) {
-    FlushColumns();
-    columns_row_ = node_row;
-  }
+  if (node_row != columns_row_) FlushColumns();
+  columns_row_ = node_row;
+  columns_held_ = true;
   if (columns_.empty()) columns_.assign(static_cast<size_t>(width_ * 4), 0);
   uint32_t* cr = columns_.data();
   uint32_t* cg = cr + width_;
@@ -145,25 +144,23 @@ void CoarseLayerMeans::AddRgba8Row(int64_t y, const uint8_t* px) {
 }
 
 void CoarseLayerMeans::FlushColumns() {
-  if (columns_row_ < 0 && columns_.empty()) return;
-  if (!columns_.empty()) {
-    double* row = sums_.data() + (columns_row_ - shape_.node_y) * shape_.nodes_w * 4;
-    const uint32_t* planes[4] = {columns_.data(), columns_.data() + width_,
-                                 columns_.data() + 2 * width_, columns_.data() + 3 * width_};
-    for (int64_t x = 0; x < width_;) {
-      const int64_t node = BoxMeanNode(x0_ + x, level_);
-      const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
-      double* s = row + (node - shape_.node_x) * 4;
-      for (int c = 0; c < 4; ++c) {
-        uint32_t sum = 0;  // at most 2^16 x 2^16 pixels of 255: fits (level <= 16, below 2^32)
-        for (int64_t i = x; i < end; ++i) sum += planes[c][i];
-        s[c] += sum;
-      }
-      x = end;
+  if (!columns_held_) return;
+  columns_held_ = false;
+  double* row = sums_.data() + (columns_row_ - shape_.node_y) * shape_.nodes_w * 4;
+  const uint32_t* planes[4] = {columns_.data(), columns_.data() + width_,
+                               columns_.data() + 2 * width_, columns_.data() + 3 * width_};
+  for (int64_t x = 0; x < width_;) {
+    const int64_t node = BoxMeanNode(x0_ + x, level_);
+    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+    double* s = row + (node - shape_.node_x) * 4;
+    for (int c = 0; c < 4; ++c) {
+      uint32_t sum = 0;  // at most 2^16 x 2^16 pixels of 255: fits (level <= 16, below 2^32)
+      for (int64_t i = x; i < end; ++i) sum += planes[c][i];
+      s[c] += sum;
     }
-    std::fill(columns_.begin(), columns_.end(), 0u);
+    x = end;
   }
-  columns_row_ = -1;
+  std::fill(columns_.begin(), columns_.end(), 0u);
 }
 
 void CoarseLayerMeans::AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels) {
@@ -219,36 +216,36 @@ void Composite(int64_t nodes_x, int64_t nodes_y, const std::vector<CoarseLayer>&
   has->resize(static_cast<size_t>(n));
   // Row by row on all threads, each node's layers in their order (the sums' order, so the
   // same bits on any number of threads); one row of weight sums per row.
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 16),
-                    [&](const tbb::blocked_range<int64_t>& rows) {
-                      std::vector<float> total(static_cast<size_t>(nodes_x));
-                      for (int64_t y = rows.begin(); y < rows.end(); ++y) {
-                        float* out = rgb->data() + y * nodes_x * 3;
-                        std::fill_n(out, nodes_x * 3, 0.0f);
-                        std::fill(total.begin(), total.end(), 0.0f);
-                        for (const CoarseLayer& l : layers) {
-                          const int64_t j = y - l.node_y;
-                          if (j < 0 || j >= l.nodes_h) continue;
-                          for (int64_t i = std::max<int64_t>(0, -l.node_x);
-                               i < std::min(l.nodes_w, nodes_x - l.node_x); ++i) {
-                            const size_t src = static_cast<size_t>(j * l.nodes_w + i);
-                            if (l.coverage[src] <= 0) continue;
-                            const float w = l.weight[src];
-                            if (w <= 0) continue;
-                            const int64_t x = l.node_x + i;
-                            for (int c = 0; c < 3; ++c) out[x * 3 + c] += w * l.rgb[src * 3 + c];
-                            total[static_cast<size_t>(x)] += w;
-                          }
-                        }
-                        uint8_t* flags = has->data() + y * nodes_x;
-                        for (int64_t x = 0; x < nodes_x; ++x) {
-                          const float t = total[static_cast<size_t>(x)];
-                          flags[x] = t > 0 ? 1 : 0;
-                          if (t <= 0) continue;
-                          for (int c = 0; c < 3; ++c) out[x * 3 + c] /= t;
-                        }
-                      }
-                    });
+  const auto rows_of = [&](const tbb::blocked_range<int64_t>& rows) {
+    std::vector<float> total(static_cast<size_t>(nodes_x));
+    for (int64_t y = rows.begin(); y < rows.end(); ++y) {
+      float* out = rgb->data() + y * nodes_x * 3;
+      std::fill_n(out, nodes_x * 3, 0.0f);
+      std::fill(total.begin(), total.end(), 0.0f);
+      for (const CoarseLayer& l : layers) {
+        const int64_t j = y - l.node_y;
+        if (j < 0 || j >= l.nodes_h) continue;
+        for (int64_t i = std::max<int64_t>(0, -l.node_x);
+             i < std::min(l.nodes_w, nodes_x - l.node_x); ++i) {
+          const size_t src = static_cast<size_t>(j * l.nodes_w + i);
+          if (l.coverage[src] <= 0) continue;
+          const float w = l.weight[src];
+          if (w <= 0) continue;
+          const int64_t x = l.node_x + i;
+          for (int c = 0; c < 3; ++c) out[x * 3 + c] += w * l.rgb[src * 3 + c];
+          total[static_cast<size_t>(x)] += w;
+        }
+      }
+      uint8_t* flags = has->data() + y * nodes_x;
+      for (int64_t x = 0; x < nodes_x; ++x) {
+        const float t = total[static_cast<size_t>(x)];
+        flags[x] = t > 0 ? 1 : 0;
+        if (t <= 0) continue;
+        for (int c = 0; c < 3; ++c) out[x * 3 + c] /= t;
+      }
+    }
+  };
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, nodes_y, 16), rows_of);
 }
 
 // Nodes [x0, x1) x [y0, y1) of the node canvas.
@@ -522,24 +519,19 @@ CoarseLevel BlendCoarseBands(int64_t nodes_x, int64_t nodes_y, int level, int ba
   constexpr size_t kSlots = 2;
   CoarseSlot slots[kSlots];
   size_t next = 0;
+  const auto pick = [&](tbb::flow_control& fc) -> size_t {
+    if (next == order.size()) fc.stop();
+    return next == order.size() ? 0 : next++;
+  };
+  const auto prepare = [&](size_t k) {
+    PrepareLayer(layers[order[k]], nodes_x, nodes_y, extension, extend, &slots[k % kSlots]);
+    return k;
+  };
+  const auto add = [&](size_t k) { session.Add(slots[k % kSlots].view); };
   tbb::parallel_pipeline(
-      kSlots,
-      tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
-                                     [&](tbb::flow_control& fc) -> size_t {
-                                       if (next == order.size()) {
-                                         fc.stop();
-                                         return 0;
-                                       }
-                                       return next++;
-                                     }) &
-          tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
-                                           [&](size_t k) {
-                                             PrepareLayer(layers[order[k]], nodes_x, nodes_y,
-                                                          extension, extend, &slots[k % kSlots]);
-                                             return k;
-                                           }) &
-          tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order,
-                                         [&](size_t k) { session.Add(slots[k % kSlots].view); }));
+      kSlots, tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order, pick) &
+                  tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel, prepare) &
+                  tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, add));
   for (CoarseSlot& slot : slots) slot = CoarseSlot{};
   // The result goes where the composite was: the extension needs it no more.
   if (extension > 0) out.rgb = extend.TakeComposite();

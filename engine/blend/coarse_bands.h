@@ -101,9 +101,11 @@ class CoarseLayerMeans {
   double sample_scale_ = 0;   // AddSamples: 1 / the samples' range; 0 until either is called
   bool floats_ = false;       // AddRow was called
   // 8-bit RGBA rows: per layer column the sums of R, G, B and the valid count of the rows
-  // added since the last flush, all in node row `columns_row_` (-1: none); 16 bytes a column.
+  // added since the last flush (`columns_held_`), all in node row `columns_row_`; 16 bytes a
+  // column.
   std::vector<uint32_t> columns_;
-  int64_t columns_row_ = -1;
+  int64_t columns_row_ = 0;
+  bool columns_held_ = false;
 };
 
 // Points `layer` (a two-stage session's input) at `means`' box means (BlendLayer::means), so
