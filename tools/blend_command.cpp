@@ -262,27 +262,19 @@ void ValidRow(const In* __restrict px, int64_t n, uint8_t* __restrict valid) {
   for (int64_t x = 0; x < n; ++x) valid[x] = px[x * kChannels + kChannels - 1] >= kHalf ? 1 : 0;
 }
 
-// A row of `n` pixels (8 or 16-bit, RGBA or grey + alpha, as stored): its validity and, when
-// `rgb` is not null, its colour as floats.
-void ConvertRow(const uint8_t* row, bool sixteen, int channels, float scale, int64_t n,
-                uint8_t* valid, float* rgb) {
-  const auto go = [&](const auto* px, auto in_channels) {
-    constexpr int kC = decltype(in_channels)::value;
-    using In = std::remove_const_t<std::remove_pointer_t<decltype(px)>>;
-    ValidRow<In, kC>(px, n, valid);
-    if (rgb != nullptr) ToFloatRow<In, kC>(px, scale, n, rgb);
-  };
+// The validity of a row of `n` pixels (8 or 16-bit, RGBA or grey + alpha, as stored).
+void RowValidity(const uint8_t* row, bool sixteen, int channels, int64_t n, uint8_t* valid) {
   if (sixteen) {
     const auto* px = reinterpret_cast<const uint16_t*>(row);
     if (channels == 4) {
-      go(px, std::integral_constant<int, 4>{});
+      ValidRow<uint16_t, 4>(px, n, valid);
     } else {
-      go(px, std::integral_constant<int, 2>{});
+      ValidRow<uint16_t, 2>(px, n, valid);
     }
   } else if (channels == 4) {
-    go(row, std::integral_constant<int, 4>{});
+    ValidRow<uint8_t, 4>(row, n, valid);
   } else {
-    go(row, std::integral_constant<int, 2>{});
+    ValidRow<uint8_t, 2>(row, n, valid);
   }
 }
 
@@ -302,8 +294,8 @@ Status Blender::ReadLayer(int k, int64_t x0, int64_t y0, int64_t rw, int64_t rh,
   out->stride = windows_->stride(k);
   out->px = windows_->Pixel(k, out->ix0, out->iy0);
   for (int64_t y = 0; y < ih; ++y) {
-    ConvertRow(out->px + y * out->stride, sixteen, channels, 0.0f, iw,
-               out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0), nullptr);
+    RowValidity(out->px + y * out->stride, sixteen, channels, iw,
+                out->valid.data() + (out->iy0 - y0 + y) * rw + (out->ix0 - x0));
   }
   return Status::Ok();
 }
@@ -801,9 +793,9 @@ void ReadLayers(std::vector<Layer>& layers, const std::vector<LayerRowsSpec>& sp
       for (int64_t r = 0; r < rows; ++r) {
         // The same validity as the tiles' (Blender::ReadLayer).
         const uint8_t* row = samples.get() + r * l.place.width * channels * (sixteen ? 2 : 1);
-        ConvertRow(row, sixteen, channels, 0.0f, l.place.width, valid.data(), nullptr);
+        RowValidity(row, sixteen, channels, l.place.width, valid.data());
         field.AddRow(y0 + r, valid.data());
-        // The samples' own sums: the same validity as ConvertRow's.
+        // The samples' own sums: the same validity as RowValidity's.
         if (box) box->AddSamples(l.y0() + y0 + r, row, sixteen, channels);
       }
     }

@@ -28,11 +28,21 @@ CoarseLayerMeans::CoarseLayerMeans(int64_t x0, int64_t y0, int64_t width, int64_
   sums_.assign(static_cast<size_t>(shape_.nodes_w * shape_.nodes_h * 4), 0.0);
 }
 
+template <typename Run>
+void CoarseLayerMeans::ForNodeRuns(int64_t node_row, Run&& run) {
+  double* row = sums_.data() + (node_row - shape_.node_y) * shape_.nodes_w * 4;
+  for (int64_t x = 0; x < width_;) {
+    const int64_t node = BoxMeanNode(x0_ + x, level_);
+    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+    run(x, end, row + (node - shape_.node_x) * 4);
+    x = end;
+  }
+}
+
 void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid) {
   SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
-  SOFFIT_CHECK(sample_scale_ == 0, "coarse means: AddRow after AddSamples");
-  floats_ = true;
-  double* row = sums_.data() + (BoxMeanNode(y, level_) - shape_.node_y) * shape_.nodes_w * 4;
+  SOFFIT_CHECK(sample_scale_ <= 0, "coarse means: AddRow after AddSamples");
+  sample_scale_ = 0;
   // Runs of pixels in one node's box, summed, then added. A run's sum is exact in any order:
   // a colour is 0 or a float of at least 2^-16 (1/65535), so a multiple of 2^-39, and a run of
   // at most 2^14 of them (any level soffit plans: F = 4 at 10^9 pixels) sums under 2^14, which
@@ -50,9 +60,7 @@ void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid)
     d[3] = 1.0;
     return d;
   };
-  for (int64_t x = 0; x < width_;) {
-    const int64_t node = BoxMeanNode(x0_ + x, level_);
-    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+  ForNodeRuns(BoxMeanNode(y, level_), [&](int64_t x, int64_t end, double* n) {
     const int64_t vector_end = std::min(end, width_ - 1);
     D4 even = {0, 0, 0, 0}, odd = {0, 0, 0, 0};
     for (; x + 1 < vector_end; x += 2) {
@@ -64,24 +72,20 @@ void CoarseLayerMeans::AddRow(int64_t y, const float* rgb, const uint8_t* valid)
       for (int c = 0; c < 3; ++c) even[c] += rgb[3 * x + c];
       even[3] += 1;
     }
-    double* n = row + (node - shape_.node_x) * 4;
     D4 sum;
     std::memcpy(&sum, n, sizeof(sum));
     sum += even + odd;
     std::memcpy(n, &sum, sizeof(sum));
-  }
+  });
 }
 
 template <typename In, int kChannels>
 void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
   constexpr In kHalf = sizeof(In) == 1 ? 128 : 32768;
   constexpr int kG = kChannels == 2 ? 0 : 1, kB = kChannels == 2 ? 0 : 2;
-  double* row = sums_.data() + (BoxMeanNode(y, level_) - shape_.node_y) * shape_.nodes_w * 4;
   // A node's run holds at most 2^16 pixels (level <= 16), so its sums fit 32 bits even for
   // 16-bit samples; they are exact in the doubles across rows (below 2^53).
-  for (int64_t x = 0; x < width_;) {
-    const int64_t node = BoxMeanNode(x0_ + x, level_);
-    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
+  ForNodeRuns(BoxMeanNode(y, level_), [&](int64_t x, int64_t end, double* s) {
     uint32_t r = 0, g = 0, b = 0, n = 0;
     for (; x < end; ++x) {
       const In* p = px + x * kChannels;
@@ -91,12 +95,11 @@ void CoarseLayerMeans::AddSampleRow(int64_t y, const In* px) {
       b += v * p[kB];
       n += v;
     }
-    double* s = row + (node - shape_.node_x) * 4;
     s[0] += r;
     s[1] += g;
     s[2] += b;
     s[3] += n;
-  }
+  });
 }
 
 void CoarseLayerMeans::AddRgba8Row(int64_t y, const uint8_t* px) {
@@ -146,28 +149,25 @@ void CoarseLayerMeans::AddRgba8Row(int64_t y, const uint8_t* px) {
 void CoarseLayerMeans::FlushColumns() {
   if (!columns_held_) return;
   columns_held_ = false;
-  double* row = sums_.data() + (columns_row_ - shape_.node_y) * shape_.nodes_w * 4;
   const uint32_t* planes[4] = {columns_.data(), columns_.data() + width_,
                                columns_.data() + 2 * width_, columns_.data() + 3 * width_};
-  for (int64_t x = 0; x < width_;) {
-    const int64_t node = BoxMeanNode(x0_ + x, level_);
-    const int64_t end = std::min(width_, BoxMeanFirstPixel(node + 1, level_) - x0_);
-    double* s = row + (node - shape_.node_x) * 4;
+  ForNodeRuns(columns_row_, [&](int64_t x, int64_t end, double* s) {
     for (int c = 0; c < 4; ++c) {
       uint32_t sum = 0;  // at most 2^16 x 2^16 pixels of 255: fits (level <= 16, below 2^32)
       for (int64_t i = x; i < end; ++i) sum += planes[c][i];
       s[c] += sum;
     }
-    x = end;
-  }
+  });
   std::fill(columns_.begin(), columns_.end(), 0u);
 }
 
 void CoarseLayerMeans::AddSamples(int64_t y, const uint8_t* samples, bool sixteen, int channels) {
   SOFFIT_CHECK(y >= y0_ && y < y0_ + height_, "coarse row " << y << " outside the layer");
-  SOFFIT_CHECK(!floats_, "coarse means: AddSamples after AddRow");
   SOFFIT_CHECK(channels == 2 || channels == 4, "coarse means: " << channels << " channels");
-  sample_scale_ = sixteen ? 1.0 / 65535.0 : 1.0 / 255.0;
+  const double scale = sixteen ? 1.0 / 65535.0 : 1.0 / 255.0;
+  SOFFIT_CHECK(sample_scale_ < 0 || sample_scale_ == scale,
+               "coarse means: AddSamples after AddRow, or of another sample size");
+  sample_scale_ = scale;
   if (sixteen) {
     const auto* px = reinterpret_cast<const uint16_t*>(samples);
     if (channels == 4) {

@@ -89,6 +89,10 @@ class CoarseLayerMeans {
   CoarseLayer Finish();
 
  private:
+  // Calls run(x, end, sums) for each run [x, end) of a row's pixels in one node's box, with
+  // that node's 4 sums in node row `node_row`.
+  template <typename Run>
+  void ForNodeRuns(int64_t node_row, Run&& run);
   template <typename In, int kChannels>
   void AddSampleRow(int64_t y, const In* px);
   void AddRgba8Row(int64_t y, const uint8_t* px);
@@ -98,8 +102,7 @@ class CoarseLayerMeans {
   int level_;
   CoarseLayer shape_;
   std::vector<double> sums_;  // 4 per node: colour and valid count (exact: integers / 2^k)
-  double sample_scale_ = 0;   // AddSamples: 1 / the samples' range; 0 until either is called
-  bool floats_ = false;       // AddRow was called
+  double sample_scale_ = -1;  // AddSamples: 1 / the samples' range; AddRow: 0; none yet: -1
   // 8-bit RGBA rows: per layer column the sums of R, G, B and the valid count of the rows
   // added since the last flush (`columns_held_`), all in node row `columns_row_`; 16 bytes a
   // column.
